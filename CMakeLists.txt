@@ -1,0 +1,44 @@
+cmake_minimum_required(VERSION 3.25)
+project(suturebox VERSION 0.1.0 LANGUAGES CXX)
+
+# suturebox: rig control software for autonomous suture tail-shortening.
+# See docs/architecture.md for what each folder holds.
+
+option(SUTUREBOX_WITH_OPENCV "Build the OpenCV-dependent libraries, the suturebox binary and their tests" ON)
+option(SUTUREBOX_BUILD_TESTS "Build the Catch2 tests" ON)
+option(SUTUREBOX_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+include(SutureboxWarnings)
+include(SutureboxDependencies)
+
+if(SUTUREBOX_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# In debug builds Eigen asserts on any heap allocation inside sb::NoHeapScope.
+add_compile_definitions($<$<CONFIG:Debug>:EIGEN_RUNTIME_NO_MALLOC>)
+
+# OpenCV-free libraries: these must cross-compile for aarch64.
+add_subdirectory(src/core)
+add_subdirectory(src/diagnostics)
+add_subdirectory(src/nurbs)
+add_subdirectory(src/geometry)
+add_subdirectory(hal)
+
+if(SUTUREBOX_WITH_OPENCV)
+  add_subdirectory(src/io)
+  add_subdirectory(bench)
+  add_subdirectory(firmware_like)
+endif()
+
+if(SUTUREBOX_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

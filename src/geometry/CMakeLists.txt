@@ -1,0 +1,1 @@
+# sb_geometry

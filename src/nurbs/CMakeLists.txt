@@ -1,0 +1,1 @@
+# sb_nurbs: see include/suturebox/nurbs/

@@ -1,0 +1,1 @@
+# tests of sb_geometry: filled in by the geometry work

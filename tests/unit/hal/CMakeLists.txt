@@ -1,0 +1,1 @@
+# tests of sb_hal: filled in by the hal work

@@ -1,0 +1,1 @@
+# tests of sb_io: filled in by the io work

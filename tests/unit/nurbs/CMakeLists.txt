@@ -1,0 +1,1 @@
+# tests of sb_nurbs: filled in by the nurbs work
