@@ -19,6 +19,8 @@ extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(con
                                                          void (*free_hook)(const volatile void*));
 #elif defined(__GLIBC__) || defined(__linux__)
 #define SB_ALLOC_VIA_GLIBC 1
+#include <malloc.h> // declares memalign
+#include <cstdlib>
 #endif
 
 namespace {

@@ -14,7 +14,7 @@ TEST_CASE("the allocation counter is linked in and counting") {
     REQUIRE(sb::diag::alloc_hook_active());
 }
 
-TEST_CASE("the allocation counter sees new, malloc, aligned and container allocations") {
+TEST_CASE("the allocation counter sees new and malloc and aligned and container allocations") {
     sb::diag::AllocCounterScope scope;
     auto p = std::make_unique<int>(3);
     CHECK(scope.thread_allocations() == 1);

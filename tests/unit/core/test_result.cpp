@@ -25,7 +25,7 @@ TEST_CASE("Result carries either a value or an error") {
     CHECK(std::string(sb::to_string(bad.error().code)) == "invalid_argument");
 }
 
-TEST_CASE("Result with a non-trivial value copies, moves and assigns") {
+TEST_CASE("Result with a non-trivial value copies and moves and assigns") {
     sb::Result<std::string> a = std::string("thread");
     sb::Result<std::string> b = a;
     CHECK(*b == "thread");
