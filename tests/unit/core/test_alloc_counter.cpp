@@ -15,26 +15,38 @@ TEST_CASE("the allocation counter is linked in and counting") {
 }
 
 TEST_CASE("the allocation counter sees new and malloc and aligned and container allocations") {
+    // Counts are read into locals before any CHECK: Catch2's own reporting allocates.
+    // volatile pointers keep the optimiser from eliding malloc/free pairs.
     sb::diag::AllocCounterScope scope;
     auto p = std::make_unique<int>(3);
-    CHECK(scope.thread_allocations() == 1);
-    void* m = std::malloc(64);
-    CHECK(scope.thread_allocations() == 2);
+    const auto after_new = scope.thread_allocations();
+    void* volatile m = std::malloc(64);
+    const auto after_malloc = scope.thread_allocations();
     std::free(m);
     void* a = nullptr;
-    REQUIRE(posix_memalign(&a, 64, 128) == 0);
-    std::free(a);
-    CHECK(scope.thread_allocations() == 3);
+    const int rc = posix_memalign(&a, 64, 128);
+    void* volatile a_kept = a;
+    const auto after_memalign = scope.thread_allocations();
+    std::free(a_kept);
     std::vector<double> v(100);
-    CHECK(scope.thread_allocations() == 4);
-    CHECK(scope.thread_bytes() >= 64 + 128 + 100 * sizeof(double));
+    const auto after_vector = scope.thread_allocations();
+    const auto bytes = scope.thread_bytes();
+    CHECK(*p == 3);
+    CHECK(v.size() == 100);
+    REQUIRE(rc == 0);
+    CHECK(after_new == 1);
+    CHECK(after_malloc == 2);
+    CHECK(after_memalign == 3);
+    CHECK(after_vector == 4);
+    CHECK(bytes >= 64 + 128 + 100 * sizeof(double));
 }
 
 TEST_CASE("the allocation counter sees dynamic Eigen temporaries") {
     sb::diag::AllocCounterScope scope;
     Eigen::MatrixXd m = Eigen::MatrixXd::Random(20, 20);
     Eigen::MatrixXd n = m * m.transpose();
-    CHECK(scope.thread_allocations() >= 2);
+    const auto count = scope.thread_allocations();
+    CHECK(count >= 2);
     CHECK(n.rows() == 20);
 }
 
@@ -44,13 +56,15 @@ TEST_CASE("fixed-size Eigen arithmetic allocates nothing") {
     Eigen::Matrix4d a = Eigen::Matrix4d::Identity() * 2.0;
     Eigen::Vector4d b(1, 2, 3, 4);
     Eigen::Vector4d c = a.inverse() * b;
+    const auto count = scope.thread_allocations();
     CHECK(c(3) == Approx(2.0));
-    CHECK(scope.thread_allocations() == 0);
+    CHECK(count == 0);
 }
 
 TEST_CASE("the process-wide count includes other threads") {
     sb::diag::AllocCounterScope scope;
     std::thread t([] { auto q = std::make_unique<long[]>(1000); (void)q; });
     t.join();
-    CHECK(scope.process_allocations() >= 1);
+    const auto count = scope.process_allocations();
+    CHECK(count >= 1);
 }

@@ -28,5 +28,6 @@ TEST_CASE("FixedVector never touches the heap") {
     sb::FixedVector<double, 256> v;
     for (int i = 0; i < 300; ++i) (void)v.push_back(i);
     v.clear();
-    CHECK(scope.thread_allocations() == 0);
+    const auto count = scope.thread_allocations();
+    CHECK(count == 0);
 }
