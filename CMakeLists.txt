@@ -33,6 +33,7 @@ add_subdirectory(src/geometry)
 add_subdirectory(hal)
 
 if(SUTUREBOX_WITH_OPENCV)
+  add_subdirectory(src/config)
   add_subdirectory(src/io)
   add_subdirectory(bench)
   add_subdirectory(firmware_like)

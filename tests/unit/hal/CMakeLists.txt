@@ -1,1 +1,1 @@
-# tests of sb_hal: filled in by the hal work
+sb_add_test(test_hal SOURCES test_clock.cpp LIBS sb::hal)
