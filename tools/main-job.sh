@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The README's main-job command: installs what is needed on a fresh Debian 12
+# machine, builds the release binary and runs the main job.
+#
+# Until the simulated rig and the tail-shortening task exist (issues 3-7), the
+# main job is the most complete end-to-end path there is: `suturebox demo`,
+# which writes a synthetic recorded sequence, reconstructs the thread from it
+# through rectified stereo geometry and NURBS fitting, writes result.yml and
+# checks it against the ground truth.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+bash tools/setup-debian.sh
+cmake --workflow --preset release
+out="${1:-out/demo}"
+build/release/firmware_like/suturebox demo --out "$out"

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The README's test command: installs what is needed on a fresh Debian 12
+# machine, then builds and runs every test the way CI does:
+#   1. debug build with AddressSanitizer + UndefinedBehaviorSanitizer and
+#      EIGEN_RUNTIME_NO_MALLOC, all tests;
+#   2. release build (what the rig runs), all tests, and a quick benchmark run;
+#   3. aarch64 cross build of the OpenCV-free libraries and their tests, run
+#      under qemu-user.
+# Exits non-zero when anything fails.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+bash tools/setup-debian.sh
+
+echo "== debug (ASan + UBSan) =="
+cmake --workflow --preset debug
+
+echo "== release =="
+cmake --workflow --preset release
+build/release/firmware_like/suturebox bench --quick > /dev/null
+
+echo "== aarch64 cross build (OpenCV-free libraries), tests under qemu-user =="
+cmake --workflow --preset aarch64
+
+echo "tools/test.sh: all stages passed"
