@@ -30,6 +30,7 @@ add_subdirectory(src/core)
 add_subdirectory(src/diagnostics)
 add_subdirectory(src/nurbs)
 add_subdirectory(src/geometry)
+add_subdirectory(src/reconstruction)
 add_subdirectory(hal)
 
 if(SUTUREBOX_WITH_OPENCV)

@@ -2,6 +2,7 @@
 add_subdirectory(core)
 add_subdirectory(nurbs)
 add_subdirectory(geometry)
+add_subdirectory(reconstruction)
 add_subdirectory(hal)
 if(SUTUREBOX_WITH_OPENCV)
   add_subdirectory(config)

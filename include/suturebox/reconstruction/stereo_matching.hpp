@@ -1,0 +1,66 @@
+#pragma once
+// Stereo matching of two 2D thread splines by spline parameter (the paper's
+// module 3, "3D Surgical Thread Tracing").
+//
+// Both image traces are fitted by 2D NURBS whose parameter t in [0,1] is the
+// normalized arc length, then sampled. For each left sample i (parameter t_i,
+// pixel (u_i, v_i)) we pick the right sample j minimising |t_j - t_i| subject to
+//   a) |v_i - v_j| <= alpha            rows agree in a rectified pair
+//   b) u_j <= u_i                      the right point lies further left (disparity >= 0)
+//   c) t_j > t_{j(i-1)}                matches advance along the right spline
+//   d) |t_j - t_i| <= beta             parameters stay close.
+// Left samples with no admissible right sample stay unmatched.
+//
+// The two traces may run in opposite directions (each tracer picks its own
+// start). `match_stereo_splines` decides the orientation once per frame: it
+// matches both ways and keeps the one with more matches (ties: smaller mean
+// row error), so every match of a frame uses the same orientation.
+#include <Eigen/Core>
+#include <cstddef>
+
+#include "suturebox/core/result.hpp"
+
+namespace sb::recon {
+
+/// A point of a sampled 2D spline: its normalized-arc-length parameter and
+/// its rectified pixel position (u right, v down).
+struct SplineSample2d {
+    double t = 0.0;
+    Eigen::Vector2d px = Eigen::Vector2d::Zero();
+};
+
+struct StereoMatchParams {
+    double alpha_px = 5.0; ///< row tolerance (condition a), in pixels
+    double beta = 0.05;    ///< parameter tolerance (condition d)
+};
+
+struct StereoMatch {
+    int left = 0;  ///< index into the left samples
+    int right = 0; ///< index into the right samples (in the chosen orientation's indexing, see below)
+};
+
+/// Orientation of the right trace relative to the left.
+enum class TraceOrientation { same, reversed };
+
+struct StereoMatchSummary {
+    int count = 0;                                   ///< matches written
+    TraceOrientation orientation = TraceOrientation::same;
+    double mean_row_error_px = 0.0;                  ///< mean |v_L - v_R| over the matches
+};
+
+/// Matches with the right samples taken as given (right[k].t increasing).
+/// Writes at most `capacity` matches into `out`; returns how many.
+/// Samples must be sorted by t. Bounded: O(n_left * window) with the window
+/// set by beta. No allocation.
+int match_by_spline_parameter(const SplineSample2d* left, int n_left, const SplineSample2d* right, int n_right,
+                              const StereoMatchParams& params, StereoMatch* out, int capacity) noexcept;
+
+/// Decides the orientation, then matches. In the reversed orientation the
+/// right trace is read backwards with t' = 1 - t; `StereoMatch::right` still
+/// indexes the caller's `right` array. Fails with invalid_argument for
+/// unsorted samples or a non-positive alpha/beta.
+Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int n_left, const SplineSample2d* right,
+                                                int n_right, const StereoMatchParams& params, StereoMatch* out,
+                                                int capacity) noexcept;
+
+} // namespace sb::recon
