@@ -1,1 +1,5 @@
-# tests of sb_nurbs: filled in by the nurbs work
+# Tests of sb_nurbs (see docs/nurbs.md).
+sb_add_test(test_nurbs
+  SOURCES
+    test_curve.cpp
+  LIBS sb::nurbs)
