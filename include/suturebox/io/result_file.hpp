@@ -1,0 +1,48 @@
+#pragma once
+// result.yml: what the pipeline writes when it runs over a recorded sequence
+// (see docs/recording-format.md, "Results"). Start-up / shutdown code: it
+// allocates freely; the cycle hands frames over as plain data.
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "suturebox/core/load_error.hpp"
+#include "suturebox/core/units.hpp"
+
+namespace sb {
+
+/// Samples of the 3D curve per frame unless a caller asks otherwise.
+inline constexpr int kDefaultResultCurveSamples = 200;
+
+/// One frame of a result, as plain data (the NURBS code converts to it).
+/// When ok is false nothing else is meaningful and nothing else is written.
+struct ResultFrame {
+    int index = 0;
+    bool ok = false;
+    Eigen::MatrixX3d curve;          ///< Mx3, sampled at M uniform normalized arc-length values, head first
+    int degree = 0;                  ///< NURBS degree p >= 1
+    Eigen::MatrixX3d control_points; ///< Kx3
+    Eigen::VectorXd weights;         ///< Kx1, all > 0
+    Eigen::RowVectorXd knots;        ///< 1xL, L = K + degree + 1, non-decreasing
+};
+
+struct ResultFile {
+    LengthUnit units = LengthUnit::m;
+    std::vector<ResultFrame> frames; ///< same order as the sequence's frames
+};
+
+/// Checks one frame's shapes (used by both the writer and the reader): empty
+/// when fine, else the problem ("weights: 5 rows but control_points has 6").
+/// `key` prefixes the key in the error, e.g. "frames[3]".
+Result<void, LoadError> validate_result_frame(const ResultFrame& frame, const std::string& file,
+                                              const std::string& key);
+
+/// Writes `result` to `path` (format suture-result, version 1). Refuses a
+/// frame that does not validate, or indices that do not increase.
+Result<void, LoadError> write_result_file(const std::string& path, const ResultFile& result);
+
+/// Reads and validates a result file: format, version, units, every frame's
+/// keys, types and shapes, increasing indices. Unknown keys are ignored.
+LoadResult<ResultFile> read_result_file(const std::string& path);
+
+} // namespace sb

@@ -1,0 +1,236 @@
+// result.yml reader and writer (cv::FileStorage YAML). See result_file.hpp.
+#include "suturebox/io/result_file.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace sb {
+
+namespace {
+
+constexpr const char* kFormat = "suture-result";
+constexpr int kVersion = 1;
+
+using Fail = Unexpected<LoadError>;
+
+std::string type_name(const cv::FileNode& n) {
+    if (n.isNone()) return "nothing";
+    if (n.isInt()) return "an int";
+    if (n.isReal()) return "a real number";
+    if (n.isString()) return "a string";
+    if (n.isMap()) return "a map";
+    if (n.isSeq()) return "a sequence";
+    return "an unknown node";
+}
+
+std::string dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + "x" + std::to_string(c); }
+
+/// OpenCV reports YAML syntax errors as exceptions whose `func` holds
+/// "(line): what"; turn that into one readable sentence.
+std::string describe_cv_exception(const cv::Exception& e) {
+    if (e.func == "open") return "not OpenCV YAML (the file must start with %YAML:1.0): " + e.err;
+    return "not valid OpenCV YAML: " + e.func + " (" + e.err + ")";
+}
+
+Result<void, LoadError> check_finite(const Eigen::MatrixXd& m, const std::string& file, const std::string& key) {
+    if (!m.allFinite()) return load_fail(file, key, "contains NaN or infinity");
+    return {};
+}
+
+LoadResult<int> read_int(const cv::FileNode& parent, const char* name, const std::string& file,
+                         const std::string& key) {
+    const cv::FileNode n = parent[name];
+    if (n.isNone()) return load_fail(file, key, "missing (required int)");
+    if (!n.isInt()) return load_fail(file, key, "must be an int, found " + type_name(n));
+    return static_cast<int>(n);
+}
+
+/// An opencv-matrix of any numeric depth, one channel, as doubles.
+LoadResult<Eigen::MatrixXd> read_matrix(const cv::FileNode& parent, const char* name, const std::string& file,
+                                        const std::string& key) {
+    const cv::FileNode n = parent[name];
+    if (n.isNone()) return load_fail(file, key, "missing (required opencv-matrix)");
+    if (!n.isMap()) return load_fail(file, key, "must be an opencv-matrix, found " + type_name(n));
+    cv::Mat m;
+    try {
+        n >> m;
+    } catch (const cv::Exception& e) {
+        return load_fail(file, key, "malformed opencv-matrix (" + e.err + ")");
+    }
+    if (m.empty() || m.dims != 2) return load_fail(file, key, "malformed or empty opencv-matrix");
+    if (m.channels() != 1)
+        return load_fail(file, key, "opencv-matrix has " + std::to_string(m.channels()) + " channels, expected 1");
+    cv::Mat d;
+    m.convertTo(d, CV_64F);
+    Eigen::MatrixXd out(d.rows, d.cols);
+    for (int r = 0; r < d.rows; ++r)
+        for (int c = 0; c < d.cols; ++c) out(r, c) = d.at<double>(r, c);
+    if (auto ok = check_finite(out, file, key); !ok) return Fail{ok.error()};
+    return out;
+}
+
+cv::Mat to_cv(const Eigen::MatrixXd& m) {
+    cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
+    for (int r = 0; r < out.rows; ++r)
+        for (int c = 0; c < out.cols; ++c) out.at<double>(r, c) = m(r, c);
+    return out;
+}
+
+Result<void, LoadError> validate_knots(const ResultFrame& f, const std::string& file, const std::string& key) {
+    const auto k = f.control_points.rows();
+    const auto expected = k + f.degree + 1;
+    if (f.knots.size() != expected)
+        return load_fail(file, key + ".knots",
+                         "1x" + std::to_string(f.knots.size()) + " but " + std::to_string(k) +
+                             " control points of degree " + std::to_string(f.degree) + " need 1x" +
+                             std::to_string(expected) + " (K + degree + 1)");
+    for (Eigen::Index i = 1; i < f.knots.size(); ++i)
+        if (f.knots(i) < f.knots(i - 1))
+            return load_fail(file, key + ".knots", "decreases at element " + std::to_string(i));
+    return {};
+}
+
+LoadResult<ResultFrame> read_frame(const cv::FileNode& node, const std::string& file, const std::string& key) {
+    if (!node.isMap()) return load_fail(file, key, "must be a map, found " + type_name(node));
+    ResultFrame f;
+    auto index = read_int(node, "index", file, key + ".index");
+    if (!index) return Fail{index.error()};
+    f.index = *index;
+    auto ok = read_int(node, "ok", file, key + ".ok");
+    if (!ok) return Fail{ok.error()};
+    if (*ok != 0 && *ok != 1) return load_fail(file, key + ".ok", "must be 0 or 1, found " + std::to_string(*ok));
+    f.ok = *ok == 1;
+    if (!f.ok) return f; // nothing else is required, and what is there is ignored
+
+    auto curve = read_matrix(node, "curve", file, key + ".curve");
+    if (!curve) return Fail{curve.error()};
+    if (curve->cols() != 3) return load_fail(file, key + ".curve", dims(curve->rows(), curve->cols()) + ", expected Mx3");
+    f.curve = *curve;
+    auto degree = read_int(node, "degree", file, key + ".degree");
+    if (!degree) return Fail{degree.error()};
+    f.degree = *degree;
+    auto cps = read_matrix(node, "control_points", file, key + ".control_points");
+    if (!cps) return Fail{cps.error()};
+    if (cps->cols() != 3)
+        return load_fail(file, key + ".control_points", dims(cps->rows(), cps->cols()) + ", expected Kx3");
+    f.control_points = *cps;
+    auto weights = read_matrix(node, "weights", file, key + ".weights");
+    if (!weights) return Fail{weights.error()};
+    if (weights->cols() != 1)
+        return load_fail(file, key + ".weights", dims(weights->rows(), weights->cols()) + ", expected Kx1");
+    f.weights = weights->col(0);
+    auto knots = read_matrix(node, "knots", file, key + ".knots");
+    if (!knots) return Fail{knots.error()};
+    if (knots->rows() != 1)
+        return load_fail(file, key + ".knots", dims(knots->rows(), knots->cols()) + ", expected 1xL");
+    f.knots = knots->row(0);
+    if (auto valid = validate_result_frame(f, file, key); !valid) return Fail{valid.error()};
+    return f;
+}
+
+LoadResult<std::string> read_string(const cv::FileStorage& fs, const char* name, const std::string& file) {
+    const cv::FileNode n = fs[name];
+    if (n.isNone()) return load_fail(file, name, "missing (required string)");
+    if (!n.isString()) return load_fail(file, name, "must be a string, found " + type_name(n));
+    return static_cast<std::string>(n);
+}
+
+Result<void, LoadError> check_header(const cv::FileStorage& fs, const std::string& file, ResultFile& out) {
+    auto format = read_string(fs, "format", file);
+    if (!format) return Fail{format.error()};
+    if (*format != kFormat)
+        return load_fail(file, "format", "is \"" + *format + "\", expected \"" + kFormat + "\"");
+    auto version = read_int(fs.root(), "version", file, "version");
+    if (!version) return Fail{version.error()};
+    if (*version != kVersion)
+        return load_fail(file, "version", "is " + std::to_string(*version) + ", only version 1 is supported");
+    auto units = read_string(fs, "units", file);
+    if (!units) return Fail{units.error()};
+    const auto unit = parse_length_unit(*units);
+    if (!unit) return load_fail(file, "units", "is \"" + *units + "\", expected m, cm or mm");
+    out.units = *unit;
+    return {};
+}
+
+} // namespace
+
+Result<void, LoadError> validate_result_frame(const ResultFrame& f, const std::string& file, const std::string& key) {
+    if (!f.ok) return {};
+    if (f.curve.rows() < 2) return load_fail(file, key + ".curve", "has " + std::to_string(f.curve.rows()) + " rows, need at least 2");
+    if (auto fin = check_finite(f.curve, file, key + ".curve"); !fin) return fin;
+    if (f.degree < 1) return load_fail(file, key + ".degree", "is " + std::to_string(f.degree) + ", must be >= 1");
+    const auto k = f.control_points.rows();
+    if (k < f.degree + 1)
+        return load_fail(file, key + ".control_points",
+                         std::to_string(k) + " control points, degree " + std::to_string(f.degree) + " needs at least " +
+                             std::to_string(f.degree + 1));
+    if (auto fin = check_finite(f.control_points, file, key + ".control_points"); !fin) return fin;
+    if (f.weights.size() != k)
+        return load_fail(file, key + ".weights",
+                         std::to_string(f.weights.size()) + " rows but control_points has " + std::to_string(k));
+    if (!f.weights.allFinite() || (f.weights.array() <= 0.0).any())
+        return load_fail(file, key + ".weights", "every weight must be finite and > 0");
+    if (!f.knots.allFinite()) return load_fail(file, key + ".knots", "contains NaN or infinity");
+    return validate_knots(f, file, key);
+}
+
+Result<void, LoadError> write_result_file(const std::string& path, const ResultFile& result) {
+    for (std::size_t i = 0; i < result.frames.size(); ++i) {
+        const std::string key = "frames[" + std::to_string(i) + "]";
+        if (auto ok = validate_result_frame(result.frames[i], path, key); !ok) return ok;
+        if (i > 0 && result.frames[i].index <= result.frames[i - 1].index)
+            return load_fail(path, key + ".index", "not greater than the previous frame's index");
+    }
+    try {
+        cv::FileStorage fs(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
+        if (!fs.isOpened()) return load_fail(path, "", "cannot create the file");
+        fs << "format" << kFormat << "version" << kVersion << "units" << std::string(to_string(result.units));
+        fs << "frames" << "[";
+        for (const ResultFrame& f : result.frames) {
+            fs << "{" << "index" << f.index << "ok" << (f.ok ? 1 : 0);
+            if (f.ok) {
+                fs << "curve" << to_cv(f.curve) << "degree" << f.degree << "control_points" << to_cv(f.control_points)
+                   << "weights" << to_cv(f.weights) << "knots" << to_cv(f.knots);
+            }
+            fs << "}";
+        }
+        fs << "]";
+        fs.release();
+    } catch (const cv::Exception& e) {
+        return load_fail(path, "", "write failed: " + e.err);
+    }
+    return {};
+}
+
+LoadResult<ResultFile> read_result_file(const std::string& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "cannot open: no such file");
+    ResultFile out;
+    try {
+        cv::FileStorage fs(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML);
+        if (!fs.isOpened()) return load_fail(path, "", "cannot open as OpenCV YAML (it must start with %YAML:1.0)");
+        if (!fs.root().isMap()) return load_fail(path, "", "top level must be a map");
+        if (auto ok = check_header(fs, path, out); !ok) return Fail{ok.error()};
+        const cv::FileNode frames = fs["frames"];
+        if (frames.isNone()) return load_fail(path, "frames", "missing (required sequence of maps)");
+        if (!frames.isSeq()) return load_fail(path, "frames", "must be a sequence, found " + type_name(frames));
+        for (int i = 0; i < static_cast<int>(frames.size()); ++i) {
+            const std::string key = "frames[" + std::to_string(i) + "]";
+            auto frame = read_frame(frames[i], path, key);
+            if (!frame) return Fail{frame.error()};
+            if (!out.frames.empty() && frame->index <= out.frames.back().index)
+                return load_fail(path, key + ".index",
+                                 std::to_string(frame->index) + " is not greater than frames[" + std::to_string(i - 1) +
+                                     "].index (" + std::to_string(out.frames.back().index) + ")");
+            out.frames.push_back(std::move(*frame));
+        }
+    } catch (const cv::Exception& e) {
+        return load_fail(path, "", describe_cv_exception(e));
+    }
+    return out;
+}
+
+} // namespace sb

@@ -1,0 +1,231 @@
+// result.yml: round trip, and the reader's shape and key checks.
+#include <catch2/catch.hpp>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <unistd.h>
+
+#include "suturebox/io/result_file.hpp"
+
+namespace fs = std::filesystem;
+using Catch::Matchers::Contains;
+
+namespace {
+
+struct TempDir {
+    fs::path path;
+    TempDir() {
+        static std::atomic<int> counter{0};
+        path = fs::temp_directory_path() /
+               ("sb-test-result-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+        fs::remove_all(path);
+        fs::create_directories(path);
+    }
+    ~TempDir() {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+    }
+    std::string file(const std::string& name) const { return (path / name).string(); }
+};
+
+/// A cubic frame with K control points, clamped uniform knots, M curve samples.
+sb::ResultFrame good_frame(int index, int k = 6, int m = 200) {
+    sb::ResultFrame f;
+    f.index = index;
+    f.ok = true;
+    f.degree = 3;
+    f.curve.resize(m, 3);
+    for (int i = 0; i < m; ++i) f.curve.row(i) << 0.001 * i, 0.1 / (i + 1), 1.0 + 1e-17 * i;
+    f.control_points.resize(k, 3);
+    for (int i = 0; i < k; ++i) f.control_points.row(i) << i, i * i * 0.5, -0.25 * i;
+    f.weights = Eigen::VectorXd::Ones(k);
+    f.weights(1) = 0.7;
+    const int l = k + f.degree + 1;
+    f.knots.resize(l);
+    for (int i = 0; i < l; ++i) {
+        const int interior = i - f.degree;
+        const int spans = k - f.degree;
+        f.knots(i) = interior <= 0 ? 0.0 : (interior >= spans ? 1.0 : static_cast<double>(interior) / spans);
+    }
+    return f;
+}
+
+std::string frame_yaml(const std::string& body) {
+    return "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: mm\nframes:\n  - { index: 0, ok: 1, " + body +
+           " }\n";
+}
+
+const char* kCurve = "curve: !!opencv-matrix { rows: 2, cols: 3, dt: d, data: [0, 0, 0, 1, 1, 1] }";
+const char* kControl = "control_points: !!opencv-matrix { rows: 2, cols: 3, dt: d, data: [0, 0, 0, 1, 1, 1] }";
+const char* kWeights = "weights: !!opencv-matrix { rows: 2, cols: 1, dt: d, data: [1, 1] }";
+const char* kKnots = "knots: !!opencv-matrix { rows: 1, cols: 4, dt: d, data: [0, 0, 1, 1] }";
+
+std::string parts(std::initializer_list<const char*> ps) {
+    std::string s;
+    for (const char* p : ps) s += (s.empty() ? "" : ", ") + std::string(p);
+    return s;
+}
+
+std::string read_error(const TempDir& dir, const std::string& yaml) {
+    const std::string path = dir.file("result.yml");
+    std::ofstream(path) << yaml;
+    auto r = sb::read_result_file(path);
+    return r ? std::string("<no error>") : r.error().message();
+}
+
+} // namespace
+
+TEST_CASE("result file round trip keeps every value bit for bit") {
+    TempDir dir;
+    sb::ResultFile out;
+    out.units = sb::LengthUnit::mm;
+    out.frames.push_back(good_frame(0));
+    sb::ResultFrame failed;
+    failed.index = 1;
+    failed.ok = false;
+    out.frames.push_back(failed);
+    out.frames.push_back(good_frame(2, 8, sb::kDefaultResultCurveSamples));
+    REQUIRE(sb::write_result_file(dir.file("result.yml"), out));
+
+    auto in = sb::read_result_file(dir.file("result.yml"));
+    REQUIRE(in);
+    CHECK(in->units == sb::LengthUnit::mm);
+    REQUIRE(in->frames.size() == 3);
+    CHECK_FALSE(in->frames[1].ok);
+    CHECK(in->frames[1].index == 1);
+    for (int i : {0, 2}) {
+        const auto& a = out.frames[static_cast<std::size_t>(i)];
+        const auto& b = in->frames[static_cast<std::size_t>(i)];
+        CHECK(b.ok);
+        CHECK(b.index == a.index);
+        CHECK(b.degree == a.degree);
+        CHECK(b.curve == a.curve);
+        CHECK(b.control_points == a.control_points);
+        CHECK(b.weights == a.weights);
+        CHECK(b.knots == a.knots);
+    }
+}
+
+TEST_CASE("result file starts with the YAML directive and the format keys") {
+    TempDir dir;
+    sb::ResultFile out;
+    REQUIRE(sb::write_result_file(dir.file("r.yml"), out));
+    std::ifstream in(dir.file("r.yml"));
+    std::string first;
+    std::getline(in, first);
+    CHECK(first == "%YAML:1.0");
+    auto back = sb::read_result_file(dir.file("r.yml"));
+    REQUIRE(back);
+    CHECK(back->frames.empty());
+    CHECK(back->units == sb::LengthUnit::m);
+}
+
+TEST_CASE("result file frame with ok 0 needs nothing else and ignores the rest") {
+    TempDir dir;
+    const std::string path = dir.file("result.yml");
+    std::ofstream(path) << "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: cm\nframes:\n"
+                           "  - { index: 4, ok: 0, curve: garbage }\n  - { index: 5, ok: 0, my_note: hi }\n";
+    auto r = sb::read_result_file(path);
+    REQUIRE(r);
+    REQUIRE(r->frames.size() == 2);
+    CHECK(r->frames[0].index == 4);
+    CHECK(r->units == sb::LengthUnit::cm);
+}
+
+TEST_CASE("result file missing file and non-YAML are refused") {
+    TempDir dir;
+    auto r = sb::read_result_file(dir.file("none.yml"));
+    REQUIRE_FALSE(r);
+    CHECK_THAT(r.error().message(), Contains(dir.file("none.yml")) && Contains("cannot open"));
+    CHECK_THAT(read_error(dir, "format: suture-result\n"), Contains("%YAML:1.0"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\nframes: [ 1, 2\nx: 3\n"), Contains("not valid OpenCV YAML"));
+}
+
+TEST_CASE("result file header keys are checked") {
+    TempDir dir;
+    const std::string f = dir.file("result.yml");
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nversion: 1\nunits: m\nframes: []\n"),
+               Contains(f) && Contains("format: missing"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-seq\nversion: 1\nunits: m\nframes: []\n"),
+               Contains("format: is \"suture-seq\", expected \"suture-result\""));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: 2\nunits: m\nframes: []\n"),
+               Contains("version: is 2"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: \"1\"\nunits: m\nframes: []\n"),
+               Contains("version: must be an int, found a string"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: inch\nframes: []\n"),
+               Contains("units: is \"inch\", expected m, cm or mm"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\n"),
+               Contains("frames: missing"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\nframes: 3\n"),
+               Contains("frames: must be a sequence"));
+}
+
+TEST_CASE("result file frame keys are required when ok is 1") {
+    TempDir dir;
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kControl, kWeights, kKnots, "degree: 1"}))),
+               Contains("frames[0].curve: missing"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, kKnots}))),
+               Contains("frames[0].degree: missing"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kWeights, kKnots, "degree: 1"}))),
+               Contains("frames[0].control_points: missing"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kKnots, "degree: 1"}))),
+               Contains("frames[0].weights: missing"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, "degree: 1"}))),
+               Contains("frames[0].knots: missing"));
+    CHECK(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, kKnots, "degree: 1"}))) == "<no error>");
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\nframes:\n"
+                               "  - { index: 0, ok: 2 }\n"),
+               Contains("frames[0].ok: must be 0 or 1, found 2"));
+    CHECK_THAT(read_error(dir, "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\nframes:\n"
+                               "  - { ok: 0 }\n"),
+               Contains("frames[0].index: missing"));
+}
+
+TEST_CASE("result file shapes are validated") {
+    TempDir dir;
+    const char* curve_2col = "curve: !!opencv-matrix { rows: 3, cols: 2, dt: d, data: [0, 0, 0, 1, 1, 1] }";
+    const char* weights_3 = "weights: !!opencv-matrix { rows: 3, cols: 1, dt: d, data: [1, 1, 1] }";
+    const char* weights_row = "weights: !!opencv-matrix { rows: 1, cols: 2, dt: d, data: [1, 1] }";
+    const char* knots_5 = "knots: !!opencv-matrix { rows: 1, cols: 5, dt: d, data: [0, 0, 0.5, 1, 1] }";
+    const char* knots_down = "knots: !!opencv-matrix { rows: 1, cols: 4, dt: d, data: [0, 1, 0.5, 1] }";
+    const char* weights_neg = "weights: !!opencv-matrix { rows: 2, cols: 1, dt: d, data: [1, -1] }";
+    const char* short_data = "curve: !!opencv-matrix { rows: 2, cols: 3, dt: d, data: [0, 0, 0, 1, 1] }";
+    CHECK_THAT(read_error(dir, frame_yaml(parts({curve_2col, kControl, kWeights, kKnots, "degree: 1"}))),
+               Contains("frames[0].curve: 3x2, expected Mx3"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, weights_3, kKnots, "degree: 1"}))),
+               Contains("frames[0].weights: 3 rows but control_points has 2"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, weights_row, kKnots, "degree: 1"}))),
+               Contains("frames[0].weights: 1x2, expected Kx1"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, knots_5, "degree: 1"}))),
+               Contains("frames[0].knots: 1x5 but 2 control points of degree 1 need 1x4"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, knots_down, "degree: 1"}))),
+               Contains("frames[0].knots: decreases"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, weights_neg, kKnots, "degree: 1"}))),
+               Contains("frames[0].weights: every weight must be finite and > 0"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, kKnots, "degree: 2"}))),
+               Contains("frames[0].control_points: 2 control points, degree 2 needs at least 3"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({short_data, kControl, kWeights, kKnots, "degree: 1"}))),
+               Contains("frames[0].curve: malformed opencv-matrix"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({"curve: [1, 2, 3]", kControl, kWeights, kKnots, "degree: 1"}))),
+               Contains("frames[0].curve: must be an opencv-matrix, found a sequence"));
+}
+
+TEST_CASE("result file indices must increase") {
+    TempDir dir;
+    const std::string yaml = "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\nframes:\n"
+                             "  - { index: 3, ok: 0 }\n  - { index: 3, ok: 0 }\n";
+    CHECK_THAT(read_error(dir, yaml), Contains("frames[1].index: 3 is not greater than frames[0].index (3)"));
+}
+
+TEST_CASE("result file writer refuses an invalid frame") {
+    TempDir dir;
+    sb::ResultFile out;
+    out.frames.push_back(good_frame(0));
+    out.frames[0].weights.resize(2);
+    auto w = sb::write_result_file(dir.file("r.yml"), out);
+    REQUIRE_FALSE(w);
+    CHECK_THAT(w.error().message(), Contains(dir.file("r.yml")) && Contains("frames[0].weights"));
+    CHECK_FALSE(fs::exists(dir.file("r.yml")));
+}
