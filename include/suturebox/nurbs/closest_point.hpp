@@ -11,9 +11,13 @@
 // longer moves the point, |(u_{i+1} - u_i) C'| <= eps1 (this last one also
 // ends the iteration when clamping pins u at an end).
 // The start comes from a polyline of the curve sampled at S points per knot
-// span: the nearest polyline segment, with u interpolated along it. The
-// polyline is built once per curve (Projector) and reused for every query,
-// which is what makes projecting 200 points cheap.
+// span: the segments nearest to P, with u interpolated along them. Newton
+// runs from the two best local minima of the segment distance (not just the
+// nearest segment): when two parts of the thread are almost equally close, or
+// the nearest polyline vertex is shared by two segments, the polyline alone
+// cannot tell which basin holds the true minimum. The polyline is built once
+// per curve (Projector) and reused for every query, which is what makes
+// projecting 200 points cheap.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -78,7 +82,9 @@ public:
 
     /// Closest point on c to p; see the header comment. Never fails hard:
     /// when the iteration bound is hit (or Newton cannot make progress), the
-    /// best point found is returned with error not_converged.
+    /// best point found is returned with error not_converged. The bound
+    /// applies to each of the (at most two) Newton runs; `iterations` is that
+    /// of the returned one.
     Projection<Point> project(const CurveT& c, const Point& p, const ProjectOptions& options = {}) const noexcept {
         Projection<Point> best;
         if (count_ == 0 || !c.valid()) {
@@ -92,25 +98,44 @@ public:
         const double eps1 = options.point_tolerance > 0.0 ? options.point_tolerance : 1e-12 * std::max(extent_, 1e-300);
         const double eps2 = options.cosine_tolerance;
 
-        double u = coarse_start(p);
+        const Starts starts = coarse_starts(p);
+        Projection<Point> result = newton(c, p, starts.u[0], eps1, eps2, options);
+        if (starts.count > 1) {
+            const Projection<Point> other = newton(c, p, starts.u[1], eps1, eps2, options);
+            // Prefer a converged result; among equals, the nearer.
+            if ((other.ok() && !result.ok()) || (other.ok() == result.ok() && other.distance < result.distance)) result = other;
+        }
+        return result;
+    }
+
+private:
+    struct Starts {
+        std::array<double, 2> u{};
+        int count = 0;
+    };
+
+    // Bounded, clamped Newton from u (see the header comment).
+    static Projection<Point> newton(const CurveT& c, const Point& p, double u, double eps1, double eps2,
+                                    const ProjectOptions& options) noexcept {
+        Projection<Point> best;
         best.u = u;
         best.distance = std::numeric_limits<double>::infinity();
         const double a = c.u_min();
         const double b = c.u_max();
         const char* reason = "closest point: Newton iteration bound reached";
-        for (int it = 0;; ++it) {
+        int it = 0;
+        for (;; ++it) {
             const auto d = c.template derivatives<2>(u);
             const Point diff = d[0] - p;
             const double dist = diff.norm();
-            if (dist < best.distance) {
-                best.u = u;
-                best.point = d[0];
-                best.distance = dist;
-            }
-            if (dist <= eps1) return done(best, it);              // point coincidence
+            // Near the minimum the distance is flat to rounding, so "best by
+            // distance" is only the fallback; a converged iterate is returned as is.
+            const Projection<Point> here{u, d[0], dist, it, Error{}};
+            if (dist < best.distance) best = here;
+            if (dist <= eps1) return here; // point coincidence
             const double num = d[1].dot(diff);
             const double speed = d[1].norm();
-            if (std::abs(num) <= eps2 * speed * dist) return done(best, it); // zero cosine
+            if (std::abs(num) <= eps2 * speed * dist) return here; // zero cosine
             if (it >= options.max_iterations) break;
             const double den = d[2].dot(diff) + speed * speed;
             if (!(den > 0.0)) { // not a minimum direction: keep the best found
@@ -120,30 +145,15 @@ public:
             double next = u - num / den;
             next = next < a ? a : (next > b ? b : next);
             if (std::abs(next - u) * speed <= eps1) { // the step no longer moves the point
-                if (next != u) {
-                    // Take the (tiny) last step too if it is better, e.g. at a clamped end.
-                    const Point q = c.point(next);
-                    const double dq = (q - p).norm();
-                    if (dq < best.distance) {
-                        best.u = next;
-                        best.point = q;
-                        best.distance = dq;
-                    }
-                }
-                return done(best, it + 1);
+                if (next == u) return here; // e.g. pinned at a clamped end
+                const Point q = c.point(next);
+                return Projection<Point>{next, q, (q - p).norm(), it + 1, Error{}};
             }
             u = next;
-            best.iterations = it + 1;
         }
+        best.iterations = it; // Newton steps taken
         best.error = Error{Errc::not_converged, reason};
         return best;
-    }
-
-private:
-    static Projection<Point> done(Projection<Point> r, int iterations) noexcept {
-        r.iterations = iterations;
-        r.error = Error{};
-        return r;
     }
 
     void push(const CurveT& c, int span, double u) noexcept {
@@ -152,24 +162,52 @@ private:
         ++count_;
     }
 
-    // Nearest polyline segment to p; u interpolated linearly along it.
-    double coarse_start(const Point& p) const noexcept {
-        double best_d2 = std::numeric_limits<double>::infinity();
-        double best_u = u_[0];
-        if (count_ == 1) return best_u;
-        for (int i = 0; i + 1 < count_; ++i) {
-            const Point& a = pts_[static_cast<std::size_t>(i)];
-            const Point ab = pts_[static_cast<std::size_t>(i + 1)] - a;
-            const double len2 = ab.squaredNorm();
-            double t = len2 > 0.0 ? (p - a).dot(ab) / len2 : 0.0;
-            t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
-            const double d2 = (a + t * ab - p).squaredNorm();
-            if (d2 < best_d2) {
-                best_d2 = d2;
-                best_u = u_[static_cast<std::size_t>(i)] + t * (u_[static_cast<std::size_t>(i + 1)] - u_[static_cast<std::size_t>(i)]);
-            }
+    // The two best local minima (over segments) of the distance from p to
+    // the polyline; u interpolated linearly along each segment.
+    Starts coarse_starts(const Point& p) const noexcept {
+        Starts st;
+        if (count_ == 1) {
+            st.u[0] = u_[0];
+            st.count = 1;
+            return st;
         }
-        return best_u;
+        const int segments = count_ - 1;
+        std::array<double, 2> best_d2{std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+        double prev_d2 = std::numeric_limits<double>::infinity();
+        double prev_u = 0.0;
+        bool prev_descending = true; // d(i-1) < d(i-2), i.e. we came down into i-1
+        for (int i = 0; i <= segments; ++i) {
+            double d2 = std::numeric_limits<double>::infinity();
+            double u = 0.0;
+            if (i < segments) {
+                const auto ui = static_cast<std::size_t>(i);
+                const Point& a = pts_[ui];
+                const Point ab = pts_[ui + 1] - a;
+                const double len2 = ab.squaredNorm();
+                double t = len2 > 0.0 ? (p - a).dot(ab) / len2 : 0.0;
+                t = t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t);
+                d2 = (a + t * ab - p).squaredNorm();
+                u = u_[ui] + t * (u_[ui + 1] - u_[ui]);
+            }
+            // Segment i-1 is a local minimum if it is below its left neighbour
+            // and not above its right one (a plateau counts once).
+            if (i > 0 && prev_descending && prev_d2 <= d2) {
+                if (prev_d2 < best_d2[0]) {
+                    best_d2[1] = best_d2[0];
+                    st.u[1] = st.u[0];
+                    best_d2[0] = prev_d2;
+                    st.u[0] = prev_u;
+                } else if (prev_d2 < best_d2[1]) {
+                    best_d2[1] = prev_d2;
+                    st.u[1] = prev_u;
+                }
+            }
+            prev_descending = i == 0 || d2 < prev_d2;
+            prev_d2 = d2;
+            prev_u = u;
+        }
+        st.count = best_d2[1] < std::numeric_limits<double>::infinity() ? 2 : 1;
+        return st;
     }
 
     std::array<double, static_cast<std::size_t>(max_samples)> u_{};

@@ -182,6 +182,9 @@ private:
     int count_ = 0;
 };
 
+/// The name docs/architecture.md uses.
+template <int Dim, int MaxCtrl, int P = 3>
+using NurbsCurve = Curve<Dim, MaxCtrl, P>;
 template <int MaxCtrl, int P = 3>
 using Curve2d = Curve<2, MaxCtrl, P>;
 template <int MaxCtrl, int P = 3>
