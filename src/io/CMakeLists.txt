@@ -1,1 +1,11 @@
-# sb_io
+# sb_io: the recorded-sequence and result formats (docs/recording-format.md),
+# binary PNM, calibration files and rectification. OpenCV core/imgproc only.
+add_library(sb_io STATIC
+  pnm.cpp
+  result_file.cpp
+)
+target_include_directories(sb_io PUBLIC ${PROJECT_SOURCE_DIR}/include)
+target_link_libraries(sb_io
+  PUBLIC sb::core sb::geometry opencv::core opencv::imgproc
+  PRIVATE sb::warnings)
+add_library(sb::io ALIAS sb_io)

@@ -1,1 +1,3 @@
-# tests of sb_io: filled in by the io work
+# tests of sb_io
+sb_add_test(test_io_pnm SOURCES test_pnm.cpp LIBS sb::io)
+sb_add_test(test_io_result_file SOURCES test_result_file.cpp LIBS sb::io)
