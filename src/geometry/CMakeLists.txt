@@ -5,7 +5,8 @@ add_library(sb_geometry STATIC
   rotation.cpp
   distortion.cpp
   stereo_rectify.cpp
-  rectified_stereo.cpp)
+  rectified_stereo.cpp
+  rectify_map.cpp)
 target_include_directories(sb_geometry PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(sb_geometry PUBLIC sb::core Eigen3::Eigen PRIVATE sb::warnings)
 add_library(sb::geometry ALIAS sb_geometry)

@@ -66,7 +66,10 @@ Eigen::Vector2d corner_centred_principal_point(const Eigen::Matrix3d& K, const D
 Status check_camera_matrix(const Eigen::Matrix3d& K) noexcept {
     if (!K.allFinite()) return fail(Errc::invalid_argument, "camera matrix has non-finite entries");
     if (!(K(0, 0) > 0.0) || !(K(1, 1) > 0.0)) return fail(Errc::invalid_argument, "camera matrix focal lengths must be positive");
-    if (K(1, 0) != 0.0 || K(2, 0) != 0.0 || K(2, 1) != 0.0 || K(2, 2) != 1.0)
+    // OpenCV reads only fx, fy, cx, cy; the fixed entries are allowed the
+    // noise of a printed file, nothing more.
+    if (std::fabs(K(1, 0)) > 1e-9 || std::fabs(K(2, 0)) > 1e-9 || std::fabs(K(2, 1)) > 1e-9 ||
+        std::fabs(K(2, 2) - 1.0) > 1e-9)
         return fail(Errc::invalid_argument, "camera matrix must have the form [fx 0 cx; 0 fy cy; 0 0 1]");
     // OpenCV's undistortion and rectification ignore skew: a non-zero one
     // would be silently wrong, so it is refused.

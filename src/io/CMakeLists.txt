@@ -3,6 +3,8 @@
 add_library(sb_io STATIC
   pnm.cpp
   result_file.cpp
+  calibration_file.cpp
+  stereo_rectifier.cpp
 )
 target_include_directories(sb_io PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(sb_io

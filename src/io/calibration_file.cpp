@@ -1,0 +1,321 @@
+#include "suturebox/io/calibration_file.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <optional>
+#include <sstream>
+
+#include <opencv2/core.hpp>
+
+#include "suturebox/geometry/distortion.hpp"
+#include "suturebox/geometry/stereo_rectify.hpp"
+
+namespace sb {
+namespace {
+
+std::string shape_of(const cv::Mat& m) { return std::to_string(m.rows) + "x" + std::to_string(m.cols); }
+
+// One file being read: keeps the path so every error names it.
+class Reader {
+public:
+    Reader(const std::string& path, cv::FileStorage& fs) : path_(path), fs_(fs) {}
+
+    bool has(const std::string& key) const { return !fs_[key].empty() && !fs_[key].isNone(); }
+
+    Unexpected<LoadError> error(const std::string& key, const std::string& problem) const {
+        return load_fail(path_, key, problem);
+    }
+
+    // An opencv-matrix of real numbers, converted to CV_64F and checked finite.
+    LoadResult<cv::Mat> matrix(const std::string& key) const {
+        const cv::FileNode node = fs_[key];
+        if (node.empty() || node.isNone()) return error(key, "missing");
+        if (!node.isMap()) return error(key, "expected an opencv-matrix (rows, cols, dt, data)");
+        cv::Mat m;
+        try {
+            node >> m;
+        } catch (const cv::Exception& e) {
+            return error(key, "malformed opencv-matrix: " + e.msg);
+        }
+        if (m.empty()) return error(key, "expected an opencv-matrix (rows, cols, dt, data), got an empty or malformed one");
+        if (m.channels() != 1) return error(key, "expected a single-channel matrix, got " + std::to_string(m.channels()) + " channels");
+        if (m.depth() != CV_32F && m.depth() != CV_64F && m.depth() != CV_32S && m.depth() != CV_16S &&
+            m.depth() != CV_8U && m.depth() != CV_8S && m.depth() != CV_16U)
+            return error(key, "expected a numeric matrix");
+        cv::Mat d;
+        m.convertTo(d, CV_64F);
+        if (!cv::checkRange(d)) return error(key, "non-finite value (nan or inf)");
+        return d;
+    }
+
+    // A matrix of exactly rows x cols.
+    LoadResult<cv::Mat> matrix(const std::string& key, int rows, int cols) const {
+        auto m = matrix(key);
+        if (!m) return m;
+        if (m->rows != rows || m->cols != cols)
+            return error(key, "expected a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix, got " + shape_of(*m));
+        return m;
+    }
+
+    // A vector of n elements stored 1xn or nx1.
+    LoadResult<cv::Mat> vector(const std::string& key) const {
+        auto m = matrix(key);
+        if (!m) return m;
+        if (m->rows != 1 && m->cols != 1) return error(key, "expected a 1xN or Nx1 matrix, got " + shape_of(*m));
+        return m->reshape(1, 1);
+    }
+
+private:
+    const std::string& path_;
+    cv::FileStorage& fs_;
+};
+
+Eigen::Matrix3d to_matrix3(const cv::Mat& m) {
+    Eigen::Matrix3d out;
+    for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) out(r, c) = m.at<double>(r, c);
+    return out;
+}
+
+template <int R, int C>
+Eigen::Matrix<double, R, C> to_eigen(const cv::Mat& m) {
+    Eigen::Matrix<double, R, C> out;
+    for (int r = 0; r < R; ++r)
+        for (int c = 0; c < C; ++c) out(r, c) = m.at<double>(r, c);
+    return out;
+}
+
+LoadResult<Eigen::Matrix3d> read_camera(const Reader& in, const std::string& k_key, const std::string& m_key) {
+    // OpenCV's samples write M1/M2, stereoCalibrate users K1/K2; both are accepted.
+    const bool has_k = in.has(k_key), has_m = in.has(m_key);
+    if (!has_k && !has_m) return in.error(k_key, "missing (neither " + k_key + " nor " + m_key + " is present)");
+    const std::string key = has_k ? k_key : m_key;
+    auto m = in.matrix(key, 3, 3);
+    if (!m) return Unexpected<LoadError>{m.error()};
+    Eigen::Matrix3d K = to_matrix3(*m);
+    if (has_k && has_m) {
+        auto other = in.matrix(m_key, 3, 3);
+        if (!other || (to_matrix3(*other) - K).cwiseAbs().maxCoeff() > 1e-9)
+            return in.error(k_key, "both " + k_key + " and " + m_key + " are present and differ");
+    }
+    if (auto s = geo::check_camera_matrix(K); !s)
+        return in.error(key, std::string("not a camera matrix: ") + s.error().reason);
+    // Snap the fixed entries OpenCV ignores to their exact values.
+    K(1, 0) = K(2, 0) = K(2, 1) = 0.0;
+    K(2, 2) = 1.0;
+    return K;
+}
+
+LoadResult<std::vector<double>> read_distortion(const Reader& in, const std::string& key) {
+    auto m = in.vector(key);
+    if (!m) return Unexpected<LoadError>{m.error()};
+    const std::size_t n = static_cast<std::size_t>(m->cols);
+    if (!geo::valid_distortion_count(n) || n == 0)
+        return in.error(key, "expected 4, 5, 8, 12 or 14 distortion coefficients, got " + std::to_string(n));
+    return std::vector<double>(m->ptr<double>(0), m->ptr<double>(0) + n);
+}
+
+LoadResult<int> read_dimension(const Reader& in, const std::string& key, const cv::FileNode& node, const char* what) {
+    if (!node.isInt() && !node.isReal()) return in.error(key, std::string(what) + " must be a number");
+    const double v = node.real();
+    if (!std::isfinite(v) || v != std::floor(v)) return in.error(key, std::string(what) + " must be an integer");
+    if (v < 16 || v > 20000) return in.error(key, std::string(what) + " " + std::to_string(v) + " is outside [16, 20000] pixels");
+    return static_cast<int>(v);
+}
+
+// ImageSize: [height, width] as a 1x2 (or 2x1) opencv-matrix, as the public
+// datasets write it, or a map {width, height}. A plain sequence is refused:
+// cv::Size is written [width, height], the datasets' matrix [height, width],
+// so a bare pair cannot be read unambiguously.
+LoadResult<std::pair<int, int>> read_image_size(const Reader& in, cv::FileStorage& fs) {
+    const std::string key = "ImageSize";
+    const cv::FileNode node = fs[key];
+    if (node.empty() || node.isNone()) return in.error(key, "missing");
+    if (node.isSeq())
+        return in.error(key, "a plain sequence is ambiguous (cv::Size writes [width, height]); "
+                             "write a 1x2 opencv-matrix [height, width] or a map with width and height");
+    if (node.isMap() && (!node["width"].empty() || !node["height"].empty())) {
+        if (node["width"].empty() || node["height"].empty()) return in.error(key, "map needs both width and height");
+        auto w = read_dimension(in, key + ".width", node["width"], "width");
+        if (!w) return Unexpected<LoadError>{w.error()};
+        auto h = read_dimension(in, key + ".height", node["height"], "height");
+        if (!h) return Unexpected<LoadError>{h.error()};
+        return std::pair<int, int>{*w, *h};
+    }
+    auto m = in.vector(key);
+    if (!m) return Unexpected<LoadError>{m.error()};
+    if (m->cols != 2) return in.error(key, "expected a 1x2 matrix [height, width], got " + std::to_string(m->cols) + " elements");
+    const double hv = m->at<double>(0, 0), wv = m->at<double>(0, 1);
+    for (double v : {hv, wv}) {
+        if (v != std::floor(v)) return in.error(key, "image size must be integers");
+        if (v < 16 || v > 20000) return in.error(key, "[height, width] = [" + std::to_string(static_cast<long long>(hv)) + ", " +
+                                                          std::to_string(static_cast<long long>(wv)) + "] is outside [16, 20000] pixels");
+    }
+    return std::pair<int, int>{static_cast<int>(wv), static_cast<int>(hv)};
+}
+
+std::string number(double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+}
+
+// The optional rectification: all of R1 R2 P1 P2 Q, each sane, and P2's
+// baseline consistent with |T| (a unit mix-up between them would otherwise
+// silently scale every triangulated point).
+LoadResult<StereoRectification> read_rectification(const Reader& in, const StereoCalibration& calib) {
+    StereoRectification r;
+    for (const char* key : {"R1", "R2"}) {
+        auto m = in.matrix(key, 3, 3);
+        if (!m) return Unexpected<LoadError>{m.error()};
+        const Eigen::Matrix3d R = to_matrix3(*m);
+        if (auto s = geo::check_rotation(R); !s) return in.error(key, std::string("not a rotation: ") + s.error().reason);
+        (key[1] == '1' ? r.R1 : r.R2) = R;
+    }
+    for (const char* key : {"P1", "P2"}) {
+        auto m = in.matrix(key, 3, 4);
+        if (!m) return Unexpected<LoadError>{m.error()};
+        const Eigen::Matrix<double, 3, 4> P = to_eigen<3, 4>(*m);
+        if (!(P(0, 0) > 0.0) || !(P(1, 1) > 0.0)) return in.error(key, "focal lengths must be positive");
+        if ((P.row(2) - Eigen::RowVector4d(0, 0, 1, 0)).cwiseAbs().maxCoeff() > 1e-9 || std::fabs(P(0, 1)) > 1e-9 ||
+            std::fabs(P(1, 0)) > 1e-9)
+            return in.error(key, "expected a rectified projection [f 0 cx tx; 0 f cy ty; 0 0 1 0]");
+        (key[1] == '1' ? r.P1 : r.P2) = P;
+    }
+    if (std::fabs(r.P1(0, 3)) > 1e-9 || std::fabs(r.P1(1, 3)) > 1e-9)
+        return in.error("P1", "the left rectified camera must be at the origin (fourth column zero)");
+    const bool horizontal = r.P2(0, 3) != 0.0, vertical = r.P2(1, 3) != 0.0;
+    if (horizontal == vertical)
+        return in.error("P2", "exactly one of P2(0,3) (horizontal rig) and P2(1,3) (vertical rig) must be non-zero");
+    if (std::fabs(r.P2(0, 0) - r.P1(0, 0)) > 1e-6 * r.P1(0, 0) || std::fabs(r.P2(1, 1) - r.P1(1, 1)) > 1e-6 * r.P1(1, 1))
+        return in.error("P2", "focal lengths differ from P1's");
+    const double b = std::fabs(horizontal ? r.P2(0, 3) / r.P2(0, 0) : r.P2(1, 3) / r.P2(1, 1));
+    const double t = calib.T.norm();
+    if (std::fabs(b - t) > 1e-3 * t)
+        return in.error("P2", "baseline " + number(b) + " differs from |T| = " + number(t) + " (are P2 and T in the same units?)");
+    if (horizontal && std::fabs(r.P2(1, 2) - r.P1(1, 2)) > 1e-6 * r.P1(1, 1))
+        return in.error("P2", "principal row differs from P1's: rectified rows would not align");
+    auto q = in.matrix("Q", 4, 4);
+    if (!q) return Unexpected<LoadError>{q.error()};
+    r.Q = to_eigen<4, 4>(*q);
+    return r;
+}
+
+Result<void, LoadError> write_file(const std::string& path, const StereoCalibration& c, const StereoRectification* rect) {
+    if (auto s = geo::check_stereo_calibration(c); !s)
+        return load_fail(path, "", std::string("refusing to write an invalid calibration: ") + s.error().reason);
+    auto to_cv = [](const auto& m) {
+        cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
+        for (int r = 0; r < out.rows; ++r)
+            for (int col = 0; col < out.cols; ++col) out.at<double>(r, col) = m(r, col);
+        return out;
+    };
+    auto dist = [](const std::vector<double>& d) {
+        // No coefficients is written as four zeros: the format has no 1x0.
+        std::vector<double> v = d.empty() ? std::vector<double>(4, 0.0) : d;
+        return cv::Mat(1, static_cast<int>(v.size()), CV_64F, v.data()).clone();
+    };
+    try {
+        cv::FileStorage fs(path, cv::FileStorage::WRITE);
+        if (!fs.isOpened()) return load_fail(path, "", "cannot open for writing");
+        fs.writeComment("suturebox stereo calibration; T in " + std::string(to_string(c.units)));
+        fs << "K1" << to_cv(c.K1) << "D1" << dist(c.D1) << "K2" << to_cv(c.K2) << "D2" << dist(c.D2);
+        fs << "R" << to_cv(c.R) << "T" << to_cv(c.T);
+        fs << "ImageSize" << (cv::Mat_<int>(1, 2) << c.height, c.width);
+        if (rect) {
+            fs << "R1" << to_cv(rect->R1) << "R2" << to_cv(rect->R2) << "P1" << to_cv(rect->P1) << "P2" << to_cv(rect->P2)
+               << "Q" << to_cv(rect->Q);
+        }
+        fs.release();
+    } catch (const cv::Exception& e) {
+        return load_fail(path, "", "write failed: " + e.msg);
+    }
+    return {};
+}
+
+} // namespace
+
+LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& path, LengthUnit units) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "file not found");
+    cv::FileStorage fs;
+    try {
+        if (!fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened as an OpenCV FileStorage file");
+    } catch (const cv::Exception& e) {
+        return load_fail(path, "", "not a valid OpenCV FileStorage file: " + e.msg);
+    }
+    const Reader in(path, fs);
+    StereoCalibrationFile out;
+    StereoCalibration& c = out.calibration;
+    c.units = units;
+
+    auto K1 = read_camera(in, "K1", "M1");
+    if (!K1) return Unexpected<LoadError>{K1.error()};
+    auto K2 = read_camera(in, "K2", "M2");
+    if (!K2) return Unexpected<LoadError>{K2.error()};
+    c.K1 = *K1;
+    c.K2 = *K2;
+    auto D1 = read_distortion(in, "D1");
+    if (!D1) return Unexpected<LoadError>{D1.error()};
+    auto D2 = read_distortion(in, "D2");
+    if (!D2) return Unexpected<LoadError>{D2.error()};
+    c.D1 = *D1;
+    c.D2 = *D2;
+
+    auto R = in.matrix("R", 3, 3);
+    if (!R) return Unexpected<LoadError>{R.error()};
+    c.R = to_matrix3(*R);
+    if (auto s = geo::check_rotation(c.R); !s) return in.error("R", std::string("not a rotation: ") + s.error().reason);
+    auto T = in.vector("T");
+    if (!T) return Unexpected<LoadError>{T.error()};
+    if (T->cols != 3) return in.error("T", "expected 3 elements, got " + std::to_string(T->cols));
+    c.T = Eigen::Vector3d(T->at<double>(0), T->at<double>(1), T->at<double>(2));
+    const double baseline_m = c.T.norm() * metres_per(units);
+    if (baseline_m == 0.0) return in.error("T", "zero baseline");
+    if (baseline_m < 1e-4 || baseline_m > 10.0)
+        return in.error("T", "baseline |T| = " + number(c.T.norm()) + " " + std::string(to_string(units)) +
+                                 " is implausible (expected 0.1 mm to 10 m): is the sequence's `units` right?");
+
+    auto size = read_image_size(in, fs);
+    if (!size) return Unexpected<LoadError>{size.error()};
+    c.width = size->first;
+    c.height = size->second;
+    // Real lenses put the principal point near the image centre; one outside
+    // the central half almost always means ImageSize was written [width, height].
+    for (const auto& [key, K] : {std::pair<const char*, const Eigen::Matrix3d*>{"K1", &c.K1}, {"K2", &c.K2}}) {
+        const double dx = std::fabs((*K)(0, 2) - (c.width - 1) * 0.5), dy = std::fabs((*K)(1, 2) - (c.height - 1) * 0.5);
+        if (!(dx <= c.width * 0.25 && dy <= c.height * 0.25))
+            return in.error(key, "principal point (" + number((*K)(0, 2)) + ", " + number((*K)(1, 2)) +
+                                     ") lies outside the central half of the " + std::to_string(c.width) + "x" +
+                                     std::to_string(c.height) + " image (ImageSize must be [height, width])");
+    }
+
+    const char* rect_keys[] = {"R1", "R2", "P1", "P2", "Q"};
+    int present = 0;
+    for (const char* k : rect_keys) present += in.has(k) ? 1 : 0;
+    if (present == 5) {
+        auto rect = read_rectification(in, c);
+        if (!rect) return Unexpected<LoadError>{rect.error()};
+        out.rectification = *rect;
+        out.rectification_from_file = true;
+    } else if (present > 0) {
+        for (const char* k : rect_keys)
+            if (!in.has(k)) return in.error(k, "missing: R1, R2, P1, P2 and Q must be given together or not at all");
+    } else {
+        auto rect = geo::stereo_rectify_zero_disparity(c);
+        if (!rect) return load_fail(path, "", std::string("cannot compute the rectification: ") + rect.error().reason);
+        out.rectification = *rect;
+    }
+    return out;
+}
+
+Result<void, LoadError> save_stereo_calibration(const std::string& path, const StereoCalibration& calib) {
+    return write_file(path, calib, nullptr);
+}
+
+Result<void, LoadError> save_stereo_calibration(const std::string& path, const StereoCalibration& calib,
+                                                const StereoRectification& rectification) {
+    return write_file(path, calib, &rectification);
+}
+
+} // namespace sb
