@@ -8,6 +8,7 @@
 
 #include "calib_fixtures.hpp"
 #include "suturebox/geometry/distortion.hpp"
+#include "suturebox/geometry/rectify_map.hpp"
 #include "suturebox/geometry/rotation.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 
@@ -108,4 +109,27 @@ TEST_CASE("rectification refuses broken calibrations", "[geometry][rectify]") {
     c = sb::test::zed_mini();
     c.T.x() = NAN;
     expect_invalid(c);
+}
+
+TEST_CASE("RectifyMapping inverts the rectification of raw pixels", "[geometry][rectify]") {
+    for (const auto& [name, c] : sb::test::all_calibrations()) {
+        INFO(name);
+        const auto rect = sb::geo::stereo_rectify_zero_disparity(c);
+        REQUIRE(rect.has_value());
+        const auto map = sb::geo::RectifyMapping::create(c.K2, c.D2, rect->R2, rect->P2);
+        REQUIRE(map.has_value());
+        std::vector<Eigen::Vector2d> row(static_cast<std::size_t>(c.width));
+        for (int v = c.height / 4; v < c.height; v += c.height / 4) {
+            map->raw_pixels_of_row(v, row);
+            for (int u = c.width / 4; u < c.width; u += c.width / 4) {
+                const Eigen::Vector2d raw = map->raw_pixel(u, v);
+                // Along-row accumulation agrees with the direct evaluation.
+                CHECK((row[static_cast<std::size_t>(u)] - raw).norm() < 1e-9);
+                const Eigen::Vector2d back = rectified_pixel(c.K2, c.D2, rect->R2, rect->P2, raw);
+                CHECK((back - Eigen::Vector2d(u, v)).norm() < 1e-6);
+            }
+        }
+    }
+    Eigen::Matrix<double, 3, 4> singular = Eigen::Matrix<double, 3, 4>::Zero();
+    CHECK_FALSE(sb::geo::RectifyMapping::create(sb::test::zed_mini().K1, {}, Eigen::Matrix3d::Identity(), singular).has_value());
 }
