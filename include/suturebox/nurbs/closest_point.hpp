@@ -68,6 +68,16 @@ public:
             for (int q = 0; q < SamplesPerSpan; ++q) push(c, span, a + (b - a) * q / SamplesPerSpan);
         }
         push(c, c.num_control_points() - 1, c.u_max());
+        // How far the polyline strays from the curve: the midpoint gap of
+        // each segment, with a safety factor (the chord error of a smooth arc
+        // peaks near the middle). Used only to skip hopeless second starts.
+        deviation_ = 0.0;
+        for (int i = 0; i + 1 < count_; ++i) {
+            const auto ui = static_cast<std::size_t>(i);
+            const Point mid = c.point(0.5 * (u_[ui] + u_[ui + 1]));
+            deviation_ = std::max(deviation_, (mid - 0.5 * (pts_[ui] + pts_[ui + 1])).norm());
+        }
+        deviation_ *= 2.0;
         // Scale for the default eps1: the extent of the control polygon.
         Point lo = c.control_point(0);
         Point hi = lo;
@@ -100,7 +110,9 @@ public:
 
         const Starts starts = coarse_starts(p);
         Projection<Point> result = newton(c, p, starts.u[0], eps1, eps2, options);
-        if (starts.count > 1) {
+        // The second basin can only win if its polyline distance, less the
+        // polyline's deviation from the curve, beats the first result.
+        if (starts.count > 1 && (!result.ok() || std::sqrt(starts.d2[1]) - deviation_ < result.distance)) {
             const Projection<Point> other = newton(c, p, starts.u[1], eps1, eps2, options);
             // Prefer a converged result; among equals, the nearer.
             if ((other.ok() && !result.ok()) || (other.ok() == result.ok() && other.distance < result.distance)) result = other;
@@ -111,6 +123,7 @@ public:
 private:
     struct Starts {
         std::array<double, 2> u{};
+        std::array<double, 2> d2{}; ///< squared polyline distances
         int count = 0;
     };
 
@@ -207,6 +220,7 @@ private:
             prev_u = u;
         }
         st.count = best_d2[1] < std::numeric_limits<double>::infinity() ? 2 : 1;
+        st.d2 = best_d2;
         return st;
     }
 
@@ -214,6 +228,7 @@ private:
     std::array<Point, static_cast<std::size_t>(max_samples)> pts_{};
     int count_ = 0;
     double extent_ = 0.0;
+    double deviation_ = 0.0;
 };
 
 /// One-off projection: builds the coarse polyline on the stack, then

@@ -103,10 +103,12 @@ TEST_CASE("equal steps in normalized arc length give equal spacing") {
         ArcLengthTable<Curve2d<8>> table;
         REQUIRE(table.build(c).has_value());
         std::array<Eigen::Vector2d, 101> pts;
+        pts.fill(Eigen::Vector2d::Zero());
         REQUIRE(sample_uniform_arclength(c, table, std::span(pts)).has_value());
         for (std::size_t i = 1; i < pts.size(); ++i) CHECK((pts[i] - pts[i - 1]).norm() == Approx(0.1).margin(1e-10));
         // Uniform u is far from uniform here: the test above is not vacuous.
         std::array<Eigen::Vector2d, 101> by_u;
+        by_u.fill(Eigen::Vector2d::Zero());
         REQUIRE(sample_uniform_u(c, std::span(by_u)).has_value());
         double lo = 1e9;
         double hi = 0.0;
@@ -121,6 +123,7 @@ TEST_CASE("equal steps in normalized arc length give equal spacing") {
         ArcLengthTable<Curve2d<9, 2>> table;
         REQUIRE(table.build(c).has_value());
         std::array<Eigen::Vector2d, 37> pts;
+        pts.fill(Eigen::Vector2d::Zero());
         REQUIRE(sample_uniform_arclength(c, table, std::span(pts)).has_value());
         const double chord = 2.0 * std::sin(kPi / 36.0);
         for (std::size_t i = 1; i < pts.size(); ++i) CHECK((pts[i] - pts[i - 1]).norm() == Approx(chord).margin(1e-10));
@@ -131,6 +134,7 @@ TEST_CASE("equal steps in normalized arc length give equal spacing") {
         ArcLengthTable<Curve3d<8>> table;
         REQUIRE(table.build(c).has_value());
         std::array<Eigen::Vector3d, 200> pts;
+        pts.fill(Eigen::Vector3d::Zero());
         std::array<double, 200> u;
         REQUIRE(sample_uniform_arclength(c, table, std::span(pts), std::span(u)).has_value());
         const double step = table.total_length() / 199.0;
@@ -145,9 +149,11 @@ TEST_CASE("equal steps in normalized arc length give equal spacing") {
 TEST_CASE("sampling handles edge sizes and bad input") {
     const auto c = test::geomdl_curve();
     std::array<Eigen::Vector2d, 1> one;
+    one.fill(Eigen::Vector2d::Zero());
     REQUIRE(sample_uniform_u(c, std::span(one)).has_value());
     CHECK((one[0] - Eigen::Vector2d(5, 5)).norm() < 1e-15);
     std::array<Eigen::Vector2d, 5> five;
+    five.fill(Eigen::Vector2d::Zero());
     REQUIRE(sample_uniform_u(c, std::span(five)).has_value());
     CHECK((five[4] - Eigen::Vector2d(50, 5)).norm() < 1e-15);
     CHECK((five[2] - c.point(0.5)).norm() < 1e-15);

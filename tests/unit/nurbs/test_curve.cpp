@@ -78,6 +78,7 @@ TEST_CASE("nurbs curve exports degree control points weights and knots") {
     CHECK(c.u_max() == 1.0);
     // Round trip through the exported arrays reproduces the curve.
     std::array<Eigen::Vector2d, 9> ctrl;
+    ctrl.fill(Eigen::Vector2d::Zero());
     std::array<double, 9> w;
     for (int i = 0; i < 9; ++i) {
         ctrl[static_cast<std::size_t>(i)] = c.control_point(i);
