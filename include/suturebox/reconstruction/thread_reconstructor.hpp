@@ -1,0 +1,99 @@
+#pragma once
+// ThreadReconstructor: two ordered 2D thread traces of a rectified stereo
+// pair in, one 3D NURBS thread model out (the paper's module 3 after the 2D
+// tracer):
+//
+//   1. fit a 2D NURBS (32 control points) to each trace and sample it at
+//      uniform normalized arc length t;
+//   2. match the samples by spline parameter (stereo_matching.hpp);
+//   3. triangulate the matches (rectified geometry, sb::geometry);
+//   4. fit a 3D NURBS (32 control points) to the triangulated points;
+//   5. check it: reproject its samples into both images and measure their
+//      distance to the 2D splines; reject a model whose mean reprojection
+//      error or match fraction is out of bounds.
+//
+// All workspaces are allocated once in the constructor; reconstruct() does
+// not touch the heap and runs in bounded time (every loop is bounded by the
+// capacities below).
+#include <memory>
+#include <span>
+
+#include <Eigen/Core>
+
+#include "suturebox/core/result.hpp"
+#include "suturebox/geometry/rectified_stereo.hpp"
+#include "suturebox/nurbs/arc_length.hpp"
+#include "suturebox/nurbs/curve.hpp"
+#include "suturebox/reconstruction/stereo_matching.hpp"
+
+namespace sb::recon {
+
+inline constexpr int kThreadControlPoints = 32; ///< capacity of the thread models (the paper's choice)
+inline constexpr int kMaxTracePoints = 4096;    ///< points of one 2D trace
+inline constexpr int kMaxSplineSamples = 1024;  ///< samples of one 2D spline for matching
+
+using ThreadCurve2d = nurbs::Curve2d<kThreadControlPoints>;
+using ThreadCurve3d = nurbs::Curve3d<kThreadControlPoints>;
+using ThreadArcLength2d = nurbs::ArcLengthTable<ThreadCurve2d>;
+using ThreadArcLength3d = nurbs::ArcLengthTable<ThreadCurve3d>;
+
+struct ReconstructionParams {
+    StereoMatchParams match{};
+    int control_points = kThreadControlPoints; ///< of the 2D and 3D fits, <= kThreadControlPoints
+    double smoothing = 1e-6;                   ///< lambda of nurbs::FitOptions
+    int trace_samples = 200;                   ///< samples of each 2D spline, <= kMaxSplineSamples
+    double max_mean_reprojection_error_px = 2.0;
+    double min_match_fraction = 0.5; ///< matches / trace_samples
+};
+
+struct ReconstructionReport {
+    /// False when the model failed the match-fraction or reprojection check
+    /// (then `rejection` says which, and the caller must not use the model).
+    bool accepted = false;
+    const char* rejection = "";
+    int matches = 0;
+    int triangulated = 0; ///< matches with positive disparity
+    double match_fraction = 0.0;
+    TraceOrientation orientation = TraceOrientation::same;
+    double mean_reprojection_error_px = 0.0; ///< over both images
+    double max_reprojection_error_px = 0.0;
+};
+
+/// The model of one frame: the 3D curve (left rectified camera frame, the
+/// calibration's units; t = normalized arc length through `arc_length`) and
+/// the 2D splines it came from.
+struct ThreadModel {
+    ThreadCurve3d curve;
+    ThreadArcLength3d arc_length;
+    ThreadCurve2d left;
+    ThreadCurve2d right;
+};
+
+class ThreadReconstructor {
+public:
+    /// Start-up: checks the parameters and allocates the workspaces.
+    static Result<std::unique_ptr<ThreadReconstructor>> create(const RectifiedStereo& stereo,
+                                                               const ReconstructionParams& params);
+    ~ThreadReconstructor();
+
+    /// Reconstructs from ordered traces (pixels of the rectified images, in
+    /// order along the thread; the two may run in opposite directions). On
+    /// success the report says how good the model is and whether it passed
+    /// the rejection checks (only an accepted model may be used). Errors:
+    /// invalid_argument / capacity_exceeded for bad traces, singular for
+    /// degenerate geometry.
+    Result<ReconstructionReport> reconstruct(std::span<const Eigen::Vector2d> left_trace,
+                                             std::span<const Eigen::Vector2d> right_trace, ThreadModel& model) noexcept;
+
+    const ReconstructionParams& params() const noexcept { return params_; }
+
+private:
+    struct Workspace;
+    ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params);
+
+    RectifiedStereo stereo_;
+    ReconstructionParams params_;
+    std::unique_ptr<Workspace> ws_;
+};
+
+} // namespace sb::recon

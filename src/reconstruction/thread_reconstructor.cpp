@@ -1,0 +1,240 @@
+#include "suturebox/reconstruction/thread_reconstructor.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+#include "suturebox/nurbs/closest_point.hpp"
+#include "suturebox/nurbs/fit.hpp"
+
+namespace sb::recon {
+
+struct ThreadReconstructor::Workspace {
+    nurbs::CurveFitter2d<kThreadControlPoints, kMaxTracePoints> fitter2d;
+    nurbs::CurveFitter3d<kThreadControlPoints, kMaxSplineSamples> fitter3d;
+    ThreadArcLength2d left_arc;
+    ThreadArcLength2d right_arc;
+    nurbs::Projector<ThreadCurve2d> left_projector;
+    nurbs::Projector<ThreadCurve2d> right_projector;
+    std::array<SplineSample2d, kMaxSplineSamples> left_samples{};
+    std::array<SplineSample2d, kMaxSplineSamples> right_samples{};
+    std::array<StereoMatch, kMaxSplineSamples> matches{};
+    std::array<double, kMaxSplineSamples> right_offsets{};
+    std::array<Eigen::Vector3d, kMaxSplineSamples> points{};
+};
+
+ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
+    : stereo_(stereo), params_(params), ws_(std::make_unique<Workspace>()) {}
+
+ThreadReconstructor::~ThreadReconstructor() = default;
+
+Result<std::unique_ptr<ThreadReconstructor>> ThreadReconstructor::create(const RectifiedStereo& stereo,
+                                                                         const ReconstructionParams& params) {
+    if (params.control_points < 4 || params.control_points > kThreadControlPoints)
+        return fail(Errc::invalid_argument, "control_points must be in [4, 32]");
+    if (params.trace_samples <= params.control_points || params.trace_samples > kMaxSplineSamples)
+        return fail(Errc::invalid_argument, "trace_samples must exceed control_points and be at most 1024");
+    if (!(params.smoothing >= 0.0)) return fail(Errc::invalid_argument, "smoothing must be >= 0");
+    if (!(params.match.alpha_px > 0.0) || !(params.match.beta > 0.0))
+        return fail(Errc::invalid_argument, "match alpha and beta must be positive");
+    if (!(params.max_mean_reprojection_error_px > 0.0)) return fail(Errc::invalid_argument, "reprojection bound must be positive");
+    if (!(params.min_match_fraction >= 0.0 && params.min_match_fraction <= 1.0))
+        return fail(Errc::invalid_argument, "min_match_fraction must be in [0, 1]");
+    return std::unique_ptr<ThreadReconstructor>(new ThreadReconstructor(stereo, params));
+}
+
+namespace {
+
+/// Fits `trace` and samples the fit at uniform normalized arc length.
+template <class Fitter>
+Status fit_and_sample(Fitter& fitter, std::span<const Eigen::Vector2d> trace, const nurbs::FitOptions& options,
+                      ThreadCurve2d& curve, ThreadArcLength2d& arc, std::span<SplineSample2d> samples) noexcept {
+    if (trace.size() > static_cast<std::size_t>(kMaxTracePoints)) return fail(Errc::capacity_exceeded, "2D trace longer than kMaxTracePoints");
+    if (Status s = fitter.fit(trace, options, curve); !s) return s;
+    if (Status s = arc.build(curve); !s) return s;
+    const std::size_t m = samples.size();
+    for (std::size_t i = 0; i < m; ++i) {
+        const double t = i + 1 == m ? 1.0 : static_cast<double>(i) / static_cast<double>(m - 1);
+        samples[i].t = t;
+        samples[i].px = arc.point_at_arclength(curve, t);
+    }
+    return {};
+}
+
+/// Sub-sample epipolar refinement of one match (our addition to the paper's
+/// matching, see docs/architecture.md): the parameter match (i, j) pairs
+/// points at the same normalized arc length, but perspective foreshortens the
+/// thread differently in the two views, so equal t is not quite the same
+/// physical point, and the disparity error becomes a depth error. Where the
+/// right spline crosses the left point's row steeply near j (within the beta
+/// window), the crossing is the true epipolar correspondence: find it on the
+/// sampled spline, then polish it with secant steps on the spline itself.
+/// Returns the right spline's t there, or NaN where the thread runs along the
+/// rows (pixel noise would move the crossing far along the thread).
+/// Bounded: 2 * window samples and 3 evaluations.
+constexpr double kMinRowCrossingSlope = 0.2; // |dv| / |ds| of ~11 degrees
+
+double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, std::span<const SplineSample2d> samples,
+                     int j, double row, int window) noexcept {
+    const int m = static_cast<int>(samples.size());
+    const auto v = [&](int k) { return samples[static_cast<std::size_t>(k)].px.y() - row; };
+    int best = -1;
+    for (int d = 0; d <= window && best < 0; ++d) {
+        for (const int k : {j - d, j + d - 1}) { // segments [k, k+1] nearest to j first
+            if (k < 0 || k + 1 >= m) continue;
+            const Eigen::Vector2d seg = samples[static_cast<std::size_t>(k + 1)].px - samples[static_cast<std::size_t>(k)].px;
+            if (std::abs(seg.y()) < kMinRowCrossingSlope * seg.norm()) continue;
+            if ((v(k) <= 0.0) != (v(k + 1) <= 0.0)) {
+                best = k;
+                break;
+            }
+        }
+    }
+    if (best < 0) return std::numeric_limits<double>::quiet_NaN();
+    double t0 = samples[static_cast<std::size_t>(best)].t, f0 = v(best);
+    double t1 = samples[static_cast<std::size_t>(best + 1)].t, f1 = v(best + 1);
+    double t = t0;
+    for (int it = 0; it < 3 && f1 != f0; ++it) {
+        t = std::clamp(t1 - f1 * (t1 - t0) / (f1 - f0), std::min(t0, t1), std::max(t0, t1));
+        const double f = arc.point_at_arclength(curve, t).y() - row;
+        if ((f <= 0.0) == (f0 <= 0.0)) { // keep the sign change bracketed
+            t0 = t;
+            f0 = f;
+        } else {
+            t1 = t;
+            f1 = f;
+        }
+    }
+    return t;
+}
+
+/// Where no row crossing refined a match, its parameter offset from the plain
+/// parameter match is interpolated from the refined neighbours (the
+/// foreshortening difference between the views varies smoothly along the
+/// thread); with no refined match at all, the parameter matches stand.
+/// `offset[k]` is NaN for unrefined matches on entry, finite on exit.
+void fill_offsets(std::span<double> offset) noexcept {
+    const int n = static_cast<int>(offset.size());
+    int prev = -1;
+    for (int k = 0; k <= n; ++k) {
+        if (k < n && std::isnan(offset[static_cast<std::size_t>(k)])) continue;
+        // offsets (prev, k) are unknown: interpolate between prev and k
+        for (int q = prev + 1; q < k; ++q) {
+            double value = 0.0;
+            if (prev >= 0 && k < n) {
+                const double a = static_cast<double>(q - prev) / (k - prev);
+                value = (1.0 - a) * offset[static_cast<std::size_t>(prev)] + a * offset[static_cast<std::size_t>(k)];
+            } else if (prev >= 0) {
+                value = offset[static_cast<std::size_t>(prev)];
+            } else if (k < n) {
+                value = offset[static_cast<std::size_t>(k)];
+            }
+            offset[static_cast<std::size_t>(q)] = value;
+        }
+        prev = k;
+    }
+}
+
+} // namespace
+
+Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Eigen::Vector2d> left_trace,
+                                                              std::span<const Eigen::Vector2d> right_trace,
+                                                              ThreadModel& model) noexcept {
+    Workspace& ws = *ws_;
+    nurbs::FitOptions fit_options;
+    fit_options.num_control_points = params_.control_points;
+    fit_options.smoothing = params_.smoothing;
+    fit_options.parametrization = nurbs::Parametrization::chord_length;
+
+    const int m = params_.trace_samples;
+    const auto m_size = static_cast<std::size_t>(m);
+    if (Status s = fit_and_sample(ws.fitter2d, left_trace, fit_options, model.left, ws.left_arc,
+                                  std::span(ws.left_samples.data(), m_size));
+        !s)
+        return Unexpected<Error>{s.error()};
+    if (Status s = fit_and_sample(ws.fitter2d, right_trace, fit_options, model.right, ws.right_arc,
+                                  std::span(ws.right_samples.data(), m_size));
+        !s)
+        return Unexpected<Error>{s.error()};
+
+    auto matched = match_stereo_splines(ws.left_samples.data(), m, ws.right_samples.data(), m, params_.match,
+                                        ws.matches.data(), m);
+    if (!matched) return Unexpected<Error>{matched.error()};
+
+    ReconstructionReport report;
+    report.matches = matched->count;
+    report.orientation = matched->orientation;
+    report.match_fraction = static_cast<double>(matched->count) / m;
+
+    const int window = static_cast<int>(std::ceil(params_.match.beta * (m - 1)));
+    const auto right_samples = std::span<const SplineSample2d>(ws.right_samples.data(), m_size);
+    const auto offsets = std::span<double>(ws.right_offsets.data(), static_cast<std::size_t>(matched->count));
+    for (int k = 0; k < matched->count; ++k) {
+        const StereoMatch& mt = ws.matches[static_cast<std::size_t>(k)];
+        const double row = ws.left_samples[static_cast<std::size_t>(mt.left)].px.y();
+        const double t = refine_on_row(model.right, ws.right_arc, right_samples, mt.right, row, window);
+        offsets[static_cast<std::size_t>(k)] = t - ws.right_samples[static_cast<std::size_t>(mt.right)].t;
+    }
+    fill_offsets(offsets);
+
+    int n_points = 0;
+    for (int k = 0; k < matched->count; ++k) {
+        const StereoMatch& mt = ws.matches[static_cast<std::size_t>(k)];
+        const Eigen::Vector2d& l = ws.left_samples[static_cast<std::size_t>(mt.left)].px;
+        const double t = std::clamp(ws.right_samples[static_cast<std::size_t>(mt.right)].t + offsets[static_cast<std::size_t>(k)], 0.0, 1.0);
+        const Eigen::Vector2d r = ws.right_arc.point_at_arclength(model.right, t);
+        // Rows may still differ (up to alpha) where no crossing refined the
+        // match: the mean row is the least-squares estimate of the common
+        // epipolar line.
+        auto tri = stereo_.triangulate(RectifiedMatch{l.x(), 0.5 * (l.y() + r.y()), r.x()});
+        if (!tri) continue; // zero or negative disparity: not a usable match
+        ws.points[static_cast<std::size_t>(n_points++)] = tri->point;
+    }
+    report.triangulated = n_points;
+    if (report.match_fraction < params_.min_match_fraction) {
+        report.rejection = "match fraction below min_match_fraction";
+        return report;
+    }
+    if (n_points <= params_.control_points) {
+        report.rejection = "fewer triangulated points than the 3D fit needs";
+        return report;
+    }
+
+    if (Status s = ws.fitter3d.fit(std::span<const Eigen::Vector3d>(ws.points.data(), static_cast<std::size_t>(n_points)),
+                                   fit_options, model.curve);
+        !s)
+        return Unexpected<Error>{s.error()};
+    if (Status s = model.arc_length.build(model.curve); !s) return Unexpected<Error>{s.error()};
+
+    // Reprojection check: the 3D model sampled at the trace sampling, each
+    // sample projected into both images and measured against the 2D spline.
+    if (Status s = ws.left_projector.build(model.left); !s) return Unexpected<Error>{s.error()};
+    if (Status s = ws.right_projector.build(model.right); !s) return Unexpected<Error>{s.error()};
+    double sum = 0.0;
+    double worst = 0.0;
+    int measured = 0;
+    for (int i = 0; i < m; ++i) {
+        const double t = i + 1 == m ? 1.0 : static_cast<double>(i) / (m - 1);
+        auto px = stereo_.project(model.arc_length.point_at_arclength(model.curve, t));
+        if (!px) {
+            report.rejection = "3D model passes behind the camera";
+            return report;
+        }
+        const double dl = ws.left_projector.project(model.left, px->left).distance;
+        const double dr = ws.right_projector.project(model.right, px->right).distance;
+        sum += dl + dr;
+        worst = std::max({worst, dl, dr});
+        measured += 2;
+    }
+    report.mean_reprojection_error_px = sum / measured;
+    report.max_reprojection_error_px = worst;
+    if (report.mean_reprojection_error_px > params_.max_mean_reprojection_error_px) {
+        report.rejection = "mean reprojection error above max_mean_reprojection_error_px";
+        return report;
+    }
+    report.accepted = true;
+    return report;
+}
+
+} // namespace sb::recon

@@ -1,0 +1,151 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/reconstruction/thread_reconstructor.hpp"
+
+using sb::recon::ThreadModel;
+using sb::recon::ThreadReconstructor;
+
+namespace {
+
+// ZED-Mini-like rectified pair, in millimetres.
+sb::RectifiedStereo zed_mini() {
+    Eigen::Matrix<double, 3, 4> P1, P2;
+    P1 << 700, 0, 640, 0, 0, 700, 360, 0, 0, 0, 1, 0;
+    P2 = P1;
+    P2(0, 3) = -700.0 * 63.0;
+    return *sb::RectifiedStereo::from_projections(P1, P2);
+}
+
+// A thread about 15 cm long, 25-30 cm in front of the camera, with a bend
+// and some depth change (mm, left rectified camera frame).
+Eigen::Vector3d thread_point(double s) {
+    return {-70.0 + 140.0 * s, -20.0 + 35.0 * std::sin(2.5 * s), 270.0 + 25.0 * std::cos(3.0 * s)};
+}
+
+std::vector<Eigen::Vector3d> ground_truth(int n) {
+    std::vector<Eigen::Vector3d> pts;
+    for (int k = 0; k < n; ++k) pts.push_back(thread_point(static_cast<double>(k) / (n - 1)));
+    return pts;
+}
+
+// Dense ordered pixel traces of the thread in both images, with pixel noise.
+void make_traces(const sb::RectifiedStereo& stereo, double noise_px, unsigned seed, std::vector<Eigen::Vector2d>& left,
+                 std::vector<Eigen::Vector2d>& right) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> noise(0.0, noise_px);
+    left.clear();
+    right.clear();
+    for (const auto& p : ground_truth(600)) {
+        auto px = stereo.project(p);
+        REQUIRE(px.has_value());
+        left.push_back(px->left + Eigen::Vector2d(noise(rng), noise(rng)));
+        right.push_back(px->right + Eigen::Vector2d(noise(rng), noise(rng)));
+    }
+}
+
+double max_distance_to_ground_truth(const ThreadModel& model) {
+    const auto gt = ground_truth(2000);
+    double worst = 0.0;
+    for (int i = 0; i < 200; ++i) {
+        const Eigen::Vector3d p = model.arc_length.point_at_arclength(model.curve, i / 199.0);
+        double best = 1e300;
+        for (const auto& g : gt) best = std::min(best, (g - p).norm());
+        worst = std::max(worst, best);
+    }
+    return worst;
+}
+
+} // namespace
+
+TEST_CASE("exact traces reconstruct the thread to a small fraction of a millimetre") {
+    const auto stereo = zed_mini();
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.0, 1, left, right);
+    auto model = std::make_unique<ThreadModel>();
+    auto report = (*recon)->reconstruct(left, right, *model);
+    REQUIRE(report.has_value());
+    CHECK(report->accepted);
+    CHECK(report->match_fraction > 0.9);
+    CHECK(report->mean_reprojection_error_px < 0.05);
+    // 1.65 mm of depth per pixel of disparity at 27 cm: sub-millimetre needs the 2D fits within ~0.3 px.
+    CHECK(max_distance_to_ground_truth(*model) < 1.0);
+    // The model's length matches the ground truth's (polyline of 2000 points).
+    const auto gt = ground_truth(2000);
+    double gt_length = 0.0;
+    for (std::size_t k = 1; k < gt.size(); ++k) gt_length += (gt[k] - gt[k - 1]).norm();
+    CHECK(model->arc_length.total_length() == Approx(gt_length).epsilon(0.01));
+}
+
+TEST_CASE("noisy traces running in opposite directions still reconstruct") {
+    const auto stereo = zed_mini();
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.5, 7, left, right);
+    std::reverse(right.begin(), right.end());
+    auto model = std::make_unique<ThreadModel>();
+    auto report = (*recon)->reconstruct(left, right, *model);
+    REQUIRE(report.has_value());
+    CHECK(report->accepted);
+    CHECK(report->orientation == sb::recon::TraceOrientation::reversed);
+    CHECK(max_distance_to_ground_truth(*model) < 3.0);
+    // The model runs head first like the left trace.
+    const Eigen::Vector3d head = model->arc_length.point_at_arclength(model->curve, 0.0);
+    CHECK((head - thread_point(0.0)).norm() < 3.0);
+}
+
+TEST_CASE("a right trace that does not belong to the left one is rejected") {
+    const auto stereo = zed_mini();
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.0, 3, left, right);
+    for (auto& p : right) p.y() += 40.0; // rows no longer agree anywhere
+    auto model = std::make_unique<ThreadModel>();
+    auto report = (*recon)->reconstruct(left, right, *model);
+    REQUIRE(report.has_value());
+    CHECK_FALSE(report->accepted);
+    CHECK(std::string(report->rejection).find("match fraction") != std::string::npos);
+}
+
+TEST_CASE("too short a trace is an error value") {
+    const auto stereo = zed_mini();
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    std::vector<Eigen::Vector2d> left(10, Eigen::Vector2d(100, 100)), right(10, Eigen::Vector2d(90, 100));
+    auto model = std::make_unique<ThreadModel>();
+    auto report = (*recon)->reconstruct(left, right, *model);
+    REQUIRE_FALSE(report.has_value());
+}
+
+TEST_CASE("bad reconstruction parameters are refused at creation") {
+    sb::recon::ReconstructionParams p;
+    p.control_points = 40;
+    CHECK_FALSE(ThreadReconstructor::create(zed_mini(), p).has_value());
+    p = {};
+    p.trace_samples = 20;
+    CHECK_FALSE(ThreadReconstructor::create(zed_mini(), p).has_value());
+}
+
+TEST_CASE("reconstruct allocates nothing after creation") {
+    const auto stereo = zed_mini();
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.3, 11, left, right);
+    auto model = std::make_unique<ThreadModel>();
+    sb::diag::AllocCounterScope scope;
+    auto report = (*recon)->reconstruct(left, right, *model);
+    const auto allocations = scope.thread_allocations();
+    REQUIRE(report.has_value());
+    CHECK(report->accepted);
+    CHECK(allocations == 0);
+}
