@@ -5,6 +5,7 @@ add_library(sb_io STATIC
   result_file.cpp
   calibration_file.cpp
   stereo_rectifier.cpp
+  sequence.cpp
 )
 target_include_directories(sb_io PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(sb_io

@@ -7,12 +7,14 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string_view>
 #include <system_error>
 
+#include <Eigen/LU> // determinant()
 #include <opencv2/core.hpp>
 
 #include "suturebox/io/pnm.hpp"
@@ -42,9 +44,10 @@ LoadResult<std::unique_ptr<StereoRectifier>> make_rectifier(const StereoCalibrat
 // 1. Integers are kept as 32-bit int; larger ones are silently truncated
 //    (t_ns: 3000000000 reads back as -1294967296), and an int64 cannot be
 //    written at all. t_ns passes 2^31 after 2.1 s of recording, so every
-//    integer value of a `t_ns` key is wrapped into a tagged string
-//    ("sb-int64:<digits>") that we parse ourselves; the writer writes the
-//    tagged string and unwraps it afterwards. The file keeps plain ints.
+//    integer value of an int key of the format is wrapped into a tagged
+//    string ("sb-int64:<digits>") that we parse ourselves (and range-check
+//    for the 32-bit keys); the writer writes t_ns as the tagged string and
+//    unwraps it afterwards. The file keeps plain ints.
 // 2. A plain (unquoted) scalar that starts with a digit is a parse error
 //    ("left: 000000_L.ppm", as PyYAML and hand-written files have it), and
 //    so is a space inside a flow map. The values of the path keys are quoted
@@ -54,6 +57,7 @@ LoadResult<std::unique_ptr<StereoRectifier>> make_rectifier(const StereoCalibrat
 // blank, '{' or ','), so det_left is not mistaken for left.
 
 constexpr const char* kInt64Tag = "sb-int64:";
+constexpr const char* kIntKeys[] = {"version", "rectified", "index", "t_ns", "tier"};
 constexpr const char* kPathKeys[] = {"calibration", "left", "right", "det_left", "det_right", "gt_mask_left",
                                      "gt_mask_right"};
 
@@ -125,7 +129,8 @@ std::string quote_values(const std::string& text, std::string_view key, std::siz
 
 /// What read_sequence_yml hands to FileStorage (see above).
 std::string prepare_for_opencv(const std::string& text) {
-    std::string out = quote_values(text, "t_ns", integer_token, kInt64Tag);
+    std::string out = text;
+    for (const char* key : kIntKeys) out = quote_values(out, key, integer_token, kInt64Tag);
     for (const char* key : kPathKeys) out = quote_values(out, key, plain_scalar_token, "");
     return out;
 }
@@ -193,13 +198,6 @@ LoadResult<std::string> opt_string(const cv::FileNode& n, const Where& w) {
     return static_cast<std::string>(n);
 }
 
-LoadResult<int> req_int(const cv::FileNode& n, const Where& w) {
-    if (n.isNone()) return w.fail("missing (required int)");
-    if (n.isString() && static_cast<std::string>(n).rfind(kInt64Tag, 0) == 0) return w.fail("must be an int");
-    if (!n.isInt()) return w.fail("must be an int, found " + type_name(n));
-    return static_cast<int>(n);
-}
-
 LoadResult<std::int64_t> req_int64(const cv::FileNode& n, const Where& w) {
     if (n.isNone()) return w.fail("missing (required int)");
     if (n.isInt()) return static_cast<std::int64_t>(static_cast<int>(n)); // e.g. hex, parsed by OpenCV
@@ -213,6 +211,16 @@ LoadResult<std::int64_t> req_int64(const cv::FileNode& n, const Where& w) {
     if (ec == std::errc::result_out_of_range) return w.fail("does not fit in 64 bits");
     if (ec != std::errc() || end != last) return w.fail("must be an int");
     return v;
+}
+
+/// An int key of the format: 64-bit parsed, then range-checked, so a value
+/// beyond int is an error instead of OpenCV's silent truncation.
+LoadResult<int> req_int(const cv::FileNode& n, const Where& w) {
+    auto v = req_int64(n, w);
+    if (!v) return Fail{v.error()};
+    if (*v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max())
+        return w.fail(std::to_string(*v) + " is out of range");
+    return static_cast<int>(*v);
 }
 
 /// Optional real (an int is a real too); nullopt when absent.

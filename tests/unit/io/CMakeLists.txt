@@ -9,3 +9,4 @@ if(TARGET opencv::calib3d)
   sb_add_test(test_calibration_oracle SOURCES test_calibration_oracle.cpp
     LIBS sb::io sb::geometry opencv::core opencv::imgproc opencv::calib3d)
 endif()
+sb_add_test(test_io_sequence SOURCES test_sequence.cpp LIBS sb::io)

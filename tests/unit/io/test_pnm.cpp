@@ -36,6 +36,15 @@ struct TempDir {
     std::string file(const std::string& name) const { return (path / name).string(); }
 };
 
+/// The whole file (ifstream::read: istreambuf_iterator trips GCC 12's
+/// -Wnull-dereference in release builds).
+std::string read_all(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string s(static_cast<std::size_t>(fs::file_size(path)), '\0');
+    in.read(s.data(), static_cast<std::streamsize>(s.size()));
+    return s;
+}
+
 void write_bytes(const std::string& path, const std::string& bytes) {
     std::ofstream out(path, std::ios::binary);
     out << bytes;
@@ -76,8 +85,7 @@ TEST_CASE("pnm P5 round trip and the writer's exact header") {
     TempDir dir;
     const auto img = pattern(4, 2, sb::PixelFormat::gray8);
     REQUIRE(sb::write_pnm(dir.file("a.pgm"), img));
-    std::ifstream in(dir.file("a.pgm"), std::ios::binary);
-    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string bytes = read_all(dir.file("a.pgm"));
     const std::string header = "P5\n4 2\n255\n";
     CHECK(bytes.substr(0, header.size()) == header);
     CHECK(bytes.size() == header.size() + 8);

@@ -69,6 +69,15 @@ bool same_pixels(const sb::ImageBuffer& a, const sb::ImageBuffer& b) {
     return a.same_geometry(b.width(), b.height(), b.format()) && std::equal(a.data(), a.data() + a.size_bytes(), b.data());
 }
 
+/// The whole file (ifstream::read: istreambuf_iterator trips GCC 12's
+/// -Wnull-dereference in release builds).
+std::string read_all(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::string s(static_cast<std::size_t>(fs::file_size(path)), '\0');
+    in.read(s.data(), static_cast<std::streamsize>(s.size()));
+    return s;
+}
+
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
 
 /// Replaces the first occurrence of `from` (which must be there).
@@ -234,6 +243,25 @@ TEST_CASE("sequence reader accepts a P5 gray sequence and reports its format") {
     CHECK(same_pixels(b.right, pattern(64, 48, sb::PixelFormat::gray8, 7)));
 }
 
+TEST_CASE("sequence reader accepts quoted names and unquoted names with spaces") {
+    Seq seq;
+    seq.image("left image 1.ppm", sb::PixelFormat::rgb8, 40);
+    seq.image("7.ppm", sb::PixelFormat::rgb8, 41);
+    seq.image("0 det.pgm", sb::PixelFormat::gray8, 42);
+    seq.yml(edit(edit(kBaseYml, "left: 000001_L.ppm, right: 000001_R.ppm",
+                      "left: left image 1.ppm, right: \"7.ppm\", det_left: 0 det.pgm"),
+                 "left: 000002_L.ppm", "left: \"000002_L.ppm\""));
+    auto r = sb::SequenceReader::open(seq.dir);
+    if (!r) FAIL(r.error().message());
+    CHECK(r->frame(1).left == "left image 1.ppm");
+    CHECK(r->frame(1).right == "7.ppm");
+    CHECK(r->frame(1).det_left == "0 det.pgm");
+    auto b = r->make_buffers();
+    REQUIRE(r->read_frame(1, b));
+    CHECK(same_pixels(b.left, pattern(64, 48, sb::PixelFormat::rgb8, 40)));
+    CHECK(same_pixels(b.det_left, pattern(64, 48, sb::PixelFormat::gray8, 42)));
+}
+
 // ---------------------------------------------------------------------------
 // Bad input, one class per test
 
@@ -328,6 +356,11 @@ TEST_CASE("sequence non-increasing index is refused") {
     Seq seq;
     seq.yml(edit(kBaseYml, "index: 2", "index: 1"));
     CHECK_THAT(seq.error(), Contains(seq.yml_path() + ": frames[2].index: 1 is not greater than frames[1].index (1)"));
+    // Beyond 32 bits: an error, not OpenCV's silent truncation to a small int.
+    seq.yml(edit(kBaseYml, "index: 2", "index: 4294967298"));
+    CHECK_THAT(seq.error(), Contains("frames[2].index: 4294967298 is out of range"));
+    seq.yml(edit(kBaseYml, "index: 2", "index: 2.5"));
+    CHECK_THAT(seq.error(), Contains("frames[2].index: must be an int, found a real number"));
 }
 
 TEST_CASE("sequence frames that are empty or not maps are refused") {
@@ -552,8 +585,7 @@ TEST_CASE("sequence writer round trip without optional keys") {
     CHECK(fs::exists(dir + "/000010_R.ppm"));
     CHECK(fs::exists(dir + "/calib.yml"));
 
-    std::ifstream yml(dir + "/sequence.yml");
-    const std::string text((std::istreambuf_iterator<char>(yml)), std::istreambuf_iterator<char>());
+    const std::string text = read_all(dir + "/sequence.yml");
     CHECK(text.rfind("%YAML:1.0", 0) == 0);
     CHECK_THAT(text, Contains("t_ns: 4033333333") && !Contains("sb-int64"));
 
