@@ -1,1 +1,13 @@
-# firmware_like
+# The rig application: one binary, `suturebox`, with subcommands (main.cpp).
+add_executable(suturebox
+  main.cpp
+  rig_config.cpp
+  cmd_version.cpp
+  cmd_calib.cpp
+  cmd_check_seq.cpp
+  cmd_demo.cpp
+  cmd_bench.cpp)
+target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSION}")
+target_link_libraries(suturebox PRIVATE
+  sb::core sb::nurbs sb::geometry sb::reconstruction sb::hal sb::config sb::io sb_bench sb::alloc_counter
+  opencv::core opencv::imgproc sb::warnings)

@@ -17,7 +17,7 @@ cmake --workflow --preset debug
 
 echo "== release =="
 cmake --workflow --preset release
-build/release/firmware_like/suturebox bench --quick > /dev/null
+build/release/firmware_like/suturebox bench --ci > build/release/bench.json
 
 echo "== aarch64 cross build (OpenCV-free libraries), tests under qemu-user =="
 cmake --workflow --preset aarch64

@@ -20,6 +20,7 @@ struct ThreadReconstructor::Workspace {
     std::array<SplineSample2d, kMaxSplineSamples> left_samples{};
     std::array<SplineSample2d, kMaxSplineSamples> right_samples{};
     std::array<StereoMatch, kMaxSplineSamples> matches{};
+    std::array<double, kMaxSplineSamples> raw_offsets{};
     std::array<double, kMaxSplineSamples> right_offsets{};
     std::array<Eigen::Vector3d, kMaxSplineSamples> points{};
 };
@@ -109,6 +110,31 @@ double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, s
     return t;
 }
 
+/// A crossing found on the wrong stretch of the thread (where it runs almost
+/// along the rows, a crossing within the beta window can be many pixels
+/// away) shows as an offset that disagrees with its neighbours'. Offsets
+/// further than `tolerance` from the median of the refined offsets within
+/// +-kMedianHalfWindow matches are dropped (set to NaN). Reads `raw`,
+/// writes `kept`; bounded by the fixed window.
+constexpr int kMedianHalfWindow = 6;
+constexpr double kOffsetTolerancePx = 2.0;
+
+void drop_outlier_offsets(std::span<const double> raw, std::span<double> kept, double tolerance) noexcept {
+    const int n = static_cast<int>(raw.size());
+    std::array<double, 2 * kMedianHalfWindow + 1> window{};
+    for (int k = 0; k < n; ++k) {
+        kept[static_cast<std::size_t>(k)] = raw[static_cast<std::size_t>(k)];
+        if (std::isnan(raw[static_cast<std::size_t>(k)])) continue;
+        std::size_t count = 0;
+        for (int q = std::max(0, k - kMedianHalfWindow); q <= std::min(n - 1, k + kMedianHalfWindow); ++q)
+            if (!std::isnan(raw[static_cast<std::size_t>(q)])) window[count++] = raw[static_cast<std::size_t>(q)];
+        auto mid = window.begin() + static_cast<std::ptrdiff_t>(count / 2);
+        std::nth_element(window.begin(), mid, window.begin() + static_cast<std::ptrdiff_t>(count));
+        if (std::abs(raw[static_cast<std::size_t>(k)] - *mid) > tolerance)
+            kept[static_cast<std::size_t>(k)] = std::numeric_limits<double>::quiet_NaN();
+    }
+}
+
 /// Where no row crossing refined a match, its parameter offset from the plain
 /// parameter match is interpolated from the refined neighbours (the
 /// foreshortening difference between the views varies smoothly along the
@@ -169,13 +195,17 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
 
     const int window = static_cast<int>(std::ceil(params_.match.beta * (m - 1)));
     const auto right_samples = std::span<const SplineSample2d>(ws.right_samples.data(), m_size);
-    const auto offsets = std::span<double>(ws.right_offsets.data(), static_cast<std::size_t>(matched->count));
-    for (int k = 0; k < matched->count; ++k) {
-        const StereoMatch& mt = ws.matches[static_cast<std::size_t>(k)];
+    const auto n_matches = static_cast<std::size_t>(matched->count);
+    const auto raw_offsets = std::span<double>(ws.raw_offsets.data(), n_matches);
+    const auto offsets = std::span<double>(ws.right_offsets.data(), n_matches);
+    for (std::size_t k = 0; k < n_matches; ++k) {
+        const StereoMatch& mt = ws.matches[k];
         const double row = ws.left_samples[static_cast<std::size_t>(mt.left)].px.y();
         const double t = refine_on_row(model.right, ws.right_arc, right_samples, mt.right, row, window);
-        offsets[static_cast<std::size_t>(k)] = t - ws.right_samples[static_cast<std::size_t>(mt.right)].t;
+        raw_offsets[k] = t - ws.right_samples[static_cast<std::size_t>(mt.right)].t;
     }
+    // Neighbouring offsets may disagree by a couple of pixels along the thread.
+    drop_outlier_offsets(raw_offsets, offsets, kOffsetTolerancePx / ws.right_arc.total_length());
     fill_offsets(offsets);
 
     int n_points = 0;

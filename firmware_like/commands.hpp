@@ -1,0 +1,22 @@
+#pragma once
+// The suturebox binary's subcommands. Each is a function that takes the
+// arguments after its name and returns the process exit code. The table in
+// main.cpp is the one place that lists them (and `suturebox --help` prints it).
+#include <string>
+#include <vector>
+
+namespace sb::app {
+
+using Args = std::vector<std::string>;
+
+/// Exit codes: 0 success, 1 the job ran and failed its checks, 2 bad usage or
+/// bad input (file, config), 3 internal error.
+enum ExitCode : int { kExitOk = 0, kExitFailed = 1, kExitBadInput = 2, kExitInternal = 3 };
+
+int run_version(const Args& args);
+int run_calib(const Args& args);
+int run_check_seq(const Args& args);
+int run_demo(const Args& args);
+int run_bench(const Args& args);
+
+} // namespace sb::app

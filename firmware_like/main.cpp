@@ -1,0 +1,67 @@
+// suturebox: the rig application's entry point.
+//
+// One binary, several subcommands (the table below). The fixed-rate control
+// loop (`run`) and the simulator (`sim`) are added by later work; today the
+// binary checks calibrations and recordings, runs the synthetic end-to-end
+// demonstration and the benchmarks.
+#include <cstdio>
+#include <cstring>
+#include <exception>
+#include <string>
+
+#include "commands.hpp"
+
+namespace {
+
+struct CommandEntry {
+    const char* name;
+    const char* usage;
+    const char* summary;
+    int (*run)(const sb::app::Args&);
+};
+
+constexpr CommandEntry kCommands[] = {
+    {"calib", "calib CALIB.yml [--units m|cm|mm]",
+     "load a stereo calibration, check it and print its rectification", sb::app::run_calib},
+    {"check-seq", "check-seq SEQ_DIR",
+     "validate a recorded sequence (recording-format v1) and read every frame", sb::app::run_check_seq},
+    {"demo", "demo [--out DIR] [--seed N]",
+     "synthetic end-to-end path: stereo projection -> 2D NURBS -> matching -> triangulation -> 3D NURBS -> result.yml",
+     sb::app::run_demo},
+    {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
+    {"version", "version", "print the version", sb::app::run_version},
+};
+
+void print_help(std::FILE* out) {
+    std::fprintf(out,
+                 "suturebox: suture thread tracking and autonomous tail-shortening for dVRK rigs\n\n"
+                 "usage: suturebox <command> [args]\n\ncommands:\n");
+    for (const auto& c : kCommands) std::fprintf(out, "  %-40s %s\n", c.usage, c.summary);
+    std::fprintf(out, "\n  suturebox <command> --help   shows the command's own options\n");
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0 ||
+        std::strcmp(argv[1], "help") == 0) {
+        print_help(stdout);
+        return argc < 2 ? sb::app::kExitBadInput : sb::app::kExitOk;
+    }
+    const std::string name = argv[1];
+    for (const auto& c : kCommands) {
+        if (name != c.name) continue;
+        sb::app::Args args(argv + 2, argv + argc);
+        try {
+            return c.run(args);
+        } catch (const std::exception& e) {
+            // Start-up and offline tools report and stop; the control cycle
+            // itself never throws (its errors are values).
+            std::fprintf(stderr, "suturebox %s: internal error: %s\n", c.name, e.what());
+            return sb::app::kExitInternal;
+        }
+    }
+    std::fprintf(stderr, "suturebox: unknown command '%s'\n\n", name.c_str());
+    print_help(stderr);
+    return sb::app::kExitBadInput;
+}
