@@ -12,10 +12,12 @@ namespace sb::app {
 
 int run_check_seq(const Args& in) {
     Args args = in;
-    if (take_flag(args, "--help") || args.size() != 1) {
-        std::printf("usage: suturebox check-seq SEQ_DIR\n"
-                    "  Validates a recorded sequence (docs/recording-format.md) and reads every frame.\n");
-        return args.size() == 1 ? kExitOk : kExitBadInput;
+    const bool help = take_flag(args, "--help");
+    if (help || args.size() != 1) {
+        std::fprintf(help ? stdout : stderr,
+                     "usage: suturebox check-seq SEQ_DIR\n"
+                     "  Validates a recorded sequence (docs/recording-format.md) and reads every frame.\n");
+        return help ? kExitOk : kExitBadInput;
     }
     auto reader = SequenceReader::open(args[0]);
     if (!reader) {

@@ -8,8 +8,12 @@ function(sb_add_test name)
   target_link_libraries(${name} PRIVATE sb_test_main ${ARG_LIBS} sb::warnings)
   catch_discover_tests(${name}
     TEST_PREFIX "${name}:"
-    WORKING_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}
-    PROPERTIES ENVIRONMENT "SB_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data")
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}/tests
+    PROPERTIES ENVIRONMENT "SB_TEST_DATA=${PROJECT_SOURCE_DIR}/tests/data")
 endfunction()
 
 add_subdirectory(unit)
+
+if(SUTUREBOX_WITH_OPENCV)
+  add_subdirectory(cli)
+endif()

@@ -1,0 +1,45 @@
+# Tests of the suturebox binary as a user runs it: exit codes, messages that
+# name the file and the key, and bit-for-bit determinism of the main job.
+set(SB_EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/expect.sh)
+set(SB_BIN $<TARGET_FILE:suturebox>)
+set(SB_DATA ${PROJECT_SOURCE_DIR}/tests/data)
+set(SB_RIG ${PROJECT_SOURCE_DIR}/firmware_like/config/rig.yml)
+set(SB_OUT ${CMAKE_CURRENT_BINARY_DIR}/out)
+
+function(sb_cli_test name rc regex)
+  add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
+endfunction()
+
+foreach(cmd calib check-seq demo bench version)
+  sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
+  sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
+endforeach()
+sb_cli_test(unknown_command 2 "unknown command 'fly'" ${SB_BIN} fly)
+sb_cli_test(no_command 2 "usage: suturebox <command>" ${SB_BIN})
+
+sb_cli_test(calib_zed_mini 0 "baseline: 0\\.06" ${SB_BIN} calib ${SB_DATA}/calib/zed_mini_raw.yml --units m)
+sb_cli_test(calib_missing_keys 2 "calib_missing_keys\\.yml: [A-Z]" ${SB_BIN} calib ${SB_DATA}/config/calib_missing_keys.yml)
+sb_cli_test(calib_no_file 2 "nonexistent\\.yml" ${SB_BIN} calib ${SB_DATA}/nonexistent.yml)
+sb_cli_test(calib_bad_units 2 "--units must be m, cm or mm" ${SB_BIN} calib ${SB_DATA}/calib/zed_mini_raw.yml --units inch)
+
+sb_cli_test(check_seq_lab_raw 0 "frames: 2" ${SB_BIN} check-seq ${SB_DATA}/sequences/lab_raw_64x48)
+sb_cli_test(check_seq_missing 2 "sequence\\.yml" ${SB_BIN} check-seq ${SB_DATA}/sequences/does_not_exist)
+
+sb_cli_test(demo_bad_units 2 "rig_bad_units\\.yml: rig\\.units: 'inch' is not one of" ${SB_BIN} demo --config ${SB_DATA}/config/rig_bad_units.yml --out ${SB_OUT}/bad)
+sb_cli_test(demo_too_many_control_points 2 "rig_too_many_control_points\\.yml: nurbs\\.control_points: 64 is outside" ${SB_BIN} demo --config ${SB_DATA}/config/rig_too_many_control_points.yml --out ${SB_OUT}/bad)
+sb_cli_test(demo_missing_key 2 "rig_missing_beta\\.yml: stereo\\.match_beta: missing" ${SB_BIN} demo --config ${SB_DATA}/config/rig_missing_beta.yml --out ${SB_OUT}/bad)
+sb_cli_test(demo_bad_seed 2 "usage: suturebox demo" ${SB_BIN} demo --seed many)
+
+# The main job passes, and the same seed gives the same files bit for bit.
+sb_cli_test(demo_run_a 0 "demo: PASS" ${SB_BIN} demo --config ${SB_RIG} --out ${SB_OUT}/demo_a --frames 4 --seed 7)
+sb_cli_test(demo_run_b 0 "demo: PASS" ${SB_BIN} demo --config ${SB_RIG} --out ${SB_OUT}/demo_b --frames 4 --seed 7)
+set_tests_properties(cli:demo_run_a PROPERTIES FIXTURES_SETUP demo_a)
+set_tests_properties(cli:demo_run_b PROPERTIES FIXTURES_SETUP demo_b)
+sb_cli_test(demo_output_is_a_valid_sequence 0 "frames: 4" ${SB_BIN} check-seq ${SB_OUT}/demo_a/sequence)
+set_tests_properties(cli:demo_output_is_a_valid_sequence PROPERTIES FIXTURES_REQUIRED demo_a)
+foreach(file result.yml sequence/sequence.yml sequence/calib.yml sequence/000003_L.ppm sequence/000003_R.ppm sequence/000003_det_L.pgm)
+  string(REPLACE "/" "_" tag ${file})
+  add_test(NAME cli:demo_deterministic_${tag}
+           COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/demo_a/${file} ${SB_OUT}/demo_b/${file})
+  set_tests_properties(cli:demo_deterministic_${tag} PROPERTIES FIXTURES_REQUIRED "demo_a;demo_b")
+endforeach()
