@@ -6,6 +6,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "suturebox/io/detail/file_storage_util.hpp"
+
 namespace sb {
 
 struct ConfigFile::Impl {
@@ -25,7 +27,7 @@ LoadResult<ConfigFile> ConfigFile::open(const std::string& path) {
         if (!impl->fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened");
     } catch (const cv::Exception& e) {
         // cv::FileStorage reports syntax errors by throwing; we turn it into a value here, at start-up.
-        return load_fail(path, "", std::string("not valid YAML: ") + e.what());
+        return load_fail(path, "", io_detail::describe_cv_exception(e));
     }
     return ConfigFile(path, std::move(impl));
 }

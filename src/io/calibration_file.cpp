@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include "suturebox/geometry/distortion.hpp"
+#include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 
 namespace sb {
@@ -204,12 +205,7 @@ LoadResult<StereoRectification> read_rectification(const Reader& in, const Stere
 Result<void, LoadError> write_file(const std::string& path, const StereoCalibration& c, const StereoRectification* rect) {
     if (auto s = geo::check_stereo_calibration(c); !s)
         return load_fail(path, "", std::string("refusing to write an invalid calibration: ") + s.error().reason);
-    auto to_cv = [](const auto& m) {
-        cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
-        for (int r = 0; r < out.rows; ++r)
-            for (int col = 0; col < out.cols; ++col) out.at<double>(r, col) = m(r, col);
-        return out;
-    };
+    using io_detail::to_cv;
     auto dist = [](const std::vector<double>& d) {
         // No coefficients is written as four zeros: the format has no 1x0.
         std::vector<double> v = d.empty() ? std::vector<double>(4, 0.0) : d;
@@ -242,7 +238,7 @@ LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& pat
     try {
         if (!fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened as an OpenCV FileStorage file");
     } catch (const cv::Exception& e) {
-        return load_fail(path, "", "not a valid OpenCV FileStorage file: " + e.msg);
+        return load_fail(path, "", io_detail::describe_cv_exception(e));
     }
     const Reader in(path, fs);
     StereoCalibrationFile out;

@@ -7,33 +7,21 @@
 
 #include <opencv2/core.hpp>
 
+#include "suturebox/io/detail/file_storage_util.hpp"
+
 namespace sb {
 
 namespace {
+
+using io_detail::describe_cv_exception;
+using io_detail::dims;
+using io_detail::to_cv;
+using io_detail::type_name;
 
 constexpr const char* kFormat = "suture-result";
 constexpr int kVersion = 1;
 
 using Fail = Unexpected<LoadError>;
-
-std::string type_name(const cv::FileNode& n) {
-    if (n.isNone()) return "nothing";
-    if (n.isInt()) return "an int";
-    if (n.isReal()) return "a real number";
-    if (n.isString()) return "a string";
-    if (n.isMap()) return "a map";
-    if (n.isSeq()) return "a sequence";
-    return "an unknown node";
-}
-
-std::string dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + "x" + std::to_string(c); }
-
-/// OpenCV reports YAML syntax errors as exceptions whose `func` holds
-/// "(line): what"; turn that into one readable sentence.
-std::string describe_cv_exception(const cv::Exception& e) {
-    if (e.func == "open") return "not OpenCV YAML (the file must start with %YAML:1.0): " + e.err;
-    return "not valid OpenCV YAML: " + e.func + " (" + e.err + ")";
-}
 
 Result<void, LoadError> check_finite(const Eigen::MatrixXd& m, const std::string& file, const std::string& key) {
     if (!m.allFinite()) return load_fail(file, key, "contains NaN or infinity");
@@ -69,13 +57,6 @@ LoadResult<Eigen::MatrixXd> read_matrix(const cv::FileNode& parent, const char* 
     for (int r = 0; r < d.rows; ++r)
         for (int c = 0; c < d.cols; ++c) out(r, c) = d.at<double>(r, c);
     if (auto ok = check_finite(out, file, key); !ok) return Fail{ok.error()};
-    return out;
-}
-
-cv::Mat to_cv(const Eigen::MatrixXd& m) {
-    cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
-    for (int r = 0; r < out.rows; ++r)
-        for (int c = 0; c < out.cols; ++c) out.at<double>(r, c) = m(r, c);
     return out;
 }
 

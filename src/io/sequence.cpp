@@ -17,12 +17,18 @@
 #include <Eigen/LU> // determinant()
 #include <opencv2/core.hpp>
 
+#include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/pnm.hpp"
 #include "suturebox/io/stereo_rectifier.hpp"
 
 namespace sb {
 
 namespace {
+
+using io_detail::describe_cv_exception;
+using io_detail::dims;
+using io_detail::to_cv;
+using io_detail::type_name;
 
 namespace fs = std::filesystem;
 using Fail = Unexpected<LoadError>;
@@ -156,26 +162,6 @@ std::string unprotect_int64_values(const std::string& text) {
 // ---------------------------------------------------------------------------
 // Typed access to FileStorage nodes; every failure names file and key.
 
-std::string type_name(const cv::FileNode& n) {
-    if (n.isNone()) return "nothing";
-    if (n.isInt()) return "an int";
-    if (n.isReal()) return "a real number";
-    if (n.isString()) return "a string";
-    if (n.isMap()) return "a map";
-    if (n.isSeq()) return "a sequence";
-    return "an unknown node";
-}
-
-/// OpenCV reports YAML syntax errors through `func` as "(<line>): <what>".
-std::string describe_cv_exception(const cv::Exception& e) {
-    if (!e.func.empty() && e.func.front() == '(') {
-        const auto close = e.func.find(')');
-        if (close != std::string::npos)
-            return "not valid OpenCV YAML: line " + e.func.substr(1, close - 1) + e.func.substr(close + 1);
-    }
-    return "not valid OpenCV YAML: " + e.func + " (" + e.err + ")";
-}
-
 struct Where {
     const std::string& file;
     std::string key;
@@ -249,15 +235,6 @@ LoadResult<Eigen::MatrixXd> opt_matrix(const cv::FileNode& n, const Where& w) {
     for (int r = 0; r < d.rows; ++r)
         for (int c = 0; c < d.cols; ++c) out(r, c) = d.at<double>(r, c);
     if (!out.allFinite()) return w.fail("contains NaN or infinity");
-    return out;
-}
-
-std::string dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + "x" + std::to_string(c); }
-
-cv::Mat to_cv(const Eigen::MatrixXd& m) {
-    cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
-    for (int r = 0; r < out.rows; ++r)
-        for (int c = 0; c < out.cols; ++c) out.at<double>(r, c) = m(r, c);
     return out;
 }
 

@@ -5,12 +5,12 @@
 #include <string>
 
 #include "suturebox/io/config_file.hpp"
+#include "temp_dir.hpp"
 
 namespace {
 std::string write_temp(const std::string& name, const std::string& text) {
-    const auto dir = std::filesystem::temp_directory_path() / "sb_test_config";
-    std::filesystem::create_directories(dir);
-    const auto path = (dir / name).string();
+    static const sb::test::TempDir dir("sb-test-config");
+    const auto path = dir.file(name);
     std::ofstream(path) << text;
     return path;
 }

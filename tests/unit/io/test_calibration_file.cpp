@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "../geometry/calib_fixtures.hpp"
+#include "temp_dir.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 #include "suturebox/io/calibration_file.hpp"
 
@@ -17,14 +18,10 @@ namespace {
 
 std::string data(const std::string& name) { return std::string(SB_CALIB_TEST_DIR) + "/" + name; }
 
-// A private scratch folder per test run.
+// A private scratch folder per test run, removed at exit.
 fs::path scratch() {
-    static const fs::path dir = [] {
-        fs::path d = fs::temp_directory_path() / ("sb_calib_test_" + std::to_string(::getpid()));
-        fs::create_directories(d);
-        return d;
-    }();
-    return dir;
+    static const sb::test::TempDir dir("sb-test-calib");
+    return dir.path;
 }
 
 std::string write_text(const std::string& name, const std::string& text) {

@@ -11,6 +11,7 @@
 #include <string>
 #include <unistd.h>
 
+#include "temp_dir.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/io/pnm.hpp"
 
@@ -19,21 +20,9 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-/// A fresh directory under the system temp dir, removed afterwards.
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static std::atomic<int> counter{0};
-        path = fs::temp_directory_path() /
-               ("sb-test-pnm-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    std::string file(const std::string& name) const { return (path / name).string(); }
+/// A fresh directory for one test, removed afterwards.
+struct TempDir : sb::test::TempDir {
+    TempDir() : sb::test::TempDir("sb-test-pnm") {}
 };
 
 /// The whole file (ifstream::read: istreambuf_iterator trips GCC 12's

@@ -7,6 +7,7 @@
 #include <string>
 #include <unistd.h>
 
+#include "temp_dir.hpp"
 #include "suturebox/io/result_file.hpp"
 
 namespace fs = std::filesystem;
@@ -14,20 +15,9 @@ using Catch::Matchers::Contains;
 
 namespace {
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static std::atomic<int> counter{0};
-        path = fs::temp_directory_path() /
-               ("sb-test-result-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    std::string file(const std::string& name) const { return (path / name).string(); }
+/// A fresh directory for one test, removed afterwards.
+struct TempDir : sb::test::TempDir {
+    TempDir() : sb::test::TempDir("sb-test-result") {}
 };
 
 /// A cubic frame with K control points, clamped uniform knots, M curve samples.

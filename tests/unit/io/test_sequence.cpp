@@ -14,6 +14,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "temp_dir.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/io/calibration_file.hpp"
 #include "suturebox/io/pnm.hpp"
@@ -28,20 +29,9 @@ namespace {
 // ---------------------------------------------------------------------------
 // Fixtures, generated into a fresh temp dir per test.
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        static std::atomic<int> counter{0};
-        path = fs::temp_directory_path() /
-               ("sb-test-seq-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-        fs::remove_all(path);
-        fs::create_directories(path);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-    std::string file(const std::string& name) const { return (path / name).string(); }
+/// A fresh directory for one test, removed afterwards.
+struct TempDir : sb::test::TempDir {
+    TempDir() : sb::test::TempDir("sb-test-seq") {}
 };
 
 /// A 64x48 (by default) rig with a 6 mm baseline, T in mm, mild distortion.
