@@ -75,6 +75,7 @@ Status fit_and_sample(Fitter& fitter, std::span<const Eigen::Vector2d> trace, co
 /// rows (pixel noise would move the crossing far along the thread).
 /// Bounded: 2 * window samples and 3 evaluations.
 constexpr double kMinRowCrossingSlope = 0.2; // |dv| / |ds| of ~11 degrees
+constexpr double kCrossingSlackPx = 1.0;     // fit noise allowed on top of the expected move
 
 double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, std::span<const SplineSample2d> samples,
                      int j, double row, int window) noexcept {
@@ -107,6 +108,14 @@ double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, s
             f1 = f;
         }
     }
+    // A crossing much further along the thread than the rows at j disagree
+    // by is a crossing of another wiggle, not this point's epipolar partner:
+    // moving |dv| rows at slope |dv|/|ds| takes |dv| / slope pixels.
+    const Eigen::Vector2d seg = samples[static_cast<std::size_t>(best + 1)].px - samples[static_cast<std::size_t>(best)].px;
+    const double slope = std::abs(seg.y()) / seg.norm();
+    const double expected_px = std::abs(v(j)) / slope;
+    const double moved_px = std::abs(t - samples[static_cast<std::size_t>(j)].t) * arc.total_length();
+    if (moved_px > 2.0 * expected_px + kCrossingSlackPx) return std::numeric_limits<double>::quiet_NaN();
     return t;
 }
 
