@@ -10,6 +10,9 @@
 #include <cerrno>
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <new>
 
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -19,7 +22,8 @@ extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(con
                                                          void (*free_hook)(const volatile void*));
 #elif defined(__GLIBC__) || defined(__linux__)
 #define SB_ALLOC_VIA_GLIBC 1
-#include <malloc.h> // declares memalign
+#include <malloc.h> // declares memalign, pvalloc
+#include <unistd.h> // sysconf
 #include <cstdlib>
 #endif
 
@@ -56,7 +60,6 @@ void* __libc_realloc(void*, std::size_t);
 void* __libc_memalign(std::size_t, std::size_t);
 
 void* malloc(std::size_t size) {
-    g_active.store(true, std::memory_order_relaxed);
     note_allocation(size);
     return __libc_malloc(size);
 }
@@ -76,6 +79,15 @@ void* aligned_alloc(std::size_t alignment, std::size_t size) {
     note_allocation(size);
     return __libc_memalign(alignment, size);
 }
+void* valloc(std::size_t size) {
+    note_allocation(size);
+    return __libc_memalign(static_cast<std::size_t>(sysconf(_SC_PAGESIZE)), size);
+}
+void* pvalloc(std::size_t size) {
+    const auto page = static_cast<std::size_t>(sysconf(_SC_PAGESIZE));
+    note_allocation(size);
+    return __libc_memalign(page, (size + page - 1) / page * page);
+}
 int posix_memalign(void** out, std::size_t alignment, std::size_t size) {
     if (alignment < sizeof(void*) || (alignment & (alignment - 1)) != 0) return EINVAL;
     note_allocation(size);
@@ -90,15 +102,25 @@ int posix_memalign(void** out, std::size_t alignment, std::size_t size) {
 namespace sb::diag {
 
 bool alloc_hook_active() noexcept {
-#if SB_ALLOC_VIA_GLIBC
-    // Prove interposition works rather than assume it: a malloc must count.
+    // Prove the hook sees allocations made *elsewhere*, rather than assume
+    // it: a call to our own malloc from this file could be inlined and count
+    // even where interposition fails (e.g. a link that hides the symbols).
+    // libstdc++'s operator new and libc's strdup both allocate through the
+    // dynamic linker's malloc; called through volatile pointers so that the
+    // compiler cannot elide the pair.
+    void* (*volatile library_new)(std::size_t) = &::operator new;
+    void (*volatile library_delete)(void*) noexcept = &::operator delete;
+    char* (*volatile library_strdup)(const char*) = &::strdup;
     const std::uint64_t before = t_count;
-    void* volatile p = ::malloc(1);
-    ::free(p);
-    return t_count != before;
-#else
-    return g_active.load();
+    library_delete(library_new(1));
+    const std::uint64_t after_new = t_count;
+    char* copy = library_strdup("x");
+    const std::uint64_t after_strdup = t_count;
+    std::free(copy);
+#if SB_ALLOC_VIA_SANITIZER
+    if (!g_active.load()) return false;
 #endif
+    return after_new != before && after_strdup != after_new;
 }
 
 std::uint64_t thread_allocation_count() noexcept { return t_count; }

@@ -2,9 +2,11 @@
 // Heap-allocation counter: the proof that cycle code does not allocate.
 //
 // Linking sb_alloc_counter interposes the C allocator (malloc, calloc,
-// realloc, the aligned variants; operator new goes through malloc) or, in
-// sanitizer builds, registers ASan's malloc hook. Every allocation bumps a
-// process-wide and a per-thread count; a scope reads the difference.
+// realloc, the aligned variants, valloc/pvalloc; operator new goes through
+// malloc) or, in sanitizer builds, registers ASan's malloc hook. Every
+// allocation bumps a process-wide and a per-thread count; a scope reads the
+// difference. A realloc counts as an allocation even when it shrinks in
+// place: the counter errs towards reporting.
 //
 //   sb::diag::AllocCounterScope scope;
 //   run_one_cycle();

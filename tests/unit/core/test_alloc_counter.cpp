@@ -62,9 +62,18 @@ TEST_CASE("fixed-size Eigen arithmetic allocates nothing") {
 }
 
 TEST_CASE("the process-wide count includes other threads") {
+    // std::thread allocates its state on this thread, so compare the
+    // process count with this thread's own count: the difference is the
+    // worker's allocation.
+    std::thread t;
     sb::diag::AllocCounterScope scope;
-    std::thread t([] { auto q = std::make_unique<long[]>(1000); (void)q; });
+    t = std::thread([] {
+        auto q = std::make_unique<long[]>(1000);
+        long* volatile keep = q.get();
+        (void)keep;
+    });
     t.join();
-    const auto count = scope.process_allocations();
-    CHECK(count >= 1);
+    const auto process = scope.process_allocations();
+    const auto own = scope.thread_allocations();
+    CHECK(process - own >= 1);
 }
