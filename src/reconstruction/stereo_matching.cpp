@@ -24,6 +24,9 @@ int match_core(const SplineSample2d* left, int n_left, int n_right, RightAt righ
     double last_t = -1.0;
     for (int i = 0; i < n_left && count < capacity; ++i) {
         const SplineSample2d& l = left[i];
+        // Left t only grows: right samples below t - beta can never match
+        // again, so the scan start moves with them (keeps the loop linear).
+        while (first_candidate < n_right && right_at(first_candidate).t < l.t - params.beta) ++first_candidate;
         int best = -1;
         double best_dt = params.beta; // condition d bounds the search window
         for (int k = first_candidate; k < n_right; ++k) {
@@ -33,7 +36,7 @@ int match_core(const SplineSample2d* left, int n_left, int n_right, RightAt righ
             if (r.t <= last_t) continue;                                   // c
             if (std::abs(dt) > best_dt) continue;                          // d, and the argmin
             if (std::abs(l.px.y() - r.px.y()) > params.alpha_px) continue; // a
-            if (r.px.x() > l.px.x()) continue;                             // b
+            if (params.baseline_sign * (l.px.x() - r.px.x() - params.principal_offset_px) < 0.0) continue; // b
             best = k;
             best_dt = std::abs(dt);
         }
@@ -61,8 +64,10 @@ Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int 
                                                 int capacity) noexcept {
     if (n_left < 0 || n_right < 0 || capacity < 0 || (capacity > 0 && out == nullptr))
         return fail(Errc::invalid_argument, "negative sample count or missing output buffer");
-    if (!(params.alpha_px > 0.0) || !(params.beta > 0.0))
-        return fail(Errc::invalid_argument, "alpha and beta must be positive");
+    if (!(params.alpha_px > 0.0) || !(params.beta > 0.0) || !std::isfinite(params.alpha_px) || !std::isfinite(params.beta))
+        return fail(Errc::invalid_argument, "alpha and beta must be positive and finite");
+    if (!std::isfinite(params.principal_offset_px) || (params.baseline_sign != 1.0 && params.baseline_sign != -1.0))
+        return fail(Errc::invalid_argument, "principal offset must be finite and baseline sign +1 or -1");
     if (!sorted_by_t(left, n_left) || !sorted_by_t(right, n_right))
         return fail(Errc::invalid_argument, "spline samples must be sorted by parameter");
 

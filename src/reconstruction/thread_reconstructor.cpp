@@ -26,7 +26,11 @@ struct ThreadReconstructor::Workspace {
 };
 
 ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
-    : stereo_(stereo), params_(params), ws_(std::make_unique<Workspace>()) {}
+    : stereo_(stereo), params_(params), ws_(std::make_unique<Workspace>()) {
+    // Condition b of the matching follows the rig's actual geometry.
+    params_.match.principal_offset_px = stereo.cx_left() - stereo.cx_right();
+    params_.match.baseline_sign = stereo.baseline() > 0.0 ? 1.0 : -1.0;
+}
 
 ThreadReconstructor::~ThreadReconstructor() = default;
 
@@ -36,10 +40,12 @@ Result<std::unique_ptr<ThreadReconstructor>> ThreadReconstructor::create(const R
         return fail(Errc::invalid_argument, "control_points must be in [4, 32]");
     if (params.trace_samples <= params.control_points || params.trace_samples > kMaxSplineSamples)
         return fail(Errc::invalid_argument, "trace_samples must exceed control_points and be at most 1024");
-    if (!(params.smoothing >= 0.0)) return fail(Errc::invalid_argument, "smoothing must be >= 0");
+    if (!(params.smoothing >= 0.0) || !std::isfinite(params.smoothing))
+        return fail(Errc::invalid_argument, "smoothing must be finite and >= 0");
     if (!(params.match.alpha_px > 0.0) || !(params.match.beta > 0.0))
         return fail(Errc::invalid_argument, "match alpha and beta must be positive");
-    if (!(params.max_mean_reprojection_error_px > 0.0)) return fail(Errc::invalid_argument, "reprojection bound must be positive");
+    if (!(params.max_mean_reprojection_error_px > 0.0) || !std::isfinite(params.max_mean_reprojection_error_px))
+        return fail(Errc::invalid_argument, "reprojection bound must be positive and finite");
     if (!(params.min_match_fraction >= 0.0 && params.min_match_fraction <= 1.0))
         return fail(Errc::invalid_argument, "min_match_fraction must be in [0, 1]");
     return std::unique_ptr<ThreadReconstructor>(new ThreadReconstructor(stereo, params));

@@ -6,7 +6,9 @@
 // normalized arc length, then sampled. For each left sample i (parameter t_i,
 // pixel (u_i, v_i)) we pick the right sample j minimising |t_j - t_i| subject to
 //   a) |v_i - v_j| <= alpha            rows agree in a rectified pair
-//   b) u_j <= u_i                      the right point lies further left (disparity >= 0)
+//   b) u_j <= u_i                      the right point lies further left (disparity >= 0;
+//                                      in general s * ((u_i - cx_l) - (u_j - cx_r)) >= 0, with
+//                                      s the sign of the baseline, see StereoMatchParams)
 //   c) t_j > t_{j(i-1)}                matches advance along the right spline
 //   d) |t_j - t_i| <= beta             parameters stay close.
 // Left samples with no admissible right sample stay unmatched.
@@ -32,6 +34,12 @@ struct SplineSample2d {
 struct StereoMatchParams {
     double alpha_px = 5.0; ///< row tolerance (condition a), in pixels
     double beta = 0.05;    ///< parameter tolerance (condition d)
+    /// Condition b for any rectified pair: cx_left - cx_right of the two
+    /// rectified cameras (0 for a zero-disparity rectification) ...
+    double principal_offset_px = 0.0;
+    /// ... and +1 when the right camera sits at +x of the left one (the usual
+    /// rig: disparity u_l - u_r > 0), -1 for a pair mounted the other way.
+    double baseline_sign = 1.0;
 };
 
 struct StereoMatch {
@@ -50,8 +58,8 @@ struct StereoMatchSummary {
 
 /// Matches with the right samples taken as given (right[k].t increasing).
 /// Writes at most `capacity` matches into `out`; returns how many.
-/// Samples must be sorted by t. Bounded: O(n_left * window) with the window
-/// set by beta. No allocation.
+/// Samples must be sorted by t. Bounded: O(n_left + n_right + n_left *
+/// window) with the window set by beta. No allocation.
 int match_by_spline_parameter(const SplineSample2d* left, int n_left, const SplineSample2d* right, int n_right,
                               const StereoMatchParams& params, StereoMatch* out, int capacity) noexcept;
 

@@ -112,6 +112,7 @@ TEST_CASE("a right trace running the other way is detected and matched consisten
 }
 
 TEST_CASE("matching respects the output capacity and allocates nothing") {
+    REQUIRE(sb::diag::alloc_hook_active());
     const auto left = sample_curve(200, 0.0);
     const auto right = sample_curve(200, 12.0);
     std::array<StereoMatch, 50> out{};
@@ -121,6 +122,20 @@ TEST_CASE("matching respects the output capacity and allocates nothing") {
     REQUIRE(r.has_value());
     CHECK(r->count == 50);
     CHECK(allocations == 0);
+}
+
+TEST_CASE("condition b follows the principal offset and the baseline sign") {
+    const auto left = sample_curve(100, 0.0);
+    const auto right = sample_curve(100, -30.0); // right points 30 px to the right of the left ones
+    std::array<StereoMatch, 100> out{};
+    sb::recon::StereoMatchParams usual;
+    CHECK(sb::recon::match_by_spline_parameter(left.data(), 100, right.data(), 100, usual, out.data(), 100) == 0);
+    sb::recon::StereoMatchParams mirrored; // right camera at -x: disparity u_l - u_r < 0 in front of the rig
+    mirrored.baseline_sign = -1.0;
+    CHECK(sb::recon::match_by_spline_parameter(left.data(), 100, right.data(), 100, mirrored, out.data(), 100) == 100);
+    sb::recon::StereoMatchParams shifted; // cx_r = cx_l + 40: u_l - u_r = -30 is still a positive disparity of 10
+    shifted.principal_offset_px = -40.0;
+    CHECK(sb::recon::match_by_spline_parameter(left.data(), 100, right.data(), 100, shifted, out.data(), 100) == 100);
 }
 
 TEST_CASE("unsorted samples and bad tolerances are rejected as values") {

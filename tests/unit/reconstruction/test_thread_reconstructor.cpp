@@ -13,12 +13,15 @@ using sb::recon::ThreadReconstructor;
 
 namespace {
 
-// ZED-Mini-like rectified pair, in millimetres.
-sb::RectifiedStereo zed_mini() {
+// ZED-Mini-like rectified pair, in millimetres. `right_cx_offset` moves the
+// right principal point (a rectification without zero disparity);
+// `baseline_mm` < 0 mounts the right camera at -x.
+sb::RectifiedStereo zed_mini(double right_cx_offset = 0.0, double baseline_mm = 63.0) {
     Eigen::Matrix<double, 3, 4> P1, P2;
     P1 << 700, 0, 640, 0, 0, 700, 360, 0, 0, 0, 1, 0;
     P2 = P1;
-    P2(0, 3) = -700.0 * 63.0;
+    P2(0, 2) += right_cx_offset;
+    P2(0, 3) = -700.0 * baseline_mm;
     return *sb::RectifiedStereo::from_projections(P1, P2);
 }
 
@@ -135,7 +138,23 @@ TEST_CASE("bad reconstruction parameters are refused at creation") {
     CHECK_FALSE(ThreadReconstructor::create(zed_mini(), p).has_value());
 }
 
+TEST_CASE("rigs with unequal principal points or a mirrored baseline reconstruct too") {
+    for (const auto& stereo : {zed_mini(300.0, 63.0), zed_mini(-120.0, 63.0), zed_mini(0.0, -63.0)}) {
+        auto recon = ThreadReconstructor::create(stereo, {});
+        REQUIRE(recon.has_value());
+        std::vector<Eigen::Vector2d> left, right;
+        make_traces(stereo, 0.0, 5, left, right);
+        auto model = std::make_unique<ThreadModel>();
+        auto report = (*recon)->reconstruct(left, right, *model);
+        REQUIRE(report.has_value());
+        CHECK(report->accepted);
+        CHECK(report->match_fraction > 0.9);
+        CHECK(max_distance_to_ground_truth(*model) < 1.0);
+    }
+}
+
 TEST_CASE("reconstruct allocates nothing after creation") {
+    REQUIRE(sb::diag::alloc_hook_active());
     const auto stereo = zed_mini();
     auto recon = ThreadReconstructor::create(stereo, {});
     REQUIRE(recon.has_value());
