@@ -16,6 +16,9 @@ Timestamp MonotonicClock::now() const noexcept {
 }
 
 Status MonotonicClock::sleep_until(Timestamp deadline) noexcept {
+    // CLOCK_MONOTONIC never reads below 0, so such a deadline has passed
+    // (and timespec cannot hold a negative time).
+    if (deadline.ns <= 0) return {};
     timespec ts{};
     ts.tv_sec = static_cast<time_t>(deadline.ns / kNsPerSecond);
     ts.tv_nsec = static_cast<long>(deadline.ns % kNsPerSecond);

@@ -23,6 +23,12 @@ TEST_CASE("a deadline in the past returns at once") {
     CHECK(clock.now() - t0 < 1'000'000'000);
 }
 
+TEST_CASE("a deadline before the clock's epoch has passed and returns at once") {
+    sb::hal::MonotonicClock clock;
+    CHECK(clock.sleep_until(Timestamp{-1}).has_value());
+    CHECK(clock.sleep_until(Timestamp{-1'500'000'001}).has_value());
+}
+
 TEST_CASE("the lockstep clock moves only when advanced or slept") {
     sb::hal::LockstepClock clock(Timestamp{100});
     CHECK(clock.now() == Timestamp{100});
@@ -37,6 +43,7 @@ TEST_CASE("the lockstep clock moves only when advanced or slept") {
 }
 
 TEST_CASE("reading and sleeping on either clock allocates nothing") {
+    REQUIRE(sb::diag::alloc_hook_active());
     sb::hal::MonotonicClock real;
     sb::hal::LockstepClock sim;
     sb::diag::AllocCounterScope scope;
