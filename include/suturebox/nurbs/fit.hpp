@@ -61,6 +61,7 @@ public:
     ///    repeated points collapsing a knot span;
     ///  - singular: all points coincide, or the normal equations are singular.
     Status fit(std::span<const Point> pts, const FitOptions& options, CurveT& out) noexcept {
+        last_count_ = 0; // params_ is overwritten below: no stale parameters() after a failure
         if (Status s = check_sizes(pts.size(), options); !s) return s;
         auto params = std::span<double>(params_.data(), pts.size());
         if (Status s = parametrize(pts, options.parametrization, params); !s) return s;
@@ -71,6 +72,7 @@ public:
     /// point; the curve's domain becomes [params.front(), params.back()]).
     Status fit_with_parameters(std::span<const Point> pts, std::span<const double> params, const FitOptions& options,
                                CurveT& out) noexcept {
+        last_count_ = 0; // as in fit()
         if (Status s = check_sizes(pts.size(), options); !s) return s;
         if (params.size() != pts.size()) return fail(Errc::invalid_argument, "one parameter per data point required");
         for (std::size_t k = 0; k < pts.size(); ++k) {
@@ -80,7 +82,8 @@ public:
         return fit_parametrized(pts, options, out);
     }
 
-    /// The data parameters of the last successful fit (ubar_k).
+    /// The data parameters of the last fit (ubar_k); empty when the last
+    /// call failed.
     std::span<const double> parameters() const noexcept { return {params_.data(), last_count_}; }
 
 private:

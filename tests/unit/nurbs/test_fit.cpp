@@ -213,3 +213,17 @@ TEST_CASE("nurbs fit with a tiny control count and heavy smoothing still solves"
     }
     CHECK(off_line < 1e-5); // 10 micrometres off the chord of a 10 cm thread
 }
+
+TEST_CASE("nurbs fitter parameters are empty after a failed fit instead of stale") {
+    const auto pts = thread_samples(500, 0.0, 1);
+    auto fitter = std::make_unique<Fitter>();
+    Curve32 c;
+    REQUIRE(fitter->fit(pts, FitOptions{}, c).has_value());
+    REQUIRE(fitter->parameters().size() == 500);
+    std::vector<double> decreasing(pts.size());
+    for (std::size_t k = 0; k < decreasing.size(); ++k) decreasing[k] = 1.0 - static_cast<double>(k) / 499.0;
+    CHECK_FALSE(fitter->fit_with_parameters(pts, decreasing, FitOptions{}, c).has_value());
+    CHECK(fitter->parameters().empty());
+    REQUIRE(fitter->fit(pts, FitOptions{}, c).has_value());
+    CHECK(fitter->parameters().size() == 500);
+}
