@@ -18,13 +18,6 @@ Eigen::Matrix3d tilt_rotation(double tau_x, double tau_y) noexcept {
     return rot_y * rot_x;
 }
 
-Eigen::Matrix3d tilt_matrix(double tau_x, double tau_y) noexcept {
-    const Eigen::Matrix3d rxy = tilt_rotation(tau_x, tau_y);
-    Eigen::Matrix3d proj_z;
-    proj_z << rxy(2, 2), 0, -rxy(0, 2), 0, rxy(2, 2), -rxy(1, 2), 0, 0, 1;
-    return proj_z * rxy;
-}
-
 Eigen::Matrix3d inverse_tilt_matrix(double tau_x, double tau_y) noexcept {
     const Eigen::Matrix3d rxy = tilt_rotation(tau_x, tau_y);
     const double inv = 1.0 / rxy(2, 2);
@@ -33,7 +26,6 @@ Eigen::Matrix3d inverse_tilt_matrix(double tau_x, double tau_y) noexcept {
     return rxy.transpose() * inv_proj_z;
 }
 
-bool has_tilt(const Distortion& d) noexcept { return d.k[12] != 0.0 || d.k[13] != 0.0; }
 
 // Applies a tilt matrix to (x, y, 1) and dehomogenizes, as OpenCV does
 // (a zero third coordinate leaves the point unscaled).
@@ -44,6 +36,15 @@ Eigen::Vector2d apply_projective(const Eigen::Matrix3d& M, double x, double y) n
 }
 
 } // namespace
+
+Eigen::Matrix3d tilt_matrix(double tau_x, double tau_y) noexcept {
+    const Eigen::Matrix3d rxy = tilt_rotation(tau_x, tau_y);
+    Eigen::Matrix3d proj_z;
+    proj_z << rxy(2, 2), 0, -rxy(0, 2), 0, rxy(2, 2), -rxy(1, 2), 0, 0, 1;
+    return proj_z * rxy;
+}
+
+bool has_tilt(const Distortion& d) noexcept { return d.k[12] != 0.0 || d.k[13] != 0.0; }
 
 Result<Distortion> make_distortion(std::span<const double> coeffs) noexcept {
     if (!valid_distortion_count(coeffs.size()))

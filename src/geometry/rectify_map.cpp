@@ -7,20 +7,6 @@
 #include "suturebox/geometry/stereo_rectify.hpp"
 
 namespace sb::geo {
-namespace {
-
-// Same tilted-sensor matrix as distortion.cpp (ProjZ * RotY * RotX).
-Eigen::Matrix3d tilt_matrix(double tau_x, double tau_y) noexcept {
-    const double cx = std::cos(tau_x), sx = std::sin(tau_x), cy = std::cos(tau_y), sy = std::sin(tau_y);
-    Eigen::Matrix3d rot_x, rot_y, proj_z;
-    rot_x << 1, 0, 0, 0, cx, sx, 0, -sx, cx;
-    rot_y << cy, 0, -sy, 0, 1, 0, sy, 0, cy;
-    const Eigen::Matrix3d rxy = rot_y * rot_x;
-    proj_z << rxy(2, 2), 0, -rxy(0, 2), 0, rxy(2, 2), -rxy(1, 2), 0, 0, 1;
-    return proj_z * rxy;
-}
-
-} // namespace
 
 Result<RectifyMapping> RectifyMapping::create(const Eigen::Matrix3d& K, std::span<const double> D, const Eigen::Matrix3d& R,
                                               const Eigen::Matrix<double, 3, 4>& P) noexcept {
@@ -34,7 +20,7 @@ Result<RectifyMapping> RectifyMapping::create(const Eigen::Matrix3d& K, std::spa
     m.K_ = K;
     m.d_ = *d;
     m.inv_PR_ = PR.inverse();
-    m.tilted_ = m.d_.k[12] != 0.0 || m.d_.k[13] != 0.0;
+    m.tilted_ = has_tilt(m.d_);
     if (m.tilted_) m.tilt_ = tilt_matrix(m.d_.k[12], m.d_.k[13]);
     return m;
 }

@@ -28,6 +28,14 @@ constexpr bool valid_distortion_count(std::size_t n) noexcept {
 /// count, or a non-finite coefficient, is invalid_argument.
 Result<Distortion> make_distortion(std::span<const double> coeffs) noexcept;
 
+/// OpenCV's tilted-sensor matrix (computeTiltProjectionMatrix):
+/// ProjZ * RotY(tau_y) * RotX(tau_x), mapping distorted normalized
+/// coordinates onto the tilted sensor plane.
+Eigen::Matrix3d tilt_matrix(double tau_x, double tau_y) noexcept;
+
+/// True when the tilted-sensor coefficients (tau_x, tau_y) are not both zero.
+bool has_tilt(const Distortion& d) noexcept;
+
 /// Applies the distortion to a normalized image point (x/z, y/z), as
 /// cv::projectPoints does; returns the distorted normalized point.
 Eigen::Vector2d distort_normalized(const Distortion& d, const Eigen::Vector2d& xy) noexcept;
