@@ -21,7 +21,9 @@ if(SUTUREBOX_WITH_OPENCV)
         target_include_directories(sb_opencv_${module} SYSTEM INTERFACE ${SB_OPENCV_ARCH_INCLUDE_DIR})
       endif()
       add_library(opencv::${module} ALIAS sb_opencv_${module})
-    elseif(NOT module STREQUAL "calib3d")
+    elseif(NOT module STREQUAL "calib3d" OR SUTUREBOX_BUILD_TESTS)
+      # calib3d is the tests' oracle for our own rectification: without it
+      # that agreement check would silently not run.
       message(FATAL_ERROR "OpenCV module ${module} not found: run tools/setup-debian.sh")
     endif()
   endforeach()

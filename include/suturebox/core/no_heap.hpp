@@ -5,6 +5,12 @@
 // allocation counter in tests/support proves the same for everything else.
 //
 // Include this header before any Eigen header so the hook is compiled in.
+//
+// Eigen 3.4 keeps the flag in one process-wide static, not per thread: a
+// scope on one thread also forbids Eigen allocations on every other thread,
+// and scopes on two threads at once would restore each other's state. Use
+// it on one thread at a time (the cycle's); the allocation counter is the
+// per-thread proof.
 #include <Eigen/Core>
 
 namespace sb {
