@@ -22,8 +22,9 @@ const Target* find_target(const std::vector<Target>& targets, const std::string&
 }
 } // namespace
 
-bool write_json_report(std::FILE* out, const std::vector<CaseResult>& results, const std::vector<Target>& targets) {
-    bool all_met = true;
+ReportVerdict write_json_report(std::FILE* out, const std::vector<CaseResult>& results,
+                                const std::vector<Target>& targets) {
+    ReportVerdict verdict;
     std::fprintf(out, "{\n  \"cases\": [\n");
     for (std::size_t i = 0; i < results.size(); ++i) {
         const CaseResult& r = results[i];
@@ -32,8 +33,10 @@ bool write_json_report(std::FILE* out, const std::vector<CaseResult>& results, c
                      "\"min_us\": %.3f, \"heap_allocations\": %llu",
                      r.name.c_str(), r.note.c_str(), r.runs, r.median_us, r.max_us, r.min_us,
                      static_cast<unsigned long long>(r.allocations));
+        // A case whose setup failed has no runs: that is a failure, not a pass.
+        verdict.allocation_free = verdict.allocation_free && r.allocations == 0 && r.runs > 0;
         if (const Target* t = find_target(targets, r.name)) {
-            bool met = r.allocations == 0;
+            bool met = r.runs > 0;
             if (t->median_us_max >= 0) {
                 std::fprintf(out, ", \"target_median_us\": %.1f", t->median_us_max);
                 met = met && r.median_us <= t->median_us_max;
@@ -42,13 +45,14 @@ bool write_json_report(std::FILE* out, const std::vector<CaseResult>& results, c
                 std::fprintf(out, ", \"target_max_us\": %.1f", t->max_us_max);
                 met = met && r.max_us <= t->max_us_max;
             }
-            std::fprintf(out, ", \"target_heap_allocations\": 0, \"target_met\": %s", met ? "true" : "false");
-            all_met = all_met && met;
+            std::fprintf(out, ", \"target_met\": %s", met ? "true" : "false");
+            verdict.timing_targets_met = verdict.timing_targets_met && met;
         }
         std::fprintf(out, "}%s\n", i + 1 < results.size() ? "," : "");
     }
-    std::fprintf(out, "  ],\n  \"all_targets_met\": %s\n}\n", all_met ? "true" : "false");
-    return all_met;
+    std::fprintf(out, "  ],\n  \"timing_targets_met\": %s,\n  \"allocation_free\": %s\n}\n",
+                 verdict.timing_targets_met ? "true" : "false", verdict.allocation_free ? "true" : "false");
+    return verdict;
 }
 
 } // namespace sb::bench

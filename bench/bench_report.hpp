@@ -9,8 +9,9 @@
 namespace sb::bench {
 
 /// A figure we promise: `name` must reach median <= median_us_max and
-/// max <= max_us_max (a negative bound means "not targeted") with zero
-/// allocations.
+/// max <= max_us_max (a negative bound means "not targeted"). Every case,
+/// targeted or not, must make zero heap allocations: all of them measure
+/// code the control cycle runs.
 struct Target {
     const char* name;
     double median_us_max;
@@ -20,8 +21,14 @@ struct Target {
 /// The targets of issue 2 on the project's 2-core reference machine.
 const std::vector<Target>& foundation_targets();
 
-/// Writes {"cases": [...], "all_targets_met": bool} to `out`. Returns
-/// whether every targeted case met its target.
-bool write_json_report(std::FILE* out, const std::vector<CaseResult>& results, const std::vector<Target>& targets);
+struct ReportVerdict {
+    bool timing_targets_met = true; ///< every targeted median/max reached
+    bool allocation_free = true;    ///< no case allocated
+};
+
+/// Writes {"cases": [...], "timing_targets_met": bool, "allocation_free":
+/// bool} to `out` and returns the two verdicts.
+ReportVerdict write_json_report(std::FILE* out, const std::vector<CaseResult>& results,
+                                const std::vector<Target>& targets);
 
 } // namespace sb::bench

@@ -1,13 +1,16 @@
-// `suturebox bench [--ci]`: times the numerical kernels of the control
-// cycle (NURBS fit/evaluation/projection, triangulation) and prints JSON with
+// `suturebox bench [--ci]`: times the kernels of the control cycle (NURBS
+// fit/evaluation/projection, triangulation, frame reading and rectification
+// at 1280x720) and prints JSON with
 // median and max times and heap allocations, beside the targets. Speed is
 // reported here, never asserted in unit tests.
 #include <cstdio>
+#include <filesystem>
 
 #include "bench_report.hpp"
 #include "cli_args.hpp"
 #include "commands.hpp"
 #include "geometry_bench.hpp"
+#include "io_bench.hpp"
 #include "nurbs_bench.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 
@@ -17,8 +20,10 @@ int run_bench(const Args& in) {
     Args args = in;
     if (take_flag(args, "--help")) {
         std::printf("usage: suturebox bench [--ci]\n"
-                    "  Prints JSON timings of the cycle's numerical kernels; exit 1 when a\n"
-                    "  target is missed. --ci fails only on heap allocations (shared CI machines time noisily).\n");
+                    "  Prints JSON timings of the cycle's kernels (NURBS, triangulation, frame\n"
+                    "  I/O and rectification); exit 1 when a case allocates on the heap or a\n"
+                    "  timing target is missed. --ci fails only on allocations (shared CI\n"
+                    "  machines time noisily).\n");
         return kExitOk;
     }
     const bool ci = take_flag(args, "--ci");
@@ -31,17 +36,14 @@ int run_bench(const Args& in) {
         return kExitInternal;
     }
     auto results = bench::run_nurbs_benchmarks();
-    auto geometry = bench::run_geometry_benchmarks();
-    results.insert(results.end(), geometry.begin(), geometry.end());
-    const bool met = bench::write_json_report(stdout, results, bench::foundation_targets());
-    // Timing on a shared CI machine is noisy: --ci reports but only fails
-    // on allocations, which are deterministic.
-    if (ci) {
-        for (const auto& r : results)
-            if (r.allocations != 0) return kExitFailed;
-        return kExitOk;
-    }
-    return met ? kExitOk : kExitFailed;
+    for (auto&& more : {bench::run_geometry_benchmarks(),
+                        bench::run_io_benchmarks(std::filesystem::temp_directory_path().string())})
+        results.insert(results.end(), more.begin(), more.end());
+    const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());
+    // Allocations are deterministic and fail both modes; timing on a shared
+    // CI machine is noisy, so --ci reports it without failing on it.
+    if (!verdict.allocation_free) return kExitFailed;
+    return ci || verdict.timing_targets_met ? kExitOk : kExitFailed;
 }
 
 } // namespace sb::app

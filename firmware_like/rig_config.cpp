@@ -19,9 +19,6 @@ LoadResult<RigConfig> load_rig_config(const std::string& path) {
         out = *v;                                                \
     } while (0)
 
-    std::string units;
-    SB_READ(units, cfg.choice("rig.units", {"m", "cm", "mm"}));
-    c.units = *parse_length_unit(units);
     SB_READ(c.match_alpha_px, cfg.real("stereo.match_alpha_px", 0.1, 100.0));
     SB_READ(c.match_beta, cfg.real("stereo.match_beta", 1e-4, 0.5));
     SB_READ(c.control_points, cfg.integer("nurbs.control_points", 4, 32));

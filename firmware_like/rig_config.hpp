@@ -5,14 +5,11 @@
 #include <string>
 
 #include "suturebox/core/load_error.hpp"
-#include "suturebox/core/units.hpp"
 
 namespace sb::app {
 
 struct RigConfig {
     std::string source_path; ///< the file this came from
-
-    LengthUnit units = LengthUnit::mm; ///< unit of every 3D quantity the rig logs
 
     // Module 3: stereo matching by spline parameter (paper: alpha = 5 px, beta = 0.05).
     double match_alpha_px = 5.0;

@@ -23,9 +23,9 @@ sb_cli_test(calib_no_file 2 "nonexistent\\.yml" ${SB_BIN} calib ${SB_DATA}/nonex
 sb_cli_test(calib_bad_units 2 "--units must be m, cm or mm" ${SB_BIN} calib ${SB_DATA}/calib/zed_mini_raw.yml --units inch)
 
 sb_cli_test(check_seq_lab_raw 0 "frames: 2" ${SB_BIN} check-seq ${SB_DATA}/sequences/lab_raw_64x48)
-sb_cli_test(check_seq_missing 2 "sequence\\.yml" ${SB_BIN} check-seq ${SB_DATA}/sequences/does_not_exist)
+sb_cli_test(check_seq_missing 2 "sequences/does_not_exist" ${SB_BIN} check-seq ${SB_DATA}/sequences/does_not_exist)
 
-sb_cli_test(demo_bad_units 2 "rig_bad_units\\.yml: rig\\.units: 'inch' is not one of" ${SB_BIN} demo --config ${SB_DATA}/config/rig_bad_units.yml --out ${SB_OUT}/bad)
+sb_cli_test(demo_alpha_not_a_number 2 "rig_alpha_not_a_number\\.yml: stereo\\.match_alpha_px: not a number" ${SB_BIN} demo --config ${SB_DATA}/config/rig_alpha_not_a_number.yml --out ${SB_OUT}/bad)
 sb_cli_test(demo_too_many_control_points 2 "rig_too_many_control_points\\.yml: nurbs\\.control_points: 64 is outside" ${SB_BIN} demo --config ${SB_DATA}/config/rig_too_many_control_points.yml --out ${SB_OUT}/bad)
 sb_cli_test(demo_missing_key 2 "rig_missing_beta\\.yml: stereo\\.match_beta: missing" ${SB_BIN} demo --config ${SB_DATA}/config/rig_missing_beta.yml --out ${SB_OUT}/bad)
 sb_cli_test(demo_bad_seed 2 "usage: suturebox demo" ${SB_BIN} demo --seed many)

@@ -1,12 +1,11 @@
 %YAML:1.0
 ---
 # suturebox rig configuration. Every key is required and checked at boot.
-rig:
-  # Unit of every 3D quantity the rig writes (results, logs): m, cm or mm.
-  units: inch
+# Lengths are in the unit of the data they apply to: a sequence's `units`
+# (results are written in the same unit), so no key here fixes a unit.
 stereo:
   # Module 3 matching tolerances (the paper's alpha and beta).
-  match_alpha_px: 5.0
+  match_alpha_px: fast
   match_beta: 0.05
 nurbs:
   # The paper's thread model: a cubic NURBS with 32 control points.

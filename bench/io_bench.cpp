@@ -1,0 +1,104 @@
+#include "io_bench.hpp"
+
+#include <filesystem>
+
+#include <opencv2/core.hpp>
+
+#include "suturebox/geometry/rotation.hpp"
+#include "suturebox/geometry/stereo_rectify.hpp"
+#include "suturebox/io/sequence.hpp"
+#include "suturebox/io/stereo_rectifier.hpp"
+
+namespace sb::bench {
+namespace {
+
+constexpr int kWidth = 1280;
+constexpr int kHeight = 720;
+
+// A ZED-Mini-like raw rig (mm), with distortion and a slightly rotated right
+// camera, so rectification does real work.
+StereoCalibration raw_rig() {
+    StereoCalibration c;
+    c.K1 << 700.0, 0.0, 641.5, 0.0, 700.0, 358.2, 0.0, 0.0, 1.0;
+    c.K2 << 702.3, 0.0, 636.8, 0.0, 702.3, 362.9, 0.0, 0.0, 1.0;
+    c.D1 = {-0.021, 0.012, 0.0004, -0.0003, 0.0};
+    c.D2 = {-0.019, 0.010, -0.0002, 0.0005, 0.0};
+    c.R = geo::rotation_matrix(Eigen::Vector3d(0.004, -0.003, 0.0015));
+    c.T = Eigen::Vector3d(-63.0, 0.15, -0.2);
+    c.width = kWidth;
+    c.height = kHeight;
+    c.units = LengthUnit::mm;
+    return c;
+}
+
+void fill(ImageBuffer& b, std::uint64_t seed) {
+    cv::Mat m(b.height(), b.width(), b.channels() == 3 ? CV_8UC3 : CV_8UC1, b.data(), b.stride());
+    cv::RNG rng(seed);
+    rng.fill(m, cv::RNG::UNIFORM, 0, 256);
+}
+
+CaseResult failed(const std::string& name, const std::string& why) {
+    CaseResult r;
+    r.name = name;
+    r.note = "setup failed: " + why;
+    return r;
+}
+
+} // namespace
+
+std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
+    std::vector<CaseResult> results;
+    StereoCalibrationFile calib;
+    calib.calibration = raw_rig();
+    auto rect = geo::stereo_rectify_zero_disparity(calib.calibration);
+    if (!rect) return {failed("rectify_1280x720_rgb", rect.error().reason)};
+    calib.rectification = *rect;
+
+    // ---- rectify one raw 1280x720 RGB image ----
+    auto rectifier = StereoRectifier::create(calib.calibration, calib.rectification);
+    if (!rectifier) return {failed("rectify_1280x720_rgb", rectifier.error().reason)};
+    ImageBuffer raw(kWidth, kHeight, PixelFormat::rgb8), out(kWidth, kHeight, PixelFormat::rgb8);
+    fill(raw, 1);
+    const cv::Mat raw_mat(kHeight, kWidth, CV_8UC3, raw.data(), raw.stride());
+    cv::Mat out_mat(kHeight, kWidth, CV_8UC3, out.data(), out.stride());
+    results.push_back(time_case("rectify_1280x720_rgb", "bilinear remap through precomputed fixed-point maps", 3, 50,
+                                [&] { (void)rectifier->rectify(0, raw_mat, out_mat); }));
+
+    // ---- read one recorded frame (left, right, 2 detections, 2 masks) ----
+    const auto read_case_failed = [&](const std::string& why) {
+        results.push_back(failed("sequence_read_frame_1280x720", why));
+        return results;
+    };
+    const std::string seq = scratch_dir + "/bench_sequence";
+    std::error_code ec;
+    std::filesystem::remove_all(seq, ec);
+    auto writer = SequenceWriter::create(seq, calib, /*rectified=*/true, LengthUnit::mm);
+    if (!writer) return read_case_failed(writer.error().message());
+    ImageBuffer l(kWidth, kHeight, PixelFormat::rgb8), r(kWidth, kHeight, PixelFormat::rgb8);
+    ImageBuffer dl(kWidth, kHeight, PixelFormat::gray8), dr(kWidth, kHeight, PixelFormat::gray8);
+    ImageBuffer gl(kWidth, kHeight, PixelFormat::gray8), gr(kWidth, kHeight, PixelFormat::gray8);
+    for (auto* b : {&l, &r, &dl, &dr, &gl, &gr}) fill(*b, 2);
+    for (int f = 0; f < 2; ++f) {
+        SequenceFrame meta;
+        meta.index = f;
+        meta.t_ns = 1'000'000'000LL * (f + 1);
+        SequenceWriter::FrameImages images{l.view(), r.view(), dl.view(), dr.view(), gl.view(), gr.view()};
+        if (auto s = writer->append(meta, images); !s)
+            return read_case_failed(s.error().message());
+    }
+    if (auto s = writer->finish(); !s)
+        return read_case_failed(s.error().message());
+    auto reader = SequenceReader::open(seq);
+    if (!reader) return read_case_failed(reader.error().message());
+    auto buffers = reader->make_buffers();
+    std::size_t frame = 0;
+    results.push_back(time_case("sequence_read_frame_1280x720", "P6 left+right, P5 det and gt masks, from the page cache",
+                                3, 50, [&] {
+                                    (void)reader->read_frame(frame, buffers);
+                                    frame ^= 1;
+                                }));
+    std::filesystem::remove_all(seq, ec);
+    return results;
+}
+
+} // namespace sb::bench
