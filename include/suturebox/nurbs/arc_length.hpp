@@ -207,26 +207,20 @@ private:
         if (!(u > iv.u0)) return 0.0;
         return gauss_legendre_integrate<8>(iv.u0, u, [&](double v) { return speed_in_span(c, iv.span, v); });
     }
-    int find_by_s(double s) const noexcept {
+    /// Index of the last interval whose `key` (Interval::s0 or Interval::u0)
+    /// is <= value; both keys increase along the table.
+    int last_interval_with(double Interval::*key, double value) const noexcept {
         int lo = 0;
         int hi = count_ - 1;
-        while (lo < hi) { // last interval with s0 <= s
+        while (lo < hi) {
             const int mid = (lo + hi + 1) / 2;
-            if (iv_[static_cast<std::size_t>(mid)].s0 <= s) lo = mid;
+            if (iv_[static_cast<std::size_t>(mid)].*key <= value) lo = mid;
             else hi = mid - 1;
         }
         return lo;
     }
-    int find_by_u(double u) const noexcept {
-        int lo = 0;
-        int hi = count_ - 1;
-        while (lo < hi) { // last interval with u0 <= u
-            const int mid = (lo + hi + 1) / 2;
-            if (iv_[static_cast<std::size_t>(mid)].u0 <= u) lo = mid;
-            else hi = mid - 1;
-        }
-        return lo;
-    }
+    int find_by_s(double s) const noexcept { return last_interval_with(&Interval::s0, s); }
+    int find_by_u(double u) const noexcept { return last_interval_with(&Interval::u0, u); }
     // Cubic Hermite interpolation of u(s) on the interval with slopes
     // du/ds = 1/|C'| at the ends; falls back to linear when the slopes would
     // make it non-monotone (Fritsch-Carlson: alpha^2 + beta^2 <= 9) or are
