@@ -2,11 +2,13 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include <opencv2/core.hpp>
 
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/int64_values.hpp"
 
 namespace sb {
 
@@ -22,9 +24,25 @@ ConfigFile::~ConfigFile() = default;
 LoadResult<ConfigFile> ConfigFile::open(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "no such file");
+    std::string text;
+    {
+        std::ifstream in(path, std::ios::binary);
+        if (!in) return load_fail(path, "", "cannot be opened");
+        std::ostringstream ss;
+        ss << in.rdbuf();
+        text = ss.str();
+    }
     auto impl = std::make_unique<Impl>();
     try {
-        if (!impl->fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened");
+        // YAML: every integer value is tagged before parsing, so integer()
+        // sees all 64 bits instead of OpenCV's 32 (detail/int64_values.hpp).
+        // Anything else goes to OpenCV as it is (and fails there as before).
+        const bool opened = text.rfind("%YAML", 0) == 0
+                                ? impl->fs.open(io_detail::protect_all_int_values(text),
+                                                cv::FileStorage::READ | cv::FileStorage::MEMORY |
+                                                    cv::FileStorage::FORMAT_YAML)
+                                : impl->fs.open(path, cv::FileStorage::READ);
+        if (!opened) return load_fail(path, "", "cannot be opened");
     } catch (const cv::Exception& e) {
         // cv::FileStorage reports syntax errors by throwing; we turn it into a value here, at start-up.
         return load_fail(path, "", io_detail::describe_cv_exception(e));
@@ -59,8 +77,16 @@ bool ConfigFile::has(const std::string& key) const { return !find_node(impl_->fs
 LoadResult<double> ConfigFile::real(const std::string& key, double min, double max) const {
     const cv::FileNode n = find_node(impl_->fs, key);
     if (n.empty()) return load_fail(path_, key, "missing (a number in " + range_text(min, max) + " is required)");
-    if (!n.isReal() && !n.isInt()) return load_fail(path_, key, "not a number");
-    const double v = static_cast<double>(n);
+    double v = 0;
+    if (io_detail::is_int(n)) {
+        auto i = io_detail::read_int64(n);
+        if (!i) return load_fail(path_, key, i.error());
+        v = static_cast<double>(*i);
+    } else if (n.isReal()) {
+        v = static_cast<double>(n);
+    } else {
+        return load_fail(path_, key, "not a number");
+    }
     if (!std::isfinite(v) || v < min || v > max) {
         std::ostringstream s;
         s << v << " is outside " << range_text(min, max);
@@ -72,18 +98,17 @@ LoadResult<double> ConfigFile::real(const std::string& key, double min, double m
 LoadResult<int> ConfigFile::integer(const std::string& key, int min, int max) const {
     const cv::FileNode n = find_node(impl_->fs, key);
     if (n.empty()) return load_fail(path_, key, "missing (an integer in " + range_text(min, max) + " is required)");
-    if (!n.isInt()) return load_fail(path_, key, "not an integer");
-    const int v = static_cast<int>(n);
-    if (v < min || v > max) {
-        return load_fail(path_, key, std::to_string(v) + " is outside " + range_text(min, max));
-    }
-    return v;
+    if (!io_detail::is_int(n)) return load_fail(path_, key, "not an integer");
+    auto v = io_detail::read_int64(n); // all 64 bits: 4294967396 is out of range, not 100
+    if (!v) return load_fail(path_, key, v.error());
+    if (*v < min || *v > max) return load_fail(path_, key, std::to_string(*v) + " is outside " + range_text(min, max));
+    return static_cast<int>(*v);
 }
 
 LoadResult<std::string> ConfigFile::text(const std::string& key) const {
     const cv::FileNode n = find_node(impl_->fs, key);
     if (n.empty()) return load_fail(path_, key, "missing (a string is required)");
-    if (!n.isString()) return load_fail(path_, key, "not a string");
+    if (!n.isString() || io_detail::is_tagged_int(n)) return load_fail(path_, key, "not a string");
     return static_cast<std::string>(n);
 }
 

@@ -9,6 +9,7 @@
 
 #include "suturebox/geometry/distortion.hpp"
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/opencv_matrix.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 
 namespace sb {
@@ -32,21 +33,14 @@ public:
         const cv::FileNode node = fs_[key];
         if (node.empty() || node.isNone()) return error(key, "missing");
         if (!node.isMap()) return error(key, "expected an opencv-matrix (rows, cols, dt, data)");
-        cv::Mat m;
-        try {
-            node >> m;
-        } catch (const cv::Exception& e) {
-            return error(key, "malformed opencv-matrix: " + e.msg);
-        }
-        if (m.empty()) return error(key, "expected an opencv-matrix (rows, cols, dt, data), got an empty or malformed one");
-        if (m.channels() != 1) return error(key, "expected a single-channel matrix, got " + std::to_string(m.channels()) + " channels");
-        if (m.depth() != CV_32F && m.depth() != CV_64F && m.depth() != CV_32S && m.depth() != CV_16S &&
-            m.depth() != CV_8U && m.depth() != CV_8S && m.depth() != CV_16U)
+        int depth = 0;
+        auto d = io_detail::read_opencv_matrix(node, &depth);
+        if (!d) return error(key, d.error());
+        if (depth != CV_32F && depth != CV_64F && depth != CV_32S && depth != CV_16S && depth != CV_8U &&
+            depth != CV_8S && depth != CV_16U)
             return error(key, "expected a numeric matrix");
-        cv::Mat d;
-        m.convertTo(d, CV_64F);
-        if (!cv::checkRange(d)) return error(key, "non-finite value (nan or inf)");
-        return d;
+        if (!cv::checkRange(*d)) return error(key, "non-finite value (nan or inf)");
+        return std::move(*d);
     }
 
     // A matrix of exactly rows x cols.

@@ -3,11 +3,15 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
 
 #include <opencv2/core.hpp>
 
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/int64_values.hpp"
+#include "suturebox/io/detail/opencv_matrix.hpp"
 
 namespace sb {
 
@@ -32,8 +36,9 @@ LoadResult<int> read_int(const cv::FileNode& parent, const char* name, const std
                          const std::string& key) {
     const cv::FileNode n = parent[name];
     if (n.isNone()) return load_fail(file, key, "missing (required int)");
-    if (!n.isInt()) return load_fail(file, key, "must be an int, found " + type_name(n));
-    return static_cast<int>(n);
+    auto v = io_detail::read_int(n); // 64-bit parsed: no silent 32-bit truncation
+    if (!v) return load_fail(file, key, v.error());
+    return *v;
 }
 
 /// An opencv-matrix of any numeric depth, one channel, as doubles.
@@ -41,23 +46,10 @@ LoadResult<Eigen::MatrixXd> read_matrix(const cv::FileNode& parent, const char* 
                                         const std::string& key) {
     const cv::FileNode n = parent[name];
     if (n.isNone()) return load_fail(file, key, "missing (required opencv-matrix)");
-    if (!n.isMap()) return load_fail(file, key, "must be an opencv-matrix, found " + type_name(n));
-    cv::Mat m;
-    try {
-        n >> m;
-    } catch (const cv::Exception& e) {
-        return load_fail(file, key, "malformed opencv-matrix (" + e.err + ")");
-    }
-    if (m.empty() || m.dims != 2) return load_fail(file, key, "malformed or empty opencv-matrix");
-    if (m.channels() != 1)
-        return load_fail(file, key, "opencv-matrix has " + std::to_string(m.channels()) + " channels, expected 1");
-    cv::Mat d;
-    m.convertTo(d, CV_64F);
-    Eigen::MatrixXd out(d.rows, d.cols);
-    for (int r = 0; r < d.rows; ++r)
-        for (int c = 0; c < d.cols; ++c) out(r, c) = d.at<double>(r, c);
-    if (auto ok = check_finite(out, file, key); !ok) return Fail{ok.error()};
-    return out;
+    auto m = io_detail::read_opencv_matrix_eigen(n);
+    if (!m) return load_fail(file, key, m.error());
+    if (auto ok = check_finite(*m, file, key); !ok) return Fail{ok.error()};
+    return std::move(*m);
 }
 
 Result<void, LoadError> validate_knots(const ResultFrame& f, const std::string& file, const std::string& key) {
@@ -189,9 +181,21 @@ Result<void, LoadError> write_result_file(const std::string& path, const ResultF
 LoadResult<ResultFile> read_result_file(const std::string& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "cannot open: no such file");
+    std::string text;
+    {
+        std::ifstream in(path, std::ios::binary);
+        if (!in) return load_fail(path, "", "cannot open for reading");
+        std::ostringstream ss;
+        ss << in.rdbuf();
+        text = ss.str();
+    }
+    if (text.rfind("%YAML", 0) != 0)
+        return load_fail(path, "", "cannot open as OpenCV YAML (it must start with %YAML:1.0)");
     ResultFile out;
     try {
-        cv::FileStorage fs(path, cv::FileStorage::READ | cv::FileStorage::FORMAT_YAML);
+        // The int keys are tagged so that read_int sees all 64 bits (detail/int64_values.hpp).
+        const cv::FileStorage fs(io_detail::protect_int_values(text, {"version", "index", "ok", "degree"}),
+                                 cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
         if (!fs.isOpened()) return load_fail(path, "", "cannot open as OpenCV YAML (it must start with %YAML:1.0)");
         if (!fs.root().isMap()) return load_fail(path, "", "top level must be a map");
         if (auto ok = check_header(fs, path, out); !ok) return Fail{ok.error()};

@@ -3,11 +3,8 @@
 // and docs/recording-format.md.
 #include "suturebox/io/sequence.hpp"
 
-#include <charconv>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
-#include <limits>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -18,6 +15,8 @@
 #include <opencv2/core.hpp>
 
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/int64_values.hpp"
+#include "suturebox/io/detail/opencv_matrix.hpp"
 #include "suturebox/io/pnm.hpp"
 #include "suturebox/io/stereo_rectifier.hpp"
 
@@ -47,13 +46,10 @@ LoadResult<std::unique_ptr<StereoRectifier>> make_rectifier(const StereoCalibrat
 // ---------------------------------------------------------------------------
 // Two gaps of OpenCV 4.6's YAML FileStorage, closed before parsing.
 //
-// 1. Integers are kept as 32-bit int; larger ones are silently truncated
-//    (t_ns: 3000000000 reads back as -1294967296), and an int64 cannot be
-//    written at all. t_ns passes 2^31 after 2.1 s of recording, so every
-//    integer value of an int key of the format is wrapped into a tagged
-//    string ("sb-int64:<digits>") that we parse ourselves (and range-check
-//    for the 32-bit keys); the writer writes t_ns as the tagged string and
-//    unwraps it afterwards. The file keeps plain ints.
+// 1. Integers are kept as 32-bit int (see detail/int64_values.hpp): every
+//    integer value of an int key of the format is tagged before parsing and
+//    parsed by us (and range-checked for the 32-bit keys); the writer writes
+//    t_ns as the tagged string and unwraps it afterwards.
 // 2. A plain (unquoted) scalar that starts with a digit is a parse error
 //    ("left: 000000_L.ppm", as PyYAML and hand-written files have it), and
 //    so is a space inside a flow map. The values of the path keys are quoted
@@ -62,100 +58,13 @@ LoadResult<std::unique_ptr<StereoRectifier>> make_rectifier(const StereoCalibrat
 // Both rewrite `key: value` only where `key` starts a token (line start,
 // blank, '{' or ','), so det_left is not mistaken for left.
 
-constexpr const char* kInt64Tag = "sb-int64:";
-constexpr const char* kIntKeys[] = {"version", "rectified", "index", "t_ns", "tier"};
 constexpr const char* kPathKeys[] = {"calibration", "left", "right", "det_left", "det_right", "gt_mask_left",
                                      "gt_mask_right"};
 
-bool is_key_boundary(char c) noexcept {
-    return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == '{' || c == ',';
-}
-bool is_value_end(char c) noexcept {
-    return c == ' ' || c == '\t' || c == '\n' || c == '\r' || c == ',' || c == '}' || c == ']' || c == '#';
-}
-bool is_blank(char c) noexcept { return c == ' ' || c == '\t'; }
-bool is_digit(char c) noexcept { return c >= '0' && c <= '9'; }
-
-/// Length of the integer token at the start of `v` (optional sign, digits,
-/// then a value end), or 0 when it is not one.
-std::size_t integer_token(std::string_view v) noexcept {
-    std::size_t e = (!v.empty() && (v[0] == '-' || v[0] == '+')) ? 1 : 0;
-    const std::size_t digits_from = e;
-    while (e < v.size() && is_digit(v[e])) ++e;
-    if (e == digits_from || (e < v.size() && !is_value_end(v[e]))) return 0;
-    return e;
-}
-
-/// Length of the unquoted plain scalar at the start of `v` (up to a
-/// newline, a flow ',' '}' ']', or " #"; trailing blanks dropped), or 0 when
-/// the value is quoted, a collection, a tag, empty, or holds quote characters.
-std::size_t plain_scalar_token(std::string_view v) noexcept {
-    if (v.empty() || std::string_view("\"'[{!&*|>#\r\n").find(v[0]) != std::string_view::npos) return 0;
-    std::size_t e = 0;
-    while (e < v.size() && v[e] != '\n' && v[e] != '\r' && v[e] != ',' && v[e] != '}' && v[e] != ']' &&
-           !(v[e] == '#' && is_blank(v[e - 1])))
-        ++e;
-    while (e > 0 && is_blank(v[e - 1])) --e;
-    const std::string_view token = v.substr(0, e);
-    if (token.find_first_of("\"\\") != std::string_view::npos) return 0;
-    return e;
-}
-
-/// Rewrites the value of every `key:` in `text`. `token` says how long the
-/// value to rewrite is (0: leave it); it is replaced by "<prefix><value>".
-std::string quote_values(const std::string& text, std::string_view key, std::size_t (*token)(std::string_view) noexcept,
-                         std::string_view prefix) {
-    std::string out;
-    out.reserve(text.size() + text.size() / 8);
-    const std::size_t n = text.size();
-    std::size_t done = 0; // text[0, done) is in `out`
-    std::size_t from = 0;
-    for (;;) {
-        const std::size_t k = text.find(key, from);
-        if (k == std::string::npos) break;
-        from = k + key.size();
-        if (k > 0 && !is_key_boundary(text[k - 1])) continue;
-        std::size_t colon = from;
-        while (colon < n && is_blank(text[colon])) ++colon;
-        if (colon >= n || text[colon] != ':') continue;
-        std::size_t v = colon + 1;
-        while (v < n && is_blank(text[v])) ++v;
-        const std::size_t len = token(std::string_view(text).substr(v));
-        if (len == 0) continue;
-        out.append(text, done, v - done);
-        out += '"';
-        out += prefix;
-        out.append(text, v, len);
-        out += '"';
-        done = from = v + len;
-    }
-    out.append(text, done, std::string::npos);
-    return out;
-}
-
 /// What read_sequence_yml hands to FileStorage (see above).
 std::string prepare_for_opencv(const std::string& text) {
-    std::string out = text;
-    for (const char* key : kIntKeys) out = quote_values(out, key, integer_token, kInt64Tag);
-    for (const char* key : kPathKeys) out = quote_values(out, key, plain_scalar_token, "");
-    return out;
-}
-
-/// Turns the writer's `"sb-int64:<digits>"` back into plain `<digits>`.
-std::string unprotect_int64_values(const std::string& text) {
-    const std::string tag = std::string("\"") + kInt64Tag;
-    std::string out;
-    out.reserve(text.size());
-    std::size_t done = 0;
-    for (std::size_t k = text.find(tag); k != std::string::npos; k = text.find(tag, done)) {
-        const std::size_t start = k + tag.size();
-        const std::size_t close = text.find('"', start);
-        if (close == std::string::npos) break;
-        out.append(text, done, k - done);
-        out.append(text, start, close - start);
-        done = close + 1;
-    }
-    out.append(text, done, std::string::npos);
+    std::string out = io_detail::protect_int_values(text, {"version", "rectified", "index", "t_ns", "tier"});
+    for (const char* key : kPathKeys) out = io_detail::quote_values(out, key, io_detail::plain_scalar_token, "");
     return out;
 }
 
@@ -186,27 +95,18 @@ LoadResult<std::string> opt_string(const cv::FileNode& n, const Where& w) {
 
 LoadResult<std::int64_t> req_int64(const cv::FileNode& n, const Where& w) {
     if (n.isNone()) return w.fail("missing (required int)");
-    if (n.isInt()) return static_cast<std::int64_t>(static_cast<int>(n)); // e.g. hex, parsed by OpenCV
-    const std::string s = n.isString() ? static_cast<std::string>(n) : std::string();
-    if (s.rfind(kInt64Tag, 0) != 0) return w.fail("must be an int, found " + type_name(n));
-    const char* first = s.data() + std::strlen(kInt64Tag);
-    const char* last = s.data() + s.size();
-    if (first != last && *first == '+') ++first;
-    std::int64_t v = 0;
-    const auto [end, ec] = std::from_chars(first, last, v);
-    if (ec == std::errc::result_out_of_range) return w.fail("does not fit in 64 bits");
-    if (ec != std::errc() || end != last) return w.fail("must be an int");
-    return v;
+    auto v = io_detail::read_int64(n);
+    if (!v) return w.fail(v.error());
+    return *v;
 }
 
 /// An int key of the format: 64-bit parsed, then range-checked, so a value
 /// beyond int is an error instead of OpenCV's silent truncation.
 LoadResult<int> req_int(const cv::FileNode& n, const Where& w) {
-    auto v = req_int64(n, w);
-    if (!v) return Fail{v.error()};
-    if (*v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max())
-        return w.fail(std::to_string(*v) + " is out of range");
-    return static_cast<int>(*v);
+    if (n.isNone()) return w.fail("missing (required int)");
+    auto v = io_detail::read_int(n);
+    if (!v) return w.fail(v.error());
+    return *v;
 }
 
 /// Optional real (an int is a real too); nullopt when absent.
@@ -220,22 +120,10 @@ LoadResult<std::optional<double>> opt_real(const cv::FileNode& n, const Where& w
 /// empty matrix when absent.
 LoadResult<Eigen::MatrixXd> opt_matrix(const cv::FileNode& n, const Where& w) {
     if (n.isNone()) return Eigen::MatrixXd();
-    if (!n.isMap()) return w.fail("must be an opencv-matrix, found " + type_name(n));
-    cv::Mat m;
-    try {
-        n >> m;
-    } catch (const cv::Exception& e) {
-        return w.fail("malformed opencv-matrix (" + e.err + ")");
-    }
-    if (m.empty() || m.dims != 2) return w.fail("malformed or empty opencv-matrix");
-    if (m.channels() != 1) return w.fail("opencv-matrix has " + std::to_string(m.channels()) + " channels, expected 1");
-    cv::Mat d;
-    m.convertTo(d, CV_64F);
-    Eigen::MatrixXd out(d.rows, d.cols);
-    for (int r = 0; r < d.rows; ++r)
-        for (int c = 0; c < d.cols; ++c) out(r, c) = d.at<double>(r, c);
-    if (!out.allFinite()) return w.fail("contains NaN or infinity");
-    return out;
+    auto m = io_detail::read_opencv_matrix_eigen(n);
+    if (!m) return w.fail(m.error());
+    if (!m->allFinite()) return w.fail("contains NaN or infinity");
+    return std::move(*m);
 }
 
 std::string frame_key(std::size_t i) { return "frames[" + std::to_string(i) + "]"; }
@@ -427,7 +315,7 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
         if (d.T_world_camera) fs << "T_world_camera" << to_cv(*d.T_world_camera);
         fs << "frames" << "[";
         for (const SequenceFrame& f : d.frames) {
-            fs << "{" << "index" << f.index << "t_ns" << (kInt64Tag + std::to_string(f.t_ns)) << "left" << f.left
+            fs << "{" << "index" << f.index << "t_ns" << (io_detail::kInt64Tag + std::to_string(f.t_ns)) << "left" << f.left
                << "right" << f.right;
             if (!f.det_left.empty()) fs << "det_left" << f.det_left;
             if (!f.det_right.empty()) fs << "det_right" << f.det_right;
@@ -439,7 +327,7 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
             fs << "}";
         }
         fs << "]";
-        text = unprotect_int64_values(fs.releaseAndGetString());
+        text = io_detail::unprotect_int64_values(fs.releaseAndGetString());
     } catch (const cv::Exception& e) {
         return load_fail(path, "", "cannot write: " + e.err);
     }

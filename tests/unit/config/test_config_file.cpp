@@ -67,3 +67,40 @@ TEST_CASE("a missing or malformed config file is an error value") {
     REQUIRE_FALSE(broken.has_value());
     CHECK(contains(broken.error().message(), path));
 }
+
+TEST_CASE("a config integer beyond 32 bits is out of range instead of truncated") {
+    // OpenCV 4.6 keeps ints as 32 bits: 4294967396 = 2^32 + 100 would read as 100.
+    const auto path = write_temp("wide.yml",
+                                 "%YAML:1.0\nloop:\n  rate_hz: 4294967396\n  budget_ms: 4294967396\n"
+                                 "  neg: -4294967196\n  huge: 99999999999999999999\n  name: \"4294967396\"\n"
+                                 "  note: \"a: 5 b\"\n  ok: 10 # rate: 4294967396\n");
+    auto cfg = sb::ConfigFile::open(path);
+    REQUIRE(cfg.has_value());
+
+    auto rate = cfg->integer("loop.rate_hz", 1, 1000);
+    REQUIRE_FALSE(rate.has_value());
+    CHECK(rate.error().file == path);
+    CHECK(rate.error().key == "loop.rate_hz");
+    CHECK(contains(rate.error().problem, "4294967396 is outside [1, 1000]"));
+    CHECK_FALSE(cfg->integer_or("loop.rate_hz", 10, 1, 1000).has_value());
+
+    auto neg = cfg->integer("loop.neg", -1000, 1000);
+    REQUIRE_FALSE(neg.has_value());
+    CHECK(contains(neg.error().problem, "-4294967196 is outside"));
+
+    auto huge = cfg->integer("loop.huge", 0, 1000);
+    REQUIRE_FALSE(huge.has_value());
+    CHECK(huge.error().key == "loop.huge");
+    CHECK(contains(huge.error().problem, "does not fit in 64 bits"));
+
+    // An integer is a real too, with all its digits.
+    CHECK(*cfg->real("loop.budget_ms", 0, 1e10) == 4294967396.0);
+    CHECK_FALSE(cfg->real("loop.budget_ms", 0, 1000).has_value());
+
+    // Quoted values stay strings; comments are left alone.
+    CHECK(*cfg->text("loop.name") == "4294967396");
+    CHECK(contains(cfg->integer("loop.name", 0, 1).error().problem, "not an integer"));
+    CHECK(*cfg->text("loop.note") == "a: 5 b");
+    CHECK(*cfg->integer("loop.ok", 1, 100) == 10);
+    CHECK(contains(cfg->text("loop.ok").error().problem, "not a string"));
+}

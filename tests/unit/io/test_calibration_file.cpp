@@ -9,6 +9,7 @@
 
 #include "../geometry/calib_fixtures.hpp"
 #include "temp_dir.hpp"
+#include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 #include "suturebox/io/calibration_file.hpp"
 
@@ -306,4 +307,18 @@ TEST_CASE("a partial or insane rectification is refused", "[calib][io]") {
     CHECK(load_error(y, "rect_p1_shape").key == "P1");
     y.extra = R1 + R2 + P1 + "P2: " + matrix(3, 4, "700, 0, 640, -44.1, 0, 700, 365, 0, 0, 0, 1, 0") + Q;
     CHECK(load_error(y, "rect_rows").key == "P2");
+}
+
+TEST_CASE("a calibration matrix with more rows than data is refused before allocating", "[calib][io]") {
+    YamlCalib y;
+    y.T = matrix(1000000000, 3, "-0.063, 0, 0");
+    const std::string path = write_text("huge_rows.yml", y.text());
+    REQUIRE(sb::diag::alloc_hook_active());
+    sb::diag::AllocCounterScope scope;
+    auto r = sb::load_stereo_calibration(path, sb::LengthUnit::m);
+    const auto bytes = scope.thread_bytes();
+    REQUIRE_FALSE(r.has_value());
+    CHECK(bytes < 1000000);
+    CHECK(r.error().key == "T");
+    CHECK(contains(r.error().problem, "data has 3 values but rows x cols = 3000000000"));
 }

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "temp_dir.hpp"
+#include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/io/result_file.hpp"
 
 namespace fs = std::filesystem;
@@ -56,6 +57,10 @@ std::string parts(std::initializer_list<const char*> ps) {
     std::string s;
     for (const char* p : ps) s += (s.empty() ? "" : ", ") + std::string(p);
     return s;
+}
+
+std::string edit_version(const std::string& yaml, const std::string& version) {
+    return std::string(yaml).replace(yaml.find("version: 1"), 10, "version: " + version);
 }
 
 std::string read_error(const TempDir& dir, const std::string& yaml) {
@@ -218,4 +223,30 @@ TEST_CASE("result file writer refuses an invalid frame") {
     REQUIRE_FALSE(w);
     CHECK_THAT(w.error().message(), Contains(dir.file("r.yml")) && Contains("frames[0].weights"));
     CHECK_FALSE(fs::exists(dir.file("r.yml")));
+}
+
+TEST_CASE("result file ints beyond 32 bits are refused instead of truncated") {
+    TempDir dir;
+    // OpenCV 4.6 keeps ints as 32 bits: 4294967297 = 2^32 + 1 would read as 1.
+    const std::string yaml = "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\nframes:\n"
+                             "  - { index: 4294967297, ok: 0 }\n";
+    CHECK_THAT(read_error(dir, yaml), Contains("result.yml: frames[0].index: 4294967297 is out of range"));
+    CHECK_THAT(read_error(dir, edit_version(yaml, "4294967297")), Contains("version: 4294967297 is out of range"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, kKnots, "degree: 4294967297"}))),
+               Contains("frames[0].degree: 4294967297 is out of range"));
+}
+
+TEST_CASE("result file matrix with more rows than data is refused before allocating") {
+    TempDir dir;
+    const std::string huge = "curve: !!opencv-matrix { rows: 1000000000, cols: 3, dt: d, data: [0, 0, 0] }";
+    const std::string path = dir.file("result.yml");
+    std::ofstream(path) << frame_yaml(parts({huge.c_str(), kControl, kWeights, kKnots, "degree: 1"}));
+    REQUIRE(sb::diag::alloc_hook_active());
+    sb::diag::AllocCounterScope scope;
+    auto r = sb::read_result_file(path);
+    const auto bytes = scope.thread_bytes();
+    REQUIRE_FALSE(r);
+    CHECK(bytes < 1000000); // cv::read would have asked for 24 GB
+    CHECK_THAT(r.error().message(),
+               Contains("frames[0].curve: malformed opencv-matrix: data has 3 values but rows x cols = 3000000000"));
 }

@@ -425,6 +425,38 @@ TEST_CASE("sequence malformed gt_curve shape is refused") {
     CHECK_THAT(seq.error(), Contains("frames[0].gt_curve: must be an opencv-matrix, found a sequence"));
 }
 
+TEST_CASE("sequence gt_curve with more rows than data is refused before allocating") {
+    Seq seq;
+    // cv::read(Mat) would allocate rows x cols doubles before counting the data.
+    const std::string huge = "gt_curve: !!opencv-matrix { rows: 1000000000, cols: 3, dt: d, data: [ 0, 1, 2 ] }";
+    seq.yml(edit(kBaseYml, "right: 000000_R.ppm", "right: 000000_R.ppm, " + huge));
+    REQUIRE(sb::diag::alloc_hook_active());
+    sb::diag::AllocCounterScope scope;
+    auto desc = sb::read_sequence_yml(seq.yml_path());
+    const auto bytes = scope.thread_bytes();
+    REQUIRE_FALSE(desc);
+    CHECK(bytes < 1000000);
+    CHECK_THAT(desc.error().message(), Contains(seq.yml_path() + ": frames[0].gt_curve: malformed opencv-matrix: "
+                                                                 "data has 3 values but rows x cols = 3000000000"));
+    // Sizes that overflow 32-bit products, zero and negative sizes, no data.
+    const std::pair<const char*, const char*> bad[] = {
+        {"rows: 2000000000, cols: 2000000000, dt: d, data: [ 0, 1, 2 ]", "rows x cols = 4000000000000000000"},
+        {"rows: 0, cols: 3, dt: d, data: [ ]", "both must be positive"},
+        {"rows: -1, cols: -3, dt: d, data: [ 0, 1, 2 ]", "both must be positive"},
+        {"rows: 1, cols: 3, dt: d }", "data must be a sequence"},
+        {"rows: 1.5, cols: 3, dt: d, data: [ 0, 1, 2 ] }", "rows and cols must be ints"},
+        {"rows: 2, cols: 3, dt: \"3d\", data: [ 0, 1, 2, 3, 4, 5 ]", "rows x cols x channels = 18"},
+        {"rows: 2, cols: 3, dt: dd, data: [ 0, 1, 2, 3, 4, 5 ]", "dt is \"dd\""},
+    };
+    for (const auto& [body, problem] : bad) {
+        std::string m = std::string("gt_curve: !!opencv-matrix { ") + body;
+        if (m.back() != '}') m += " }";
+        seq.yml(edit(kBaseYml, "right: 000000_R.ppm", "right: 000000_R.ppm, " + m));
+        INFO(body);
+        CHECK_THAT(seq.error(), Contains("frames[0].gt_curve: malformed opencv-matrix") && Contains(problem));
+    }
+}
+
 TEST_CASE("sequence bad gt_tail_length and T_world_camera are refused") {
     Seq seq;
     seq.yml(edit(kBaseYml, "right: 000000_R.ppm", "right: 000000_R.ppm, gt_tail_length: -3"));

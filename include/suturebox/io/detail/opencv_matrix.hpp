@@ -1,0 +1,83 @@
+#pragma once
+// The one reader of `!!opencv-matrix` nodes (sequence.yml, result.yml,
+// calib.yml). Start-up code only.
+//
+// cv::read(FileNode, Mat) allocates rows x cols x channels elements before
+// it looks at the data: "rows: 1000000000, cols: 3, data: [1, 2, 3]" costs
+// 24 GB, "rows: 2e9, cols: 2e9" aborts. This reader checks rows, cols, dt
+// and the number of data values first, and only then lets OpenCV read.
+#include <cstdint>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "suturebox/core/result.hpp"
+#include "suturebox/io/detail/file_storage_util.hpp"
+
+namespace sb::io_detail {
+
+/// More elements than any matrix of the formats can sensibly hold (a 3D
+/// curve of 5 million points).
+inline constexpr std::int64_t kMaxMatrixElements = std::int64_t{1} << 24;
+
+/// A one-channel opencv-matrix of any numeric depth, converted to CV_64F.
+/// Does not check finiteness. The error is the problem only ("malformed
+/// opencv-matrix: data has 3 values but rows x cols = 3000000000"); callers
+/// add file and key. `depth`, when given, receives the depth as written.
+inline Result<cv::Mat, std::string> read_opencv_matrix(const cv::FileNode& n, int* depth = nullptr) {
+    using Fail = Unexpected<std::string>;
+    const std::string malformed = "malformed opencv-matrix: ";
+    if (!n.isMap()) return Fail{"must be an opencv-matrix, found " + type_name(n)};
+    const cv::FileNode rows = n["rows"], cols = n["cols"], dt = n["dt"], data = n["data"];
+    if (!rows.isInt() || !cols.isInt())
+        return Fail{malformed + "rows and cols must be ints (found " + type_name(rows) + " and " + type_name(cols) +
+                    ")"};
+    if (!dt.isString()) return Fail{malformed + "dt must be a string such as d or f, found " + type_name(dt)};
+    if (!data.isSeq()) return Fail{malformed + "data must be a sequence, found " + type_name(data)};
+    const std::int64_t r = static_cast<int>(rows), c = static_cast<int>(cols);
+    if (r <= 0 || c <= 0)
+        return Fail{malformed + "rows x cols = " + std::to_string(r) + " x " + std::to_string(c) +
+                    ", both must be positive"};
+    // dt is "[count]<depth>"; count is the number of channels (1 if absent).
+    const std::string type = static_cast<std::string>(dt);
+    std::int64_t channels = 0;
+    std::size_t i = 0;
+    for (; i < type.size() && type[i] >= '0' && type[i] <= '9' && channels < 1000; ++i)
+        channels = channels * 10 + (type[i] - '0');
+    if (i == 0) channels = 1;
+    if (channels <= 0 || i + 1 != type.size())
+        return Fail{malformed + "dt is \"" + type + "\", expected a depth such as d or f"};
+    const std::int64_t expected = r * c * channels; // each factor < 2^31 or 1000: no overflow
+    const std::int64_t values = static_cast<std::int64_t>(data.size());
+    if (values != expected)
+        return Fail{malformed + "data has " + std::to_string(values) + " values but rows x cols" +
+                    (channels == 1 ? "" : " x channels") + " = " + std::to_string(expected)};
+    if (expected > kMaxMatrixElements)
+        return Fail{malformed + std::to_string(expected) + " elements, more than the " +
+                    std::to_string(kMaxMatrixElements) + " a matrix of these files may hold"};
+    cv::Mat m;
+    try {
+        n >> m;
+    } catch (const cv::Exception& e) {
+        return Fail{malformed + e.err};
+    }
+    if (m.empty() || m.dims != 2) return Fail{std::string("malformed or empty opencv-matrix")};
+    if (m.channels() != 1)
+        return Fail{"opencv-matrix has " + std::to_string(m.channels()) + " channels, expected 1"};
+    if (depth) *depth = m.depth();
+    cv::Mat d;
+    m.convertTo(d, CV_64F);
+    return d;
+}
+
+/// read_opencv_matrix, as an Eigen matrix.
+inline Result<Eigen::MatrixXd, std::string> read_opencv_matrix_eigen(const cv::FileNode& n) {
+    auto m = read_opencv_matrix(n);
+    if (!m) return Unexpected<std::string>{m.error()};
+    Eigen::MatrixXd out(m->rows, m->cols);
+    for (int r = 0; r < m->rows; ++r)
+        for (int c = 0; c < m->cols; ++c) out(r, c) = m->at<double>(r, c);
+    return out;
+}
+
+} // namespace sb::io_detail
