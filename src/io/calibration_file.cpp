@@ -65,13 +65,6 @@ private:
     cv::FileStorage& fs_;
 };
 
-Eigen::Matrix3d to_matrix3(const cv::Mat& m) {
-    Eigen::Matrix3d out;
-    for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) out(r, c) = m.at<double>(r, c);
-    return out;
-}
-
 template <int R, int C>
 Eigen::Matrix<double, R, C> to_eigen(const cv::Mat& m) {
     Eigen::Matrix<double, R, C> out;
@@ -87,10 +80,11 @@ LoadResult<Eigen::Matrix3d> read_camera(const Reader& in, const std::string& k_k
     const std::string key = has_k ? k_key : m_key;
     auto m = in.matrix(key, 3, 3);
     if (!m) return Unexpected<LoadError>{m.error()};
-    Eigen::Matrix3d K = to_matrix3(*m);
+    Eigen::Matrix3d K = to_eigen<3, 3>(*m);
     if (has_k && has_m) {
         auto other = in.matrix(m_key, 3, 3);
-        if (!other || (to_matrix3(*other) - K).cwiseAbs().maxCoeff() > 1e-9)
+        if (!other) return Unexpected<LoadError>{other.error()}; // its own problem, not "differ"
+        if ((to_eigen<3, 3>(*other) - K).cwiseAbs().maxCoeff() > 1e-9)
             return in.error(k_key, "both " + k_key + " and " + m_key + " are present and differ");
     }
     if (auto s = geo::check_camera_matrix(K); !s)
@@ -110,11 +104,17 @@ LoadResult<std::vector<double>> read_distortion(const Reader& in, const std::str
     return std::vector<double>(m->ptr<double>(0), m->ptr<double>(0) + n);
 }
 
+std::string number(double v) {
+    std::ostringstream os;
+    os << v;
+    return os.str();
+}
+
 LoadResult<int> read_dimension(const Reader& in, const std::string& key, const cv::FileNode& node, const char* what) {
     if (!node.isInt() && !node.isReal()) return in.error(key, std::string(what) + " must be a number");
     const double v = node.real();
     if (!std::isfinite(v) || v != std::floor(v)) return in.error(key, std::string(what) + " must be an integer");
-    if (v < 16 || v > 20000) return in.error(key, std::string(what) + " " + std::to_string(v) + " is outside [16, 20000] pixels");
+    if (v < 16 || v > 20000) return in.error(key, std::string(what) + " " + number(v) + " is outside [16, 20000] pixels");
     return static_cast<int>(v);
 }
 
@@ -141,18 +141,13 @@ LoadResult<std::pair<int, int>> read_image_size(const Reader& in, cv::FileStorag
     if (!m) return Unexpected<LoadError>{m.error()};
     if (m->cols != 2) return in.error(key, "expected a 1x2 matrix [height, width], got " + std::to_string(m->cols) + " elements");
     const double hv = m->at<double>(0, 0), wv = m->at<double>(0, 1);
+    // Range-checked as doubles: converting 1e30 to an integer is undefined.
     for (double v : {hv, wv}) {
         if (v != std::floor(v)) return in.error(key, "image size must be integers");
-        if (v < 16 || v > 20000) return in.error(key, "[height, width] = [" + std::to_string(static_cast<long long>(hv)) + ", " +
-                                                          std::to_string(static_cast<long long>(wv)) + "] is outside [16, 20000] pixels");
+        if (v < 16 || v > 20000)
+            return in.error(key, "[height, width] = [" + number(hv) + ", " + number(wv) + "] is outside [16, 20000] pixels");
     }
     return std::pair<int, int>{static_cast<int>(wv), static_cast<int>(hv)};
-}
-
-std::string number(double v) {
-    std::ostringstream os;
-    os << v;
-    return os.str();
 }
 
 // The optional rectification: all of R1 R2 P1 P2 Q, each sane, and P2's
@@ -163,7 +158,7 @@ LoadResult<StereoRectification> read_rectification(const Reader& in, const Stere
     for (const char* key : {"R1", "R2"}) {
         auto m = in.matrix(key, 3, 3);
         if (!m) return Unexpected<LoadError>{m.error()};
-        const Eigen::Matrix3d R = to_matrix3(*m);
+        const Eigen::Matrix3d R = to_eigen<3, 3>(*m);
         if (auto s = geo::check_rotation(R); !s) return in.error(key, std::string("not a rotation: ") + s.error().reason);
         (key[1] == '1' ? r.R1 : r.R2) = R;
     }
@@ -254,7 +249,7 @@ LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& pat
 
     auto R = in.matrix("R", 3, 3);
     if (!R) return Unexpected<LoadError>{R.error()};
-    c.R = to_matrix3(*R);
+    c.R = to_eigen<3, 3>(*R);
     if (auto s = geo::check_rotation(c.R); !s) return in.error("R", std::string("not a rotation: ") + s.error().reason);
     auto T = in.vector("T");
     if (!T) return Unexpected<LoadError>{T.error()};

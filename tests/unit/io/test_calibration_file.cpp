@@ -322,3 +322,28 @@ TEST_CASE("a calibration matrix with more rows than data is refused before alloc
     CHECK(r.error().key == "T");
     CHECK(contains(r.error().problem, "data has 3 values but rows x cols = 3000000000"));
 }
+
+TEST_CASE("an ImageSize far out of range is reported as written", "[calib][io]") {
+    YamlCalib y;
+    y.ImageSize = matrix(1, 2, "1.0e30, 64.");
+    auto e = load_error(y, "size_1e30");
+    CHECK(e.key == "ImageSize");
+    CHECK(contains(e.problem, "[height, width] = [1e+30, 64] is outside [16, 20000] pixels"));
+    y.ImageSize = "{ width: 30000, height: 720 }\n";
+    e = load_error(y, "size_map_wide");
+    CHECK(e.key == "ImageSize.width");
+    CHECK(contains(e.problem, "width 30000 is outside [16, 20000] pixels"));
+}
+
+TEST_CASE("a malformed M1 next to K1 is reported with its own problem", "[calib][io]") {
+    YamlCalib y;
+    y.extra = "M1: " + matrix(3, 2, "700, 0, 640, 0, 700, 360");
+    auto e = load_error(y, "m1_malformed");
+    CHECK(e.key == "M1");
+    CHECK(contains(e.problem, "expected a 3x3 matrix, got 3x2"));
+    CHECK_FALSE(contains(e.problem, "differ"));
+    y.extra = "M1: " + matrix(3, 3, "701, 0, 640, 0, 700, 360, 0, 0, 1");
+    e = load_error(y, "m1_differs");
+    CHECK(e.key == "K1");
+    CHECK(contains(e.problem, "both K1 and M1 are present and differ"));
+}
