@@ -223,6 +223,16 @@ Result<PixelFormat, LoadError> parse_magic(ByteSource& src, const std::string& p
                          ", expected P5 or P6");
 }
 
+/// Bytes of the raster of a w x h image of format f.
+std::size_t raster_bytes(int w, int h, PixelFormat f) noexcept {
+    return static_cast<std::size_t>(w) * static_cast<std::size_t>(h) * static_cast<std::size_t>(channels_of(f));
+}
+
+/// "1280x720 P6 RGB", for messages (error paths only: it allocates).
+std::string describe(int w, int h, PixelFormat f) {
+    return std::to_string(w) + "x" + std::to_string(h) + " " + pnm_format_name(f);
+}
+
 Result<void, LoadError> check_side(long v, const std::string& path, const char* field) {
     if (v == 0) return load_fail(path, field, std::string(field) + " is 0");
     if (v > kPnmMaxSide)
@@ -258,12 +268,10 @@ Result<PnmInfo, LoadError> parse_header(ByteSource& src, const std::string& path
     if (auto ok = check_side(h->value, path, "height"); !ok) return Unexpected<LoadError>{ok.error()};
     info.width = static_cast<int>(w->value);
     info.height = static_cast<int>(h->value);
-    const std::size_t bytes = static_cast<std::size_t>(info.width) * static_cast<std::size_t>(info.height) *
-                              static_cast<std::size_t>(channels_of(info.format));
+    const std::size_t bytes = raster_bytes(info.width, info.height, info.format);
     if (bytes > kPnmMaxBytes)
         return load_fail(path, "height",
-                         std::to_string(info.width) + "x" + std::to_string(info.height) + " " +
-                             pnm_format_name(info.format) + " is " + std::to_string(bytes) +
+                         describe(info.width, info.height, info.format) + " is " + std::to_string(bytes) +
                              " bytes, over the limit of " + std::to_string(kPnmMaxBytes) +
                              " (refused before allocating)");
 
@@ -286,20 +294,20 @@ Result<void, LoadError> check_file_size(int fd, const std::string& path, const P
     struct stat st {};
     if (::fstat(fd, &st) != 0) return load_fail(path, "", "cannot stat: " + errno_text(errno));
     if (!S_ISREG(st.st_mode)) return {};
-    const std::size_t raster = static_cast<std::size_t>(info.width) * static_cast<std::size_t>(info.height) *
-                               static_cast<std::size_t>(channels_of(info.format));
+    const std::size_t raster = raster_bytes(info.width, info.height, info.format);
     const std::size_t expected = info.data_offset + raster;
     const auto actual = static_cast<std::size_t>(st.st_size);
-    const std::string geometry = std::to_string(info.width) + "x" + std::to_string(info.height) + " " +
-                                 pnm_format_name(info.format);
+    // The messages are built in the error branches only: this runs in the
+    // cycle (read_pnm_into), and "1280x720 P5 gray" outgrows the SSO buffer.
     if (actual < expected)
         return load_fail(path, "raster",
-                         "truncated pixel data: " + geometry + " needs " + std::to_string(raster) +
+                         "truncated pixel data: " + describe(info.width, info.height, info.format) + " needs " + std::to_string(raster) +
                              " bytes after the " + std::to_string(info.data_offset) + "-byte header, the file has " +
                              std::to_string(actual > info.data_offset ? actual - info.data_offset : 0));
     if (actual > expected)
         return load_fail(path, "raster",
-                         std::to_string(actual - expected) + " trailing bytes after the " + geometry +
+                         std::to_string(actual - expected) + " trailing bytes after the " +
+                             describe(info.width, info.height, info.format) +
                              " raster (the header's size disagrees with the data, or several images in one file)");
     return {};
 }
@@ -314,10 +322,6 @@ Result<void, LoadError> open_for_read(const std::string& path, int& fd_out) {
     }
     fd_out = fd;
     return {};
-}
-
-std::string describe(int w, int h, PixelFormat f) {
-    return std::to_string(w) + "x" + std::to_string(h) + " " + pnm_format_name(f);
 }
 
 } // namespace

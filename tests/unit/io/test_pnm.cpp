@@ -285,6 +285,32 @@ TEST_CASE("pnm reading into a preallocated buffer does not allocate") {
     CHECK(count == 0);
 }
 
+TEST_CASE("pnm reading camera-sized P5 and P6 into preallocated buffers does not allocate") {
+    // At 64x48 every message fragment fits in the small-string buffer; at
+    // camera sizes ("1280x720 P5 gray", "1920x1080 P6 RGB") a string built
+    // on the success path allocates.
+    REQUIRE(sb::diag::alloc_hook_active());
+    TempDir dir;
+    struct Size {
+        int w, h;
+        sb::PixelFormat f;
+    };
+    for (const Size& z : {Size{1280, 720, sb::PixelFormat::gray8}, Size{1280, 720, sb::PixelFormat::rgb8},
+                          Size{1920, 1080, sb::PixelFormat::rgb8}}) {
+        const std::string path = dir.file(z.f == sb::PixelFormat::gray8 ? "hd.pgm" : "hd.ppm");
+        REQUIRE(sb::write_pnm(path, pattern(z.w, z.h, z.f)));
+        sb::ImageBuffer buffer(z.w, z.h, z.f);
+        REQUIRE(sb::read_pnm_into(path, buffer.view())); // warm-up: first call
+        sb::diag::AllocCounterScope scope;
+        bool all_ok = true;
+        for (int i = 0; i < 5; ++i) all_ok = all_ok && static_cast<bool>(sb::read_pnm_into(path, buffer.view()));
+        const auto count = scope.thread_allocations();
+        INFO(z.w << "x" << z.h << " " << sb::pnm_format_name(z.f));
+        CHECK(all_ok);
+        CHECK(count == 0);
+    }
+}
+
 TEST_CASE("pnm writer refuses an empty image and an unwritable path") {
     TempDir dir;
     auto e = sb::write_pnm(dir.file("e.ppm"), sb::ImageBuffer{});

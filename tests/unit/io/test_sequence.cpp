@@ -565,11 +565,43 @@ TEST_CASE("sequence raw frames are rectified at read time without allocating") {
     check("000001_R.ppm", 1, b.right);
     check("d.pgm", 1, b.det_right);
 
+    REQUIRE(sb::diag::alloc_hook_active());
     sb::diag::AllocCounterScope scope;
     bool ok = true;
     for (std::size_t i = 0; i < r->frame_count(); ++i) ok = ok && static_cast<bool>(r->read_frame(i, b));
     const auto count = scope.thread_allocations();
     CHECK(ok);
+    CHECK(count == 0);
+}
+
+TEST_CASE("sequence read_frame at 1280x720 with gray maps does not allocate") {
+    // The 64x48 tests hide allocations of strings that outgrow the SSO buffer.
+    Seq seq(1280, 720);
+    std::string yml = kBaseYml;
+    for (int i = 0; i < 3; ++i) {
+        std::string maps;
+        for (const char* key : {"det_left", "det_right", "gt_mask_left", "gt_mask_right"}) {
+            const std::string name = Seq::frame_name(i, (std::string("_") + key + ".pgm").c_str());
+            seq.image(name, sb::PixelFormat::gray8, 10 * i + static_cast<int>(maps.size() % 7));
+            maps += std::string(", ") + key + ": " + name;
+        }
+        const std::string right = "right: " + Seq::frame_name(i, "_R.ppm");
+        yml = edit(yml, right + " }", right + maps + " }");
+    }
+    seq.yml(yml);
+    auto r = sb::SequenceReader::open(seq.dir);
+    INFO((r ? std::string() : r.error().message()));
+    REQUIRE(r);
+    auto b = r->make_buffers();
+    REQUIRE(r->read_frame(0, b));
+    REQUIRE(sb::diag::alloc_hook_active());
+    sb::diag::AllocCounterScope scope;
+    bool ok = true;
+    for (std::size_t i = 0; i < r->frame_count(); ++i) ok = ok && static_cast<bool>(r->read_frame(i, b));
+    const auto count = scope.thread_allocations();
+    CHECK(ok);
+    CHECK(b.has_det_left);
+    CHECK(b.has_gt_mask_right);
     CHECK(count == 0);
 }
 
