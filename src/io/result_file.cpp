@@ -19,6 +19,7 @@ namespace {
 
 using io_detail::describe_cv_exception;
 using io_detail::dims;
+using io_detail::frame_key;
 using io_detail::to_cv;
 using io_detail::type_name;
 
@@ -152,7 +153,7 @@ Result<void, LoadError> validate_result_frame(const ResultFrame& f, const std::s
 
 Result<void, LoadError> write_result_file(const std::string& path, const ResultFile& result) {
     for (std::size_t i = 0; i < result.frames.size(); ++i) {
-        const std::string key = "frames[" + std::to_string(i) + "]";
+        const std::string key = frame_key(i);
         if (auto ok = validate_result_frame(result.frames[i], path, key); !ok) return ok;
         if (i > 0 && result.frames[i].index <= result.frames[i - 1].index)
             return load_fail(path, key + ".index", "not greater than the previous frame's index");
@@ -203,13 +204,13 @@ LoadResult<ResultFile> read_result_file(const std::string& path) {
         if (frames.isNone()) return load_fail(path, "frames", "missing (required sequence of maps)");
         if (!frames.isSeq()) return load_fail(path, "frames", "must be a sequence, found " + type_name(frames));
         for (int i = 0; i < static_cast<int>(frames.size()); ++i) {
-            const std::string key = "frames[" + std::to_string(i) + "]";
+            const std::string key = frame_key(static_cast<std::size_t>(i));
             auto frame = read_frame(frames[i], path, key);
             if (!frame) return Fail{frame.error()};
             if (!out.frames.empty() && frame->index <= out.frames.back().index)
                 return load_fail(path, key + ".index",
-                                 std::to_string(frame->index) + " is not greater than frames[" + std::to_string(i - 1) +
-                                     "].index (" + std::to_string(out.frames.back().index) + ")");
+                                 std::to_string(frame->index) + " is not greater than " + frame_key(static_cast<std::size_t>(i - 1)) +
+                                     ".index (" + std::to_string(out.frames.back().index) + ")");
             out.frames.push_back(std::move(*frame));
         }
     } catch (const cv::Exception& e) {

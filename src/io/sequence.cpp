@@ -26,6 +26,7 @@ namespace {
 
 using io_detail::describe_cv_exception;
 using io_detail::dims;
+using io_detail::frame_key;
 using io_detail::to_cv;
 using io_detail::type_name;
 
@@ -125,8 +126,6 @@ LoadResult<Eigen::MatrixXd> opt_matrix(const cv::FileNode& n, const Where& w) {
     if (!m->allFinite()) return w.fail("contains NaN or infinity");
     return std::move(*m);
 }
-
-std::string frame_key(std::size_t i) { return "frames[" + std::to_string(i) + "]"; }
 
 // ---------------------------------------------------------------------------
 // sequence.yml -> SequenceDescription
@@ -371,6 +370,8 @@ LoadResult<PixelFormat> check_image(const std::string& yml, const std::string& k
 
 LoadResult<SequenceReader> SequenceReader::open(const std::string& seq_dir) {
     std::error_code ec;
+    if (!fs::exists(seq_dir, ec))
+        return load_fail(seq_dir, "", "no such directory (a sequence is a folder holding sequence.yml)");
     if (!fs::is_directory(seq_dir, ec))
         return load_fail(seq_dir, "", "not a directory (a sequence is a folder holding sequence.yml)");
     SequenceReader r;

@@ -3,25 +3,30 @@
 // (degree, control points, weights, knots) and the curve sampled at M
 // uniform values of the normalized arc-length parameter, head end first.
 // Start-up/offline code (it fills Eigen dynamic matrices).
+#include <cstddef>
 #include <span>
+#include <string>
 
+#include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/result_file.hpp"
 #include "suturebox/nurbs/sample.hpp"
 
 namespace sb {
 
+/// The frame at `position` of the result `file` being written, with the
+/// sequence's frame index `index`. Errors name `file` and frames[position].
 template <class CurveT, class TableT>
-Result<ResultFrame, LoadError> result_frame_from_curve(int index, const CurveT& curve, const TableT& arc_length,
-                                                       int samples) {
+Result<ResultFrame, LoadError> result_frame_from_curve(const std::string& file, std::size_t position, int index,
+                                                       const CurveT& curve, const TableT& arc_length, int samples) {
     static_assert(CurveT::dimension == 3, "result.yml stores 3D curves");
+    const auto fail = [&](const std::string& problem) {
+        return Unexpected<LoadError>{LoadError{file, io_detail::frame_key(position), problem}};
+    };
     ResultFrame f;
     f.index = index;
-    if (!curve.valid() || !arc_length.valid() || samples < 2)
-        return Unexpected<LoadError>{LoadError{"result.yml", "frames[" + std::to_string(index) + "]",
-                                               "no valid model to export"}};
+    if (!curve.valid() || !arc_length.valid() || samples < 2) return fail("no valid model to export");
     std::vector<typename CurveT::Point> pts(static_cast<std::size_t>(samples));
-    if (auto s = nurbs::sample_uniform_arclength(curve, arc_length, std::span(pts)); !s)
-        return Unexpected<LoadError>{LoadError{"result.yml", "frames[" + std::to_string(index) + "]", s.error().reason}};
+    if (auto s = nurbs::sample_uniform_arclength(curve, arc_length, std::span(pts)); !s) return fail(s.error().reason);
     f.ok = true;
     f.curve.resize(samples, 3);
     for (int i = 0; i < samples; ++i) f.curve.row(i) = pts[static_cast<std::size_t>(i)].transpose();
@@ -36,6 +41,18 @@ Result<ResultFrame, LoadError> result_frame_from_curve(int index, const CurveT& 
     const auto knots = curve.knots();
     f.knots.resize(static_cast<Eigen::Index>(knots.size()));
     for (std::size_t i = 0; i < knots.size(); ++i) f.knots(static_cast<Eigen::Index>(i)) = knots[i];
+    return f;
+}
+
+/// For callers that know neither the file nor the position yet: errors name
+/// "result.yml" and the key "frame index <index>" (the sequence's index,
+/// which is not the frame's position in the file).
+template <class CurveT, class TableT>
+Result<ResultFrame, LoadError> result_frame_from_curve(int index, const CurveT& curve, const TableT& arc_length,
+                                                       int samples) {
+    auto f = result_frame_from_curve("result.yml", 0, index, curve, arc_length, samples);
+    if (!f) return Unexpected<LoadError>{LoadError{f.error().file, "frame index " + std::to_string(index),
+                                                   std::move(f.error().problem)}};
     return f;
 }
 

@@ -1,6 +1,6 @@
 # tests of sb_io
 sb_add_test(test_io_pnm SOURCES test_pnm.cpp LIBS sb::io)
-sb_add_test(test_io_result_file SOURCES test_result_file.cpp LIBS sb::io)
+sb_add_test(test_io_result_file SOURCES test_result_file.cpp LIBS sb::io sb::nurbs)
 # calibration files, rectification maps, and the cv::stereoRectify oracle
 sb_add_test(test_calibration SOURCES test_calibration_file.cpp test_calibration_rectifier.cpp
   LIBS sb::io sb::geometry opencv::core opencv::imgproc)

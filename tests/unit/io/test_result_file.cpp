@@ -10,6 +10,9 @@
 #include "temp_dir.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/io/result_file.hpp"
+#include "suturebox/io/result_from_curve.hpp"
+#include "suturebox/nurbs/arc_length.hpp"
+#include "suturebox/nurbs/curve.hpp"
 
 namespace fs = std::filesystem;
 using Catch::Matchers::Contains;
@@ -249,4 +252,19 @@ TEST_CASE("result file matrix with more rows than data is refused before allocat
     CHECK(bytes < 1000000); // cv::read would have asked for 24 GB
     CHECK_THAT(r.error().message(),
                Contains("frames[0].curve: malformed opencv-matrix: data has 3 values but rows x cols = 3000000000"));
+}
+
+TEST_CASE("result frame export errors name the file and the frame position") {
+    using Curve = sb::nurbs::Curve3d<8>;
+    const Curve empty; // not valid(): nothing to export
+    const sb::nurbs::ArcLengthTable<Curve> table;
+    auto f = sb::result_frame_from_curve("out/result.yml", 2, 17, empty, table, 10);
+    REQUIRE_FALSE(f);
+    CHECK(f.error().file == "out/result.yml");
+    CHECK(f.error().key == "frames[2]");
+    CHECK_THAT(f.error().problem, Contains("no valid model to export"));
+    // Without a file and position the key says what the number is.
+    auto g = sb::result_frame_from_curve(17, empty, table, 10);
+    REQUIRE_FALSE(g);
+    CHECK(g.error().key == "frame index 17");
 }

@@ -258,7 +258,9 @@ TEST_CASE("sequence reader accepts quoted names and unquoted names with spaces")
 TEST_CASE("sequence missing folder or sequence.yml is refused") {
     Seq seq;
     CHECK_THAT(sb::SequenceReader::open(seq.file("nope")).error().message(),
-               Contains(seq.file("nope")) && Contains("not a directory"));
+               Contains(seq.file("nope") + ": no such directory"));
+    CHECK_THAT(sb::SequenceReader::open(seq.file("calib.yml")).error().message(),
+               Contains(seq.file("calib.yml") + ": not a directory"));
     fs::remove(seq.yml_path());
     CHECK_THAT(seq.error(), Contains(seq.yml_path()) && Contains("cannot open"));
 }

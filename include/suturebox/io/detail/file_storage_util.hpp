@@ -1,6 +1,7 @@
 #pragma once
 // Helpers shared by the cv::FileStorage readers and writers (sequence.yml,
 // result.yml, calib.yml, configuration files). Start-up code only.
+#include <cstddef>
 #include <string>
 
 #include <Eigen/Core>
@@ -18,6 +19,11 @@ inline std::string type_name(const cv::FileNode& n) {
     if (n.isSeq()) return "a sequence";
     return "an unknown node";
 }
+
+/// "frames[i]": the key of the i-th entry (position, not index) of a
+/// format's frame list, as every message of sequence.yml and result.yml
+/// names it.
+inline std::string frame_key(std::size_t i) { return "frames[" + std::to_string(i) + "]"; }
 
 /// "RxC", for shape messages.
 inline std::string dims(Eigen::Index r, Eigen::Index c) { return std::to_string(r) + "x" + std::to_string(c); }
