@@ -3,6 +3,7 @@
 // and docs/recording-format.md.
 #include "suturebox/io/sequence.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -153,6 +154,12 @@ Result<void, LoadError> parse_frame_images(const cv::FileNode& n, const Where& w
     return {};
 }
 
+/// The one rule for a tier that is there (in the file, or non-zero in memory).
+Result<void, LoadError> check_tier(int tier, const Where& w) {
+    if (tier < 1 || tier > 4) return w.sub("tier").fail("is " + std::to_string(tier) + ", must be 1, 2, 3 or 4");
+    return {};
+}
+
 LoadResult<SequenceFrame> parse_frame(const cv::FileNode& n, const Where& w) {
     if (!n.isMap()) return w.fail("must be a map, found " + type_name(n));
     SequenceFrame f;
@@ -175,7 +182,7 @@ LoadResult<SequenceFrame> parse_frame(const cv::FileNode& n, const Where& w) {
         auto tier = req_int(n["tier"], w.sub("tier"));
         if (!tier) return Fail{tier.error()};
         f.tier = *tier;
-        if (f.tier == 0) return w.sub("tier").fail("is 0, must be 1, 2, 3 or 4");
+        if (auto valid = check_tier(f.tier, w); !valid) return Fail{valid.error()}; // 0 is "absent" in memory only
     }
     return f;
 }
@@ -222,7 +229,7 @@ Result<void, LoadError> validate_frame_values(const SequenceFrame& f, const Wher
     if (!f.gt_curve.allFinite()) return w.sub("gt_curve").fail("contains NaN or infinity");
     if (f.gt_tail_length && !(std::isfinite(*f.gt_tail_length) && *f.gt_tail_length >= 0))
         return w.sub("gt_tail_length").fail("must be a finite length >= 0");
-    if (f.tier < 0 || f.tier > 4) return w.sub("tier").fail("is " + std::to_string(f.tier) + ", must be 1, 2, 3 or 4");
+    if (f.tier != 0) return check_tier(f.tier, w); // 0: absent
     return {};
 }
 
@@ -395,8 +402,9 @@ LoadResult<SequenceReader> SequenceReader::open(const std::string& seq_dir) {
         auto rect = make_rectifier(r.calib_, calib_path);
         if (!rect) return Fail{rect.error()};
         r.rectifier_ = std::move(*rect);
-        r.raw_image_ = ImageBuffer(r.width(), r.height(), r.format_);
+        // Gray scratch for maps (and gray images); an RGB one only when the images are RGB.
         r.raw_mask_ = ImageBuffer(r.width(), r.height(), PixelFormat::gray8);
+        if (r.format_ != PixelFormat::gray8) r.raw_image_ = ImageBuffer(r.width(), r.height(), r.format_);
     }
     return r;
 }
@@ -426,20 +434,18 @@ Result<void, LoadError> SequenceReader::check_images(const std::string& calib_pa
             const std::string& rel;
             std::string* full;
             const char* name;
-            bool* any;
         };
         const Optional optional[] = {
-            {f.det_left, &p.det_left, "det_left", &any_det_left_},
-            {f.det_right, &p.det_right, "det_right", &any_det_right_},
-            {f.gt_mask_left, &p.gt_mask_left, "gt_mask_left", &any_gt_left_},
-            {f.gt_mask_right, &p.gt_mask_right, "gt_mask_right", &any_gt_right_},
+            {f.det_left, &p.det_left, "det_left"},
+            {f.det_right, &p.det_right, "det_right"},
+            {f.gt_mask_left, &p.gt_mask_left, "gt_mask_left"},
+            {f.gt_mask_right, &p.gt_mask_right, "gt_mask_right"},
         };
         for (const Optional& o : optional) {
             if (o.rel.empty()) continue;
             *o.full = join(dir_, o.rel);
             auto m = check_image(yml_, key + "." + o.name, *o.full, PnmAccept::gray_only, c, calib_path);
             if (!m) return Fail{m.error()};
-            *o.any = true;
         }
         paths_.push_back(std::move(p));
     }
@@ -451,10 +457,14 @@ SequenceFrameBuffers SequenceReader::make_buffers() const {
     const int w = width(), h = height();
     b.left = ImageBuffer(w, h, format_);
     b.right = ImageBuffer(w, h, format_);
-    if (any_det_left_) b.det_left = ImageBuffer(w, h, PixelFormat::gray8);
-    if (any_det_right_) b.det_right = ImageBuffer(w, h, PixelFormat::gray8);
-    if (any_gt_left_) b.gt_mask_left = ImageBuffer(w, h, PixelFormat::gray8);
-    if (any_gt_right_) b.gt_mask_right = ImageBuffer(w, h, PixelFormat::gray8);
+    // A map gets a buffer when any frame of the sequence has it.
+    const auto any = [this](std::string Paths::*map) {
+        return std::any_of(paths_.begin(), paths_.end(), [map](const Paths& p) { return !(p.*map).empty(); });
+    };
+    if (any(&Paths::det_left)) b.det_left = ImageBuffer(w, h, PixelFormat::gray8);
+    if (any(&Paths::det_right)) b.det_right = ImageBuffer(w, h, PixelFormat::gray8);
+    if (any(&Paths::gt_mask_left)) b.gt_mask_left = ImageBuffer(w, h, PixelFormat::gray8);
+    if (any(&Paths::gt_mask_right)) b.gt_mask_right = ImageBuffer(w, h, PixelFormat::gray8);
     return b;
 }
 

@@ -121,10 +121,8 @@ private:
     PixelFormat format_ = PixelFormat::rgb8;
     std::vector<Paths> paths_;                     ///< full paths, per frame, computed at open
     std::unique_ptr<StereoRectifier> rectifier_;   ///< only for raw sequences
-    ImageBuffer raw_image_;                        ///< raw-sequence scratch, image_format()
-    ImageBuffer raw_mask_;                         ///< raw-sequence scratch, gray8
-    bool any_det_left_ = false, any_det_right_ = false;
-    bool any_gt_left_ = false, any_gt_right_ = false;
+    ImageBuffer raw_image_;                        ///< raw-sequence scratch for RGB images (empty for gray ones)
+    ImageBuffer raw_mask_;                         ///< raw-sequence scratch, gray8: maps and gray images
 };
 
 /// Parses and validates SEQ/sequence.yml alone (keys, types, order; no file

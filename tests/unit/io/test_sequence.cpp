@@ -233,6 +233,34 @@ TEST_CASE("sequence reader accepts a P5 gray sequence and reports its format") {
     CHECK(same_pixels(b.right, pattern(64, 48, sb::PixelFormat::gray8, 7)));
 }
 
+TEST_CASE("sequence raw P5 gray frames and maps share the gray scratch buffer") {
+    Seq seq;
+    for (int i = 0; i < 3; ++i) {
+        seq.image(Seq::frame_name(i, "_L.pgm"), sb::PixelFormat::gray8, i);
+        seq.image(Seq::frame_name(i, "_R.pgm"), sb::PixelFormat::gray8, i + 5);
+    }
+    seq.image("d.pgm", sb::PixelFormat::gray8, 9);
+    std::string text = edit(kBaseYml, "rectified: 1", "rectified: 0");
+    for (int i = 0; i < 3; ++i) {
+        text = edit(text, Seq::frame_name(i, "_L.ppm"), Seq::frame_name(i, "_L.pgm"));
+        text = edit(text, Seq::frame_name(i, "_R.ppm"), Seq::frame_name(i, "_R.pgm"));
+    }
+    seq.yml(edit(text, "right: 000001_R.pgm", "right: 000001_R.pgm, det_left: d.pgm"));
+    auto r = sb::SequenceReader::open(seq.dir);
+    REQUIRE(r);
+    auto b = r->make_buffers();
+    CHECK(b.det_right.empty()); // no frame has one
+    REQUIRE(r->read_frame(1, b));
+    CHECK(b.has_det_left);
+    REQUIRE(sb::diag::alloc_hook_active());
+    sb::diag::AllocCounterScope scope;
+    bool ok = true;
+    for (std::size_t i = 0; i < r->frame_count(); ++i) ok = ok && static_cast<bool>(r->read_frame(i, b));
+    const auto count = scope.thread_allocations();
+    CHECK(ok);
+    CHECK(count == 0);
+}
+
 TEST_CASE("sequence reader accepts quoted names and unquoted names with spaces") {
     Seq seq;
     seq.image("left image 1.ppm", sb::PixelFormat::rgb8, 40);
