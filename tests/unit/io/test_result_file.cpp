@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 #include <unistd.h>
 
 #include "temp_dir.hpp"
@@ -111,9 +112,14 @@ TEST_CASE("result file starts with the YAML directive and the format keys") {
     sb::ResultFile out;
     REQUIRE(sb::write_result_file(dir.file("r.yml"), out));
     std::ifstream in(dir.file("r.yml"));
-    std::string first;
-    std::getline(in, first);
-    CHECK(first == "%YAML:1.0");
+    std::vector<std::string> lines;
+    for (std::string line; std::getline(in, line);)
+        if (line != "---") lines.push_back(line);
+    REQUIRE(lines.size() >= 4);
+    CHECK(lines[0] == "%YAML:1.0");
+    CHECK(lines[1] == "format: suture-result");
+    CHECK(lines[2] == "version: 1");
+    CHECK(lines[3] == "units: m");
     auto back = sb::read_result_file(dir.file("r.yml"));
     REQUIRE(back);
     CHECK(back->frames.empty());

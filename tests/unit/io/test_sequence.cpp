@@ -509,7 +509,7 @@ TEST_CASE("sequence calibration problems are refused") {
     // The calibration loader's own message names calib.yml and its key.
     write_text(seq.file("calib.yml"), edit(calib_yml(64, 48), "T: !!opencv-matrix", "T_old: !!opencv-matrix"));
     seq.yml(kBaseYml);
-    CHECK_THAT(seq.error(), Contains(seq.file("calib.yml")) && Contains("T"));
+    CHECK_THAT(seq.error(), Contains(seq.file("calib.yml") + ": T: missing"));
     // Units are data, passed to the calibration: T = 0.006 is a plausible
     // baseline in metres and an implausible one in millimetres.
     write_text(seq.file("calib.yml"), edit(calib_yml(64, 48), "data: [ -6., 0., 0. ]", "data: [ -0.006, 0., 0. ]"));
