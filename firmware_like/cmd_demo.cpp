@@ -264,6 +264,7 @@ int run_demo(const Args& in) {
     std::mt19937_64 trace_rng(static_cast<std::uint64_t>(*seed) + 2);
     std::normal_distribution<double> pixel_noise(0.0, 0.3);
 
+    const std::string result_path = out + "/result.yml";
     ResultFile result;
     result.units = reader->description().units;
     int accepted = 0;
@@ -296,7 +297,8 @@ int run_demo(const Args& in) {
             result.frames.push_back(rf);
             continue;
         }
-        auto exported = result_frame_from_curve(fr.index, model->curve, model->arc_length, config->result_samples);
+        auto exported = result_frame_from_curve(result_path, i, fr.index, model->curve, model->arc_length,
+                                                config->result_samples);
         if (!exported) {
             std::fprintf(stderr, "suturebox demo: %s\n", exported.error().message().c_str());
             return kExitInternal;
@@ -316,7 +318,6 @@ int run_demo(const Args& in) {
         reproj_sum += report->mean_reprojection_error_px;
         result.frames.push_back(std::move(*exported));
     }
-    const std::string result_path = out + "/result.yml";
     if (auto s = write_result_file(result_path, result); !s) {
         std::fprintf(stderr, "suturebox demo: %s\n", s.error().message().c_str());
         return kExitBadInput;

@@ -44,16 +44,4 @@ Result<ResultFrame, LoadError> result_frame_from_curve(const std::string& file, 
     return f;
 }
 
-/// For callers that know neither the file nor the position yet: errors name
-/// "result.yml" and the key "frame index <index>" (the sequence's index,
-/// which is not the frame's position in the file).
-template <class CurveT, class TableT>
-Result<ResultFrame, LoadError> result_frame_from_curve(int index, const CurveT& curve, const TableT& arc_length,
-                                                       int samples) {
-    auto f = result_frame_from_curve("result.yml", 0, index, curve, arc_length, samples);
-    if (!f) return Unexpected<LoadError>{LoadError{f.error().file, "frame index " + std::to_string(index),
-                                                   std::move(f.error().problem)}};
-    return f;
-}
-
 } // namespace sb

@@ -269,8 +269,4 @@ TEST_CASE("result frame export errors name the file and the frame position") {
     CHECK(f.error().file == "out/result.yml");
     CHECK(f.error().key == "frames[2]");
     CHECK_THAT(f.error().problem, Contains("no valid model to export"));
-    // Without a file and position the key says what the number is.
-    auto g = sb::result_frame_from_curve(17, empty, table, 10);
-    REQUIRE_FALSE(g);
-    CHECK(g.error().key == "frame index 17");
 }
