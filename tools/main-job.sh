@@ -11,6 +11,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 bash tools/setup-debian.sh
-cmake --workflow --preset release
+cmake --preset release
+cmake --build --preset release --target suturebox
 out="${1:-out/demo}"
 build/release/firmware_like/suturebox demo --out "$out"
