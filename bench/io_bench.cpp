@@ -4,32 +4,13 @@
 
 #include <opencv2/core.hpp>
 
-#include "suturebox/geometry/rotation.hpp"
+#include "suturebox/geometry/reference_rigs.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 #include "suturebox/io/sequence.hpp"
 #include "suturebox/io/stereo_rectifier.hpp"
 
 namespace sb::bench {
 namespace {
-
-constexpr int kWidth = 1280;
-constexpr int kHeight = 720;
-
-// A ZED-Mini-like raw rig (mm), with distortion and a slightly rotated right
-// camera, so rectification does real work.
-StereoCalibration raw_rig() {
-    StereoCalibration c;
-    c.K1 << 700.0, 0.0, 641.5, 0.0, 700.0, 358.2, 0.0, 0.0, 1.0;
-    c.K2 << 702.3, 0.0, 636.8, 0.0, 702.3, 362.9, 0.0, 0.0, 1.0;
-    c.D1 = {-0.021, 0.012, 0.0004, -0.0003, 0.0};
-    c.D2 = {-0.019, 0.010, -0.0002, 0.0005, 0.0};
-    c.R = geo::rotation_matrix(Eigen::Vector3d(0.004, -0.003, 0.0015));
-    c.T = Eigen::Vector3d(-63.0, 0.15, -0.2);
-    c.width = kWidth;
-    c.height = kHeight;
-    c.units = LengthUnit::mm;
-    return c;
-}
 
 void fill(ImageBuffer& b, std::uint64_t seed) {
     cv::Mat m(b.height(), b.width(), b.channels() == 3 ? CV_8UC3 : CV_8UC1, b.data(), b.stride());
@@ -49,7 +30,8 @@ CaseResult failed(const std::string& name, const std::string& why) {
 std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
     std::vector<CaseResult> results;
     StereoCalibrationFile calib;
-    calib.calibration = raw_rig();
+    calib.calibration = geo::zed_mini_like_rig();
+    const int width = calib.calibration.width, height = calib.calibration.height;
     auto rect = geo::stereo_rectify_zero_disparity(calib.calibration);
     if (!rect) return {failed("rectify_1280x720_rgb", rect.error().reason)};
     calib.rectification = *rect;
@@ -57,10 +39,10 @@ std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
     // ---- rectify one raw 1280x720 RGB image ----
     auto rectifier = StereoRectifier::create(calib.calibration, calib.rectification);
     if (!rectifier) return {failed("rectify_1280x720_rgb", rectifier.error().reason)};
-    ImageBuffer raw(kWidth, kHeight, PixelFormat::rgb8), out(kWidth, kHeight, PixelFormat::rgb8);
+    ImageBuffer raw(width, height, PixelFormat::rgb8), out(width, height, PixelFormat::rgb8);
     fill(raw, 1);
-    const cv::Mat raw_mat(kHeight, kWidth, CV_8UC3, raw.data(), raw.stride());
-    cv::Mat out_mat(kHeight, kWidth, CV_8UC3, out.data(), out.stride());
+    const cv::Mat raw_mat(height, width, CV_8UC3, raw.data(), raw.stride());
+    cv::Mat out_mat(height, width, CV_8UC3, out.data(), out.stride());
     results.push_back(time_case("rectify_1280x720_rgb", "bilinear remap through precomputed fixed-point maps", 3, 50,
                                 [&] { (void)rectifier->rectify(0, raw_mat, out_mat); }));
 
@@ -74,9 +56,9 @@ std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
     std::filesystem::remove_all(seq, ec);
     auto writer = SequenceWriter::create(seq, calib, /*rectified=*/true, LengthUnit::mm);
     if (!writer) return read_case_failed(writer.error().message());
-    ImageBuffer l(kWidth, kHeight, PixelFormat::rgb8), r(kWidth, kHeight, PixelFormat::rgb8);
-    ImageBuffer dl(kWidth, kHeight, PixelFormat::gray8), dr(kWidth, kHeight, PixelFormat::gray8);
-    ImageBuffer gl(kWidth, kHeight, PixelFormat::gray8), gr(kWidth, kHeight, PixelFormat::gray8);
+    ImageBuffer l(width, height, PixelFormat::rgb8), r(width, height, PixelFormat::rgb8);
+    ImageBuffer dl(width, height, PixelFormat::gray8), dr(width, height, PixelFormat::gray8);
+    ImageBuffer gl(width, height, PixelFormat::gray8), gr(width, height, PixelFormat::gray8);
     for (auto* b : {&l, &r, &dl, &dr, &gl, &gr}) fill(*b, 2);
     for (int f = 0; f < 2; ++f) {
         SequenceFrame meta;

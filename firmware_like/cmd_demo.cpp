@@ -1,7 +1,8 @@
 // `suturebox demo`: the most complete end-to-end path that exists until the
 // simulated rig and the control loop do (issues 3-7). It
-//   1. makes a synthetic ZED-Mini-like stereo calibration (distortion, a
-//      slightly rotated right camera) and computes its rectification;
+//   1. takes the reference ZED-Mini-like rig (geo::zed_mini_like_rig:
+//      distortion, a slightly rotated right camera) and computes its
+//      rectification;
 //   2. generates a seeded moving 3D thread and records it as a sequence in
 //      the interchange format (rectified images with the thread drawn
 //      anti-aliased, detection maps, ground-truth masks and centre lines);
@@ -27,6 +28,7 @@
 #include "commands.hpp"
 #include "rig_config.hpp"
 #include "suturebox/geometry/rectified_stereo.hpp"
+#include "suturebox/geometry/reference_rigs.hpp"
 #include "suturebox/geometry/rotation.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 #include "suturebox/io/result_file.hpp"
@@ -38,26 +40,8 @@ namespace sb::app {
 
 namespace {
 
-constexpr int kWidth = 1280;
-constexpr int kHeight = 720;
 constexpr int kGtPoints = 200;   // ground-truth centre-line samples per frame
 constexpr int kTracePoints = 400; // dense 2D trace points per image
-
-/// A ZED-Mini-like raw rig in millimetres: fx about 700 px, 63 mm baseline,
-/// mild distortion, right camera rotated by a fraction of a degree.
-StereoCalibration demo_calibration() {
-    StereoCalibration c;
-    c.K1 << 700.0, 0.0, 641.5, 0.0, 700.0, 358.2, 0.0, 0.0, 1.0;
-    c.K2 << 702.3, 0.0, 636.8, 0.0, 702.3, 362.9, 0.0, 0.0, 1.0;
-    c.D1 = {-0.021, 0.012, 0.0004, -0.0003, 0.0};
-    c.D2 = {-0.019, 0.010, -0.0002, 0.0005, 0.0};
-    c.R = geo::rotation_matrix(Eigen::Vector3d(0.004, -0.003, 0.0015));
-    c.T = Eigen::Vector3d(-63.0, 0.15, -0.2);
-    c.width = kWidth;
-    c.height = kHeight;
-    c.units = LengthUnit::mm;
-    return c;
-}
 
 /// The shape of the demo thread; one draw per run from the seed.
 struct ThreadShape {
@@ -143,7 +127,7 @@ int run_demo(const Args& in) {
         return kExitBadInput;
     }
     StereoCalibrationFile calib;
-    calib.calibration = demo_calibration();
+    calib.calibration = geo::zed_mini_like_rig();
     auto rect = geo::stereo_rectify_zero_disparity(calib.calibration);
     if (!rect) {
         std::fprintf(stderr, "suturebox demo: rectification of the demo rig failed: %s\n", rect.error().reason);
@@ -178,9 +162,10 @@ int run_demo(const Args& in) {
     shape.phase = 2.0 * M_PI * uni(rng);
     shape.depth_wave = 5.0 + 15.0 * uni(rng);
 
-    ImageBuffer left(kWidth, kHeight, PixelFormat::rgb8), right(kWidth, kHeight, PixelFormat::rgb8);
-    ImageBuffer det_l(kWidth, kHeight, PixelFormat::gray8), det_r(kWidth, kHeight, PixelFormat::gray8);
-    ImageBuffer gt_l(kWidth, kHeight, PixelFormat::gray8), gt_r(kWidth, kHeight, PixelFormat::gray8);
+    const int w = calib.calibration.width, h = calib.calibration.height;
+    ImageBuffer left(w, h, PixelFormat::rgb8), right(w, h, PixelFormat::rgb8);
+    ImageBuffer det_l(w, h, PixelFormat::gray8), det_r(w, h, PixelFormat::gray8);
+    ImageBuffer gt_l(w, h, PixelFormat::gray8), gt_r(w, h, PixelFormat::gray8);
     cv::RNG cv_rng(static_cast<std::uint64_t>(*seed) + 1);
     for (int f = 0; f < *frames; ++f) {
         SequenceFrame meta;

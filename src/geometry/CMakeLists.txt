@@ -6,7 +6,8 @@ add_library(sb_geometry STATIC
   distortion.cpp
   stereo_rectify.cpp
   rectified_stereo.cpp
-  rectify_map.cpp)
+  rectify_map.cpp
+  reference_rigs.cpp)
 target_include_directories(sb_geometry PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(sb_geometry PUBLIC sb::core Eigen3::Eigen PRIVATE sb::warnings)
 add_library(sb::geometry ALIAS sb_geometry)
