@@ -10,8 +10,12 @@
 
 namespace sb::recon {
 
+namespace {
+using TraceFitter = nurbs::CurveFitter2d<kThreadControlPoints, kMaxTracePoints>;
+} // namespace
+
 struct ThreadReconstructor::Workspace {
-    nurbs::CurveFitter2d<kThreadControlPoints, kMaxTracePoints> fitter2d;
+    TraceFitter fitter2d;
     nurbs::CurveFitter3d<kThreadControlPoints, kMaxSplineSamples> fitter3d;
     ThreadArcLength2d left_arc;
     ThreadArcLength2d right_arc;
@@ -54,10 +58,9 @@ Result<std::unique_ptr<ThreadReconstructor>> ThreadReconstructor::create(const R
 namespace {
 
 /// Fits `trace` and samples the fit at uniform normalized arc length.
-template <class Fitter>
-Status fit_and_sample(Fitter& fitter, std::span<const Eigen::Vector2d> trace, const nurbs::FitOptions& options,
+Status fit_and_sample(TraceFitter& fitter, std::span<const Eigen::Vector2d> trace, const nurbs::FitOptions& options,
                       ThreadCurve2d& curve, ThreadArcLength2d& arc, std::span<SplineSample2d> samples) noexcept {
-    if (trace.size() > static_cast<std::size_t>(kMaxTracePoints)) return fail(Errc::capacity_exceeded, "2D trace longer than kMaxTracePoints");
+    // The fitter refuses traces beyond kMaxTracePoints (capacity_exceeded).
     if (Status s = fitter.fit(trace, options, curve); !s) return s;
     if (Status s = arc.build(curve); !s) return s;
     const std::size_t m = samples.size();
