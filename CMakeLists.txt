@@ -5,6 +5,7 @@ project(suturebox VERSION 0.1.0 LANGUAGES CXX)
 # See docs/architecture.md for what each folder holds.
 
 option(SUTUREBOX_WITH_OPENCV "Build the OpenCV-dependent libraries, the suturebox binary and their tests" ON)
+option(SUTUREBOX_WITH_SIM "Build the simulated rig (hal/sim): physics, renderer, simulated arm" ON)
 option(SUTUREBOX_BUILD_TESTS "Build the Catch2 tests" ON)
 option(SUTUREBOX_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
@@ -32,6 +33,9 @@ add_subdirectory(src/nurbs)
 add_subdirectory(src/geometry)
 add_subdirectory(src/reconstruction)
 add_subdirectory(hal)
+if(SUTUREBOX_WITH_SIM)
+  add_subdirectory(hal/sim)
+endif()
 
 if(SUTUREBOX_WITH_OPENCV)
   add_subdirectory(src/config)

@@ -1,0 +1,1 @@
+# sb_sim_arm: filled in by the sim arm work.

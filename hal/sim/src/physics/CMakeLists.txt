@@ -1,0 +1,1 @@
+# sb_sim_physics: filled in by the sim physics work.

@@ -1,0 +1,1 @@
+# sb_sim_render: filled in by the sim render work.

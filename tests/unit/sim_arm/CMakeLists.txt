@@ -1,0 +1,1 @@
+# Tests of sb_sim_arm.
