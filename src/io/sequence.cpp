@@ -61,7 +61,7 @@ LoadResult<std::unique_ptr<StereoRectifier>> make_rectifier(const StereoCalibrat
 // blank, '{' or ','), so det_left is not mistaken for left.
 
 constexpr const char* kPathKeys[] = {"calibration", "left", "right", "det_left", "det_right", "gt_mask_left",
-                                     "gt_mask_right"};
+                                     "gt_mask_right", "uv_left", "uv_right"};
 
 /// What read_sequence_yml hands to FileStorage (see above).
 std::string prepare_for_opencv(const std::string& text) {
@@ -144,6 +144,8 @@ Result<void, LoadError> parse_frame_images(const cv::FileNode& n, const Where& w
         {"det_right", &f.det_right, false},
         {"gt_mask_left", &f.gt_mask_left, false},
         {"gt_mask_right", &f.gt_mask_right, false},
+        {"uv_left", &f.uv_left, false},
+        {"uv_right", &f.uv_right, false},
     };
     for (const Field& field : fields) {
         auto s = field.required ? req_string(n[field.name], w.sub(field.name))
@@ -327,6 +329,8 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
             if (!f.det_right.empty()) fs << "det_right" << f.det_right;
             if (!f.gt_mask_left.empty()) fs << "gt_mask_left" << f.gt_mask_left;
             if (!f.gt_mask_right.empty()) fs << "gt_mask_right" << f.gt_mask_right;
+            if (!f.uv_left.empty()) fs << "uv_left" << f.uv_left;
+            if (!f.uv_right.empty()) fs << "uv_right" << f.uv_right;
             if (f.gt_curve.rows() > 0) fs << "gt_curve" << to_cv(f.gt_curve);
             if (f.gt_tail_length) fs << "gt_tail_length" << *f.gt_tail_length;
             if (f.tier != 0) fs << "tier" << f.tier;
@@ -349,7 +353,7 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
 // SequenceReader
 
 struct SequenceReader::Paths {
-    std::string left, right, det_left, det_right, gt_mask_left, gt_mask_right;
+    std::string left, right, det_left, det_right, gt_mask_left, gt_mask_right, uv_left, uv_right;
 };
 
 SequenceReader::SequenceReader() = default;
@@ -447,6 +451,18 @@ Result<void, LoadError> SequenceReader::check_images(const std::string& calib_pa
             auto m = check_image(yml_, key + "." + o.name, *o.full, PnmAccept::gray_only, c, calib_path);
             if (!m) return Fail{m.error()};
         }
+        // UV-light images (project extension) are pictures like left/right.
+        const Optional uv[] = {{f.uv_left, &p.uv_left, "uv_left"}, {f.uv_right, &p.uv_right, "uv_right"}};
+        for (const Optional& o : uv) {
+            if (o.rel.empty()) continue;
+            *o.full = join(dir_, o.rel);
+            auto m = check_image(yml_, key + "." + o.name, *o.full, PnmAccept::gray_or_rgb, c, calib_path);
+            if (!m) return Fail{m.error()};
+            if (*m != format_)
+                return load_fail(yml_, key + "." + o.name,
+                                 std::string(pnm_format_name(*m)) + " but the sequence's images are " +
+                                     pnm_format_name(format_));
+        }
         paths_.push_back(std::move(p));
     }
     return {};
@@ -465,6 +481,8 @@ SequenceFrameBuffers SequenceReader::make_buffers() const {
     if (any(&Paths::det_right)) b.det_right = ImageBuffer(w, h, PixelFormat::gray8);
     if (any(&Paths::gt_mask_left)) b.gt_mask_left = ImageBuffer(w, h, PixelFormat::gray8);
     if (any(&Paths::gt_mask_right)) b.gt_mask_right = ImageBuffer(w, h, PixelFormat::gray8);
+    if (any(&Paths::uv_left)) b.uv_left = ImageBuffer(w, h, format_);
+    if (any(&Paths::uv_right)) b.uv_right = ImageBuffer(w, h, format_);
     return b;
 }
 
@@ -506,18 +524,21 @@ Result<void, LoadError> SequenceReader::read_frame(std::size_t i, SequenceFrameB
         int camera;
         ImageBuffer& dst;
         bool& has;
+        PixelFormat format;
     };
     const Optional optional[] = {
-        {p.det_left, "det_left", 0, out.det_left, out.has_det_left},
-        {p.det_right, "det_right", 1, out.det_right, out.has_det_right},
-        {p.gt_mask_left, "gt_mask_left", 0, out.gt_mask_left, out.has_gt_mask_left},
-        {p.gt_mask_right, "gt_mask_right", 1, out.gt_mask_right, out.has_gt_mask_right},
+        {p.det_left, "det_left", 0, out.det_left, out.has_det_left, PixelFormat::gray8},
+        {p.det_right, "det_right", 1, out.det_right, out.has_det_right, PixelFormat::gray8},
+        {p.gt_mask_left, "gt_mask_left", 0, out.gt_mask_left, out.has_gt_mask_left, PixelFormat::gray8},
+        {p.gt_mask_right, "gt_mask_right", 1, out.gt_mask_right, out.has_gt_mask_right, PixelFormat::gray8},
+        {p.uv_left, "uv_left", 0, out.uv_left, out.has_uv_left, format_},
+        {p.uv_right, "uv_right", 1, out.uv_right, out.has_uv_right, format_},
     };
     for (const Optional& o : optional) {
         o.has = false;
         if (o.path.empty()) continue;
-        if (!o.dst.same_geometry(width(), height(), PixelFormat::gray8))
-            return load_fail(yml_, frame_key(i) + "." + o.key, "no buffer for this map (use make_buffers())");
+        if (!o.dst.same_geometry(width(), height(), o.format))
+            return load_fail(yml_, frame_key(i) + "." + o.key, "no buffer for this image (use make_buffers())");
         if (auto r = read_image(i, o.key, o.path, o.camera, o.dst); !r) return r;
         o.has = true;
     }
@@ -582,8 +603,8 @@ Result<void, LoadError> SequenceWriter::append(const SequenceFrame& meta, const 
     if (auto values = validate_frame_values(meta, Where{yml, key}); !values) return values;
     if (images.left.empty() || images.right.empty()) return load_fail(yml, key, "left and right images are required");
     if (!format_) format_ = images.left.format;
-    for (const ImageView* v : {&images.left, &images.right})
-        if (v->format != *format_)
+    for (const ImageView* v : {&images.left, &images.right, &images.uv_left, &images.uv_right})
+        if (!v->empty() && v->format != *format_)
             return load_fail(yml, key, std::string(pnm_format_name(v->format)) + " image in a " +
                                            pnm_format_name(*format_) + " sequence");
 
@@ -605,6 +626,8 @@ Result<void, LoadError> SequenceWriter::append(const SequenceFrame& meta, const 
         {images.det_right, "det_right", "_det_R", true, f.det_right},
         {images.gt_mask_left, "gt_mask_left", "_gt_L", true, f.gt_mask_left},
         {images.gt_mask_right, "gt_mask_right", "_gt_R", true, f.gt_mask_right},
+        {images.uv_left, "uv_left", "_uv_L", false, f.uv_left},
+        {images.uv_right, "uv_right", "_uv_R", false, f.uv_right},
     };
     for (const Image& im : list) {
         im.field.clear();

@@ -43,6 +43,8 @@ struct SequenceFrame {
     std::string det_right;
     std::string gt_mask_left;
     std::string gt_mask_right;
+    std::string uv_left;  ///< project extension: the same instant under UV light (simulator, LUV labels)
+    std::string uv_right;
     Eigen::MatrixX3d gt_curve;            ///< N x 3, head end first; 0 rows when absent
     std::optional<double> gt_tail_length; ///< absent when not recorded
     int tier = 0;                         ///< 1-4; 0 when absent
@@ -68,10 +70,14 @@ struct SequenceFrameBuffers {
     ImageBuffer det_right;
     ImageBuffer gt_mask_left;
     ImageBuffer gt_mask_right;
+    ImageBuffer uv_left;  ///< same format as left/right
+    ImageBuffer uv_right;
     bool has_det_left = false;
     bool has_det_right = false;
     bool has_gt_mask_left = false;
     bool has_gt_mask_right = false;
+    bool has_uv_left = false;
+    bool has_uv_right = false;
 };
 
 class SequenceReader {
@@ -145,6 +151,8 @@ public:
         ImageView det_right;
         ImageView gt_mask_left;
         ImageView gt_mask_right;
+        ImageView uv_left;  ///< the sequence's image format, like left/right
+        ImageView uv_right;
     };
 
     /// Creates SEQ (and parents) and writes the calibration there as
@@ -154,7 +162,7 @@ public:
                                              const std::optional<Eigen::Matrix4d>& T_world_camera = std::nullopt);
 
     /// Writes the frame's images as <index>_L.ppm, <index>_R.ppm (.pgm for
-    /// gray), <index>_det_L.pgm, <index>_gt_L.pgm, ... and remembers `meta`
+    /// gray), <index>_det_L.pgm, <index>_gt_L.pgm, <index>_uv_L.ppm, ... and remembers `meta`
     /// (its path fields are replaced by those names). Refuses a frame whose
     /// index or t_ns does not increase, or whose images disagree with the
     /// calibration's size or the sequence's format.

@@ -430,6 +430,15 @@ TEST_CASE("sequence mixed image formats and RGB maps are refused") {
                                 Contains("P6 RGB image where P5 gray"));
 }
 
+TEST_CASE("sequence UV images must share the sequence's image format") {
+    Seq seq;
+    seq.image("uv.pgm", sb::PixelFormat::gray8, 0);
+    seq.yml(edit(kBaseYml, "right: 000001_R.ppm", "right: 000001_R.ppm, uv_left: uv.pgm"));
+    CHECK_THAT(seq.error(), Contains("frames[1].uv_left: P5 gray but the sequence's images are P6 RGB"));
+    seq.yml(edit(kBaseYml, "right: 000001_R.ppm", "right: 000001_R.ppm, uv_right: missing.ppm"));
+    CHECK_THAT(seq.error(), Contains("frames[1].uv_right"));
+}
+
 TEST_CASE("sequence bad tier is refused") {
     Seq seq;
     for (const char* tier : {"0", "5", "-1"}) {
@@ -713,6 +722,9 @@ TEST_CASE("sequence writer round trip with every optional key") {
     im.det_right = det.view();
     im.gt_mask_left = gt.view();
     im.gt_mask_right = gt.view();
+    auto uv = pattern(40, 30, sb::PixelFormat::gray8, 5);
+    im.uv_left = uv.view();
+    im.uv_right = uv.view();
     REQUIRE(w->append(meta, im));
     sb::SequenceFrame second;
     second.index = 1;
@@ -745,6 +757,12 @@ TEST_CASE("sequence writer round trip with every optional key") {
     auto b = r->make_buffers();
     REQUIRE(r->read_frame(0, b));
     CHECK(b.has_gt_mask_left);
+    CHECK(f.uv_left == "000000_uv_L.pgm");
+    CHECK(f.uv_right == "000000_uv_R.pgm");
+    CHECK(b.has_uv_left);
+    CHECK(b.has_uv_right);
+    REQUIRE(r->read_frame(1, b));
+    CHECK_FALSE(b.has_uv_left);
 }
 
 TEST_CASE("sequence writer refuses frames that would make an invalid sequence") {
