@@ -1,0 +1,1 @@
+sb_add_test(test_detection SOURCES test_hsv_threshold.cpp LIBS sb::detection)
