@@ -1,0 +1,1 @@
+sb_add_test(test_sim_scenario SOURCES test_scenario_layout.cpp LIBS sb::sim_scenario)
