@@ -6,9 +6,16 @@
 namespace sb::sim {
 
 double stopping_speed(double distance, double accel, double dt) noexcept {
-    if (distance <= 0.0) return 0.0;
-    const double step = accel * dt; // speed lost per tick of braking
-    return step * (std::sqrt(0.25 + 2.0 * distance / (step * dt)) - 0.5);
+    if (!(distance > 0.0)) return 0.0;
+    // In units of one tick's speed change (accel * dt): a speed m + f (m an
+    // integer, 0 <= f < 1) brakes through m + f, m - 1 + f, ..., f and then
+    // to 0, covering accel dt^2 (m (m + 1) / 2 + (m + 1) f). Invert for m, f.
+    const double u = distance / (accel * dt * dt);
+    double m = std::floor(0.5 * (std::sqrt(1.0 + 8.0 * u) - 1.0));
+    while (m > 0.0 && 0.5 * m * (m + 1.0) > u) m -= 1.0;      // rounding guards
+    while (0.5 * (m + 1.0) * (m + 2.0) <= u) m += 1.0;
+    const double f = (u - 0.5 * m * (m + 1.0)) / (m + 1.0);
+    return accel * dt * (m + f);
 }
 
 Eigen::Vector3d accel_limited(const Eigen::Vector3d& v, const Eigen::Vector3d& v_des, double accel,
@@ -26,7 +33,7 @@ namespace {
 Eigen::Vector3d desired_velocity(const Eigen::Vector3d& e, double max_speed, double max_accel, double dt) noexcept {
     const double d = e.norm();
     if (d == 0.0) return Eigen::Vector3d::Zero();
-    const double speed = std::min({max_speed, d / dt, stopping_speed(d, max_accel, dt)});
+    const double speed = std::min(max_speed, stopping_speed(d, max_accel, dt));
     return e * (speed / d);
 }
 

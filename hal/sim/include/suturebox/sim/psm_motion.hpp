@@ -6,15 +6,16 @@
 // (the simulated controller hides the kinematics). Each tick of length dt:
 //
 //   e      = goal - p,  d = |e|
-//   v_des  = e/d * min(v_max, d/dt, v_stop(d))
+//   v_des  = e/d * min(v_max, v_stop(d))
 //   v     += (v_des - v) limited to |a_max * dt|
 //   p     += v * dt
 //
-// v_stop(d) = a dt (sqrt(1/4 + 2 d / (a dt^2)) - 1/2) is the largest speed
-// from which braking by a*dt per tick stops within d, so the arm arrives
-// without overshoot; d/dt lands it on the goal. Both limits hold on every
-// tick by construction: |v| <= v_max because v moves on a straight segment
-// towards v_des (both inside the ball), |dv| <= a_max dt by the clamp.
+// v_stop(d) is the discrete stopping profile: the largest speed from which
+// braking by a*dt per tick covers exactly d and ends at rest (the last step
+// lands on the goal, the next one stops), so the arm arrives without
+// overshoot. Both limits hold on every tick by construction: |v| <= v_max
+// because v moves on a straight segment towards v_des (both inside the
+// ball), |dv| <= a_max dt by the clamp.
 // Orientation follows the same law with the rotation vector of
 // goal * q^-1 (world frame) and the angular limits; the jaw slews at its rate.
 #include <Eigen/Core>
@@ -32,8 +33,8 @@ struct AngularState {
     Eigen::Vector3d angular_velocity = Eigen::Vector3d::Zero(); ///< rad/s, world frame
 };
 
-/// Largest speed from which braking by accel*dt per tick stops within
-/// `distance` (the discrete stopping profile above). distance >= 0.
+/// The discrete stopping profile v_stop (see above): braking by accel*dt per
+/// tick from it moves exactly `distance` (<= 0 gives 0) before coming to rest.
 double stopping_speed(double distance, double accel, double dt) noexcept;
 
 /// Moves `v` towards `v_des` by at most accel*dt (Euclidean norm).
