@@ -41,7 +41,13 @@
 // Host view (poll): LinkState.messages_dropped counts the status messages
 // whose sequence numbers the host saw skipped plus the command gaps the
 // controller reported; last_message_at is the arrival time of the last status
-// message. measured_cp().is_fresh is true when the last poll() brought a
+// message (what a driver with receive timestamps sees). A command is stamped
+// with the latest time the host handed in and arrives command_latency_ns
+// (+ injected delay) later, at the first controller tick at or after that.
+// Queues: kCommandQueueCapacity commands in flight (a full queue makes the
+// send an Errc::capacity_exceeded error, counted in queue_overflows),
+// kStatusQueueCapacity status messages (a full one loses the newest, which
+// the host then sees as a gap); poll() handles at most kMaxMessagesPerPoll. measured_cp().is_fresh is true when the last poll() brought a
 // measurement newer than the one before it.
 //
 // No heap allocation after create(): every cycle call (poll, enable, disable,
@@ -87,9 +93,11 @@ public:
     Status heartbeat(hal::Timestamp now) noexcept override;
 
     // --- the simulated world ---------------------------------------------
-    /// Runs the controller's ticks up to `now`. Errc::invalid_argument when
-    /// `now` is before the last advance; Errc::capacity_exceeded (nothing
-    /// run) when it would take more than kMaxTicksPerAdvance ticks.
+    /// Runs the controller's ticks up to `now` (every tick at or before it).
+    /// Errc::invalid_argument when `now` is before the last advance (or
+    /// config.start); Errc::capacity_exceeded (nothing run) when it would
+    /// take more than kMaxTicksPerAdvance ticks. Call it before the host's
+    /// poll(now) in a lockstep loop.
     Status advance(hal::Timestamp now) noexcept;
     /// Time of the last controller tick run (config.start before the first).
     hal::Timestamp sim_time() const noexcept { return tick_time_; }
@@ -121,7 +129,8 @@ public:
     void inject_fault() noexcept { fault_pending_ = true; }
     /// Freezes the arm while the controller keeps claiming its state:
     /// `motion`: the arm stops dead (a jam: the one case that ignores the
-    /// acceleration limit) and ignores goals; `reports`: status messages keep
+    /// acceleration limit) and stays put; goals are still accepted and the
+    /// arm follows the latest one once thawed; `reports`: status messages keep
     /// coming but carry the last pose and measured_at from before the freeze.
     /// freeze(false, false) thaws both.
     void freeze(bool motion, bool reports) noexcept;
