@@ -76,3 +76,23 @@ TEST_CASE("scenario tail follows the pad and the table") {
     CHECK(tail.back().z() < pad.thickness);
     CHECK(tail.back().z() > 0.0);
 }
+
+TEST_CASE("scenario tail with a loop crosses itself when seen from above") {
+    Phantom pad;
+    Rng rng(3);
+    TailShape shape;
+    shape.length = 120.0;
+    shape.loop_at = 20.0;
+    shape.loop_radius = 8.0;
+    shape.loop_turn_rad = 2.3 * M_PI;
+    const auto tail = layout_tail(pad, pad.wound_world(), shape, 1.0, rng);
+    std::vector<Eigen::Vector2d> top;
+    for (const auto& p : tail) top.emplace_back(p.x(), p.y());
+    CHECK(count_self_crossings(top) == 1);
+    shape.loop_turn_rad = 0.0;
+    Rng again(3);
+    const auto plain = layout_tail(pad, pad.wound_world(), shape, 1.0, again);
+    top.clear();
+    for (const auto& p : plain) top.emplace_back(p.x(), p.y());
+    CHECK(count_self_crossings(top) == 0);
+}

@@ -128,7 +128,16 @@ std::vector<Eigen::Vector3d> layout_tail(const Phantom& phantom, const Eigen::Ve
     const int max_steps = static_cast<int>(std::ceil(shape.length / spacing)) + 1;
     for (int k = 1; k <= max_steps && walked < shape.length; ++k) {
         kappa += shape.curvature_noise * std::sqrt(spacing) * rng.normal();
-        heading += kappa * spacing;
+        // The loop's extra turning rises and falls as sin^2 over its length
+        // (a cursive "l"): a constant rate would trace a circle that comes
+        // back tangent to itself instead of crossing.
+        const double loop_len = shape.loop_turn_rad * shape.loop_radius;
+        double loop_kappa = 0.0;
+        if (loop_len > 0.0 && walked >= shape.loop_at && walked < shape.loop_at + loop_len) {
+            const double u = std::sin(M_PI * (walked - shape.loop_at) / loop_len);
+            loop_kappa = shape.loop_sign * 2.0 * u * u / shape.loop_radius;
+        }
+        heading += (kappa + loop_kappa) * spacing;
         xy += spacing * Eigen::Vector2d(std::cos(heading), std::sin(heading));
         const double lift = std::min(shape.max_lift, shape.lift_start + shape.lift_per_mm * walked);
         Eigen::Vector3d next(xy.x(), xy.y(), phantom.surface_height(xy) + lift);

@@ -60,6 +60,14 @@ struct TailShape {
     double lift_start = 0.5;     ///< mm above the surface at the wound
     double lift_per_mm = 0.02;   ///< later parts lie higher, so where the tail crosses itself it falls onto itself
     double max_lift = 6.0;
+    /// One loop (a curl that makes the tail cross itself): from `loop_at`
+    /// mm along the tail, over loop_turn_rad * loop_radius mm, the heading
+    /// turns by loop_turn_rad more (towards +z for loop_sign > 0), fastest in
+    /// the middle. loop_turn_rad = 0: no loop.
+    double loop_at = 0.0;
+    double loop_radius = 10.0;
+    double loop_turn_rad = 0.0;
+    double loop_sign = 1.0;
 };
 
 /// A tail from the wound on the pad's top outwards, following the surface
