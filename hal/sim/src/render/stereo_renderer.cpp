@@ -408,12 +408,13 @@ struct StereoRenderer::Impl {
         }
     }
 
-    void render_camera(int c, const FrameState& f, ImageView vis, ImageView uv, ImageView mask) noexcept;
+    void render_camera(int c, const FrameState& f, ImageView vis, ImageView uv, ImageView mask, std::uint16_t* seg) noexcept;
     void finish(const std::vector<std::uint8_t>& bg_blur, const std::vector<std::uint8_t>& work, ImageView out, int cam,
                 std::uint64_t seed, double gain, double sigma) noexcept;
 };
 
-void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView vis, ImageView uv, ImageView mask) noexcept {
+void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView vis, ImageView uv, ImageView mask,
+                                         std::uint16_t* seg) noexcept {
     const render::Camera& cam = cams[static_cast<std::size_t>(c)];
     render::CameraBuffers& b = buf[static_cast<std::size_t>(c)];
     const bool do_vis = !vis.empty(), do_uv = !uv.empty();
@@ -569,6 +570,7 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
     // Composite the strand layer; the ground-truth mask.
     if (!mask.empty())
         for (int y = 0; y < rig.height; ++y) std::memset(mask.row(y), 0, static_cast<std::size_t>(W));
+    if (seg != nullptr) std::fill_n(seg, static_cast<std::size_t>(W) * static_cast<std::size_t>(rig.height), kNoSegment);
     for (int k = 0; k < touched_count; ++k) {
         const int tile = touched[static_cast<std::size_t>(k)];
         const int px0 = (tile % tiles_x) * kTile, py0 = (tile / tiles_x) * kTile;
@@ -585,8 +587,9 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
                         if (do_uv) b.uv_work[o] = render::to_u8(b.uv_work[o] * (1.0f - a) + px.uv[ch] * a);
                     }
                 }
-                if (!mask.empty() && px.thread_z < kInf && px.thread_z < px.needle_z && (px.thread_z < gz[i] || gcov[i] < 0.5f))
-                    mask.row(y)[x] = 255;
+                const bool visible = px.thread_z < kInf && px.thread_z < px.needle_z && (px.thread_z < gz[i] || gcov[i] < 0.5f);
+                if (visible && !mask.empty()) mask.row(y)[x] = 255;
+                if (visible && seg != nullptr && px.strand == Strand::thread) seg[i] = static_cast<std::uint16_t>(px.idx);
             }
     }
 
@@ -711,8 +714,10 @@ Status StereoRenderer::render(const FrameState& f, const RenderTargets& t) noexc
         return fail(Errc::invalid_argument, "stereo renderer: bad gripper pose");
 
     m.build_frame(f);
-    if (!t.left.empty() || !t.uv_left.empty() || !t.mask_left.empty()) m.render_camera(0, f, t.left, t.uv_left, t.mask_left);
-    if (!t.right.empty() || !t.uv_right.empty() || !t.mask_right.empty()) m.render_camera(1, f, t.right, t.uv_right, t.mask_right);
+    if (!t.left.empty() || !t.uv_left.empty() || !t.mask_left.empty() || t.segment_left != nullptr)
+        m.render_camera(0, f, t.left, t.uv_left, t.mask_left, t.segment_left);
+    if (!t.right.empty() || !t.uv_right.empty() || !t.mask_right.empty() || t.segment_right != nullptr)
+        m.render_camera(1, f, t.right, t.uv_right, t.mask_right, t.segment_right);
     return {};
 }
 

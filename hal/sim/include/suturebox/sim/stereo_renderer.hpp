@@ -101,7 +101,14 @@ struct RenderTargets {
     ImageView uv_right;
     ImageView mask_left;
     ImageView mask_right;
+    /// Optional ground truth for evaluation: width * height values (row
+    /// stride = width), the index k of the thread segment (nodes k, k+1)
+    /// seen at each pixel where the mask is set, kNoSegment elsewhere.
+    std::uint16_t* segment_left = nullptr;
+    std::uint16_t* segment_right = nullptr;
 };
+
+inline constexpr std::uint16_t kNoSegment = 0xFFFF;
 
 class StereoRenderer {
 public:
