@@ -6,8 +6,9 @@ add_executable(suturebox
   cmd_calib.cpp
   cmd_check_seq.cpp
   cmd_demo.cpp
-  cmd_bench.cpp)
+  cmd_bench.cpp
+  cmd_sim.cpp)
 target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSION}")
 target_link_libraries(suturebox PRIVATE
-  sb::core sb::nurbs sb::geometry sb::reconstruction sb::hal sb::config sb::io sb_bench sb::alloc_counter
+  sb::core sb::nurbs sb::geometry sb::reconstruction sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter
   opencv::core opencv::imgproc sb::warnings)

@@ -18,5 +18,6 @@ int run_calib(const Args& args);
 int run_check_seq(const Args& args);
 int run_demo(const Args& args);
 int run_bench(const Args& args);
+int run_sim(const Args& args);
 
 } // namespace sb::app

@@ -28,6 +28,9 @@ constexpr CommandEntry kCommands[] = {
     {"demo", "demo [--out DIR] [--seed N]",
      "synthetic end-to-end path: stereo projection -> 2D NURBS -> matching -> triangulation -> 3D NURBS -> result.yml",
      sb::app::run_demo},
+    {"sim", "sim generate|hardness ...",
+     "the simulated rig: record a scenario as a sequence (generate), check the scenes' hardness (hardness)",
+     sb::app::run_sim},
     {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
     {"version", "version", "print the version", sb::app::run_version},
 };

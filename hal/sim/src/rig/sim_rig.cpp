@@ -59,8 +59,10 @@ Result<std::unique_ptr<SimRig>> SimRig::create(const SimRigConfig& config) {
     auto arm = SimPsm::create(config.psm);
     if (!arm) return Unexpected(arm.error());
     rig->arm_ = std::move(*arm);
-    rig->renderer_ = std::make_unique<StereoRenderer>(config.camera);
-    if (auto p = rig->renderer_->prepare(config.scene); !p) return Unexpected(p.error());
+    if (config.with_renderer) {
+        rig->renderer_ = std::make_unique<StereoRenderer>(config.camera);
+        if (auto p = rig->renderer_->prepare(config.scene); !p) return Unexpected(p.error());
+    }
     rig->now_ = config.psm.start;
     return rig;
 }
@@ -113,6 +115,7 @@ Eigen::Vector3d SimRig::to_left_camera(const Eigen::Vector3d& world) const noexc
 
 Status SimRig::render(std::uint64_t frame_number, const RenderTargets& targets) noexcept {
     if (!thread_->ready()) return fail(Errc::not_ready, "SimRig: reset_thread() first");
+    if (!renderer_) return fail(Errc::not_ready, "SimRig: built without a renderer");
     // Auto-exposure drifts slowly with time and flickers a little per frame;
     // the lamp wobbles. Drawn from (seed, frame) alone, so a frame looks the
     // same however the rig got there.

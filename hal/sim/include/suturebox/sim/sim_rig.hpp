@@ -66,6 +66,10 @@ struct SimRigConfig {
     std::uint64_t seed = 1;         ///< exposure and lamp drift of the frames
     double exposure_sigma = 0.06;   ///< spread of the per-frame exposure gain around 1
     double light_jitter = 0.03;     ///< lamp wobble (added to the light direction)
+    /// false: no renderer (physics and arm only; render() fails) for runs
+    /// that only check a scene, without the renderer's tens of MB and its
+    /// prepare().
+    bool with_renderer = true;
 };
 
 class SimRig {
@@ -90,7 +94,8 @@ public:
     SimPsm& arm() noexcept { return *arm_; }
     const SimPsm& arm() const noexcept { return *arm_; }
     const ThreadPhysics& thread() const noexcept { return *thread_; }
-    StereoRenderer& renderer() noexcept { return *renderer_; }
+    /// Null when built without one (SimRigConfig::with_renderer).
+    StereoRenderer* renderer() noexcept { return renderer_.get(); }
     const SimRigConfig& config() const noexcept { return config_; }
     const Phantom& phantom() const noexcept { return config_.scene.phantom; }
 
