@@ -178,9 +178,12 @@ void render_static_scene(const StereoCameraRig& rig, int cam, const RenderScene&
                     const double mottle = nz.fbm(pl.x() / 9.0, pl.y() / 9.0, 3);
                     const double fine = nz.fbm(pl.x() / 1.5 + 90.0, pl.y() / 1.5, 2);
                     tilt_l += 0.10 * noise_gradient(nz, pl.x() + 500.0, pl.y(), 22.0, 2);
-                    albedo = Vec3(0.82, 0.42, 0.44) * (0.9 + 0.14 * mottle + 0.04 * fine);
-                    spec = 0.45;
-                    shininess = 9.0;
+                    albedo = Vec3(0.78, 0.31, 0.33) * (0.9 + 0.14 * mottle + 0.04 * fine);
+                    // A moderate lobe: the lamp's reflection is a pale patch
+                    // where the thread loses its contrast and a colour
+                    // threshold sees "thread" (the paper's low-contrast scenes).
+                    spec = 0.55;
+                    shininess = 40.0;
                     uv_k = 0.9 + 0.2 * mottle;
                 } else {
                     // Skin: mottled colour, pores, a bumpy wet surface with glossy glare.

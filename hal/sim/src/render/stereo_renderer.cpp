@@ -553,8 +553,12 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
             if (z > b.surface_z[p.i] + 0.02f) return;
             const Vec3 n = across * p.s + towards * sq;
             const double diff = std::max(0.0, n.dot(L));
+            // A braided suture scatters light inside its fibres: wrapped
+            // diffuse lighting, so its side away from the lamp is not black
+            // (a lit white thread reads brighter than the pad, as in the paper's images).
+            const double wrap = std::max(0.0, (n.dot(L) + 0.7) / 1.7);
             const double spec = 0.32 * std::pow(std::max(0.0, n.dot(H)), 20.0);
-            const Vec3 col = 255.0 * (Vec3(0.90, 0.86, 0.76).cwiseProduct(kLight).cwiseProduct(kAmbient + Vec3::Constant(0.68 * diff)) * sh +
+            const Vec3 col = 255.0 * (Vec3(0.92, 0.88, 0.78).cwiseProduct(kLight).cwiseProduct(kAmbient + Vec3::Constant(0.72 * wrap)) * sh +
                                       spec * kLight);
             const double glow = (pa + p.t * (pb - pa)) * (0.72 + 0.28 * sq);
             const Vec3 uvc = 255.0 * (Vec3(0.08, 0.055, 0.13) * (0.6 + 0.4 * diff) + glow * Vec3(0.42, 0.98, 0.68));
