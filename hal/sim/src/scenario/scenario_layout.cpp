@@ -123,8 +123,22 @@ std::vector<Eigen::Vector3d> layout_tail(const Phantom& phantom, const Eigen::Ve
     // Walk in the x-y plane at `spacing` and follow the surface in z, until
     // the 3D length (which includes the drop at the pad's edge) is reached.
     std::vector<Eigen::Vector3d> pts{wound};
+    double walked = 0.0;
+    // Appends p, cut short where the length runs out; false once it has.
+    const auto append = [&](Eigen::Vector3d p) {
+        const double seg = (p - pts.back()).norm();
+        if (walked + seg >= shape.length) {
+            p = pts.back() + (p - pts.back()) * ((shape.length - walked) / seg);
+            walked = shape.length;
+            pts.push_back(p);
+            return false;
+        }
+        walked += seg;
+        pts.push_back(p);
+        return true;
+    };
     Eigen::Vector2d xy = wound.head<2>();
-    double heading = shape.heading, kappa = shape.curvature, walked = 0.0;
+    double heading = shape.heading, kappa = shape.curvature;
     const int max_steps = static_cast<int>(std::ceil(shape.length / spacing)) + 1;
     for (int k = 1; k <= max_steps && walked < shape.length; ++k) {
         kappa += shape.curvature_noise * std::sqrt(spacing) * rng.normal();
@@ -140,11 +154,14 @@ std::vector<Eigen::Vector3d> layout_tail(const Phantom& phantom, const Eigen::Ve
         heading += (kappa + loop_kappa) * spacing;
         xy += spacing * Eigen::Vector2d(std::cos(heading), std::sin(heading));
         const double lift = std::min(shape.max_lift, shape.lift_start + shape.lift_per_mm * walked);
-        Eigen::Vector3d next(xy.x(), xy.y(), phantom.surface_height(xy) + lift);
-        const double seg = (next - pts.back()).norm();
-        if (walked + seg > shape.length) next = pts.back() + (next - pts.back()) * ((shape.length - walked) / seg);
-        walked += (next - pts.back()).norm();
-        pts.push_back(next);
+        const Eigen::Vector3d next(xy.x(), xy.y(), phantom.surface_height(xy) + lift);
+        // Off the pad's edge: first out over it at the old height, then down
+        // outside its wall (a straight segment would cut through the pad).
+        // Back onto it: up outside the wall first, then in over the edge.
+        const Eigen::Vector3d here = pts.back();
+        if (next.z() < here.z() - 0.5 * spacing && !append(Eigen::Vector3d(next.x(), next.y(), here.z()))) break;
+        if (next.z() > here.z() + 0.5 * spacing && !append(Eigen::Vector3d(here.x(), here.y(), next.z()))) break;
+        if (!append(next)) break;
     }
     return pts;
 }

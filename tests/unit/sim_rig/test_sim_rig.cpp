@@ -1,0 +1,200 @@
+// The simulated rig assembled: the needle in the jaws, the thread's needle
+// end following the arm, and the camera HAL backend.
+#include <cstring>
+
+#include <catch2/catch.hpp>
+
+#include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/sim/scenario_layout.hpp"
+#include "suturebox/sim/sim_rig.hpp"
+
+using namespace sb::sim;
+
+namespace {
+
+/// A 320x240 window of the rig's camera (same focal length, same pose), so
+/// the tests render quickly.
+StereoCameraRig small_camera() {
+    StereoCameraRig c = default_camera_rig();
+    c.width = 320;
+    c.height = 240;
+    c.cx = 160.0;
+    c.cy = 120.0;
+    return c;
+}
+
+SimRigConfig small_rig_config() {
+    SimRigConfig cfg;
+    cfg.camera = small_camera();
+    cfg.thread.length_mm = 120.0;
+    const Eigen::Quaterniond q = jaws_down_orientation(0.3);
+    const Eigen::Vector3d wound = cfg.scene.phantom.wound_world() + Eigen::Vector3d(0.0, 0.0, 0.19);
+    const Eigen::Vector3d swage = wound + Eigen::Vector3d(5.0, 10.0, 40.0);
+    cfg.psm.home_position = tip_for_swage(swage, q, cfg.grip).translation();
+    cfg.psm.home_orientation = q;
+    cfg.psm.home_jaw_rad = cfg.jaw_closed_rad;
+    cfg.psm.homing_ns = 0;
+    cfg.psm.power_up_ns = 100'000'000;
+    return cfg;
+}
+
+/// Needle side from the swage to the wound, tail on the pad.
+std::vector<Eigen::Vector3d> layout_for(const SimRigConfig& cfg, const SimRig& rig) {
+    const Phantom& pad = cfg.scene.phantom;
+    const Eigen::Vector3d wound = pad.wound_world() + Eigen::Vector3d(0.0, 0.0, 0.5 * cfg.thread.diameter_mm);
+    const Eigen::Vector3d swage = needle_swage_point(rig.needle());
+    auto pts = layout_needle_side(pad, swage, wound, (swage - wound).norm() + 10.0, Eigen::Vector3d(1.0, 0.0, -0.5),
+                                  0.5, 1.0);
+    const double needle_side = polyline_length(pts);
+    Rng rng(3);
+    TailShape tail;
+    tail.length = cfg.thread.length_mm - needle_side + 5.0;
+    tail.heading = -1.2;
+    const auto t = layout_tail(pad, wound, tail, 1.0, rng);
+    pts.insert(pts.end(), t.begin() + 1, t.end());
+    return pts;
+}
+
+std::unique_ptr<SimRig> make_rig(const SimRigConfig& cfg) {
+    auto rig = SimRig::create(cfg);
+    REQUIRE(rig);
+    const auto pts = layout_for(cfg, **rig);
+    const auto reset = (*rig)->reset_thread(pts);
+    INFO((reset ? "" : reset.error().reason));
+    REQUIRE(reset);
+    return std::move(*rig);
+}
+
+std::uint64_t hash_image(const sb::ImageBuffer& b) {
+    std::uint64_t h = 0xCBF29CE484222325ull;
+    for (std::size_t i = 0; i < b.size_bytes(); ++i) h = (h ^ b.data()[i]) * 0x100000001B3ull;
+    return h;
+}
+
+} // namespace
+
+TEST_CASE("sim rig needle sits in the jaws and tip_for_swage inverts it") {
+    NeedleGrip grip;
+    const Eigen::Quaterniond q = jaws_down_orientation(0.4);
+    const Eigen::Vector3d swage(3.0, -4.0, 50.0);
+    const Eigen::Isometry3d tip = tip_for_swage(swage, q, grip);
+    const NeedlePose n = needle_in_jaws(tip, grip);
+    CHECK((needle_swage_point(n) - swage).norm() < 1e-9);
+    // The arc's middle is the held point, grip_depth along the jaws.
+    const Eigen::Vector3d held = tip * Eigen::Vector3d(0.0, 0.0, grip.grip_depth_mm);
+    const double mid = 0.5 * grip.arc_rad;
+    const Eigen::Vector3d arc_mid = n.T_world_needle * Eigen::Vector3d(grip.radius_mm * std::cos(mid),
+                                                                         grip.radius_mm * std::sin(mid), 0.0);
+    CHECK((arc_mid - held).norm() < 1e-9);
+    // Jaws point down: the needle hangs below the pivot.
+    CHECK(n.T_world_needle.translation().z() < tip.translation().z());
+    CHECK(std::abs(n.T_world_needle.linear().determinant() - 1.0) < 1e-12);
+}
+
+TEST_CASE("sim rig refuses a thread that does not start in the jaws and bad configurations") {
+    SimRigConfig cfg = small_rig_config();
+    auto rig = SimRig::create(cfg);
+    REQUIRE(rig);
+    CHECK((*rig)->advance_to(sb::hal::Timestamp{1'000'000}).error().code == sb::Errc::not_ready);
+    auto pts = layout_for(cfg, **rig);
+    for (auto& p : pts) p.x() += 5.0;
+    CHECK_FALSE((*rig)->reset_thread(pts));
+    cfg.chunk_s = 0.0;
+    CHECK_FALSE(SimRig::create(cfg));
+    cfg = small_rig_config();
+    cfg.thread.length_mm = 50.0; // below the 10 cm a suture has
+    CHECK_FALSE(SimRig::create(cfg));
+}
+
+TEST_CASE("sim rig thread needle end follows the arm through the robot link") {
+    SimRigConfig cfg = small_rig_config();
+    cfg.with_renderer = false;
+    auto rig = make_rig(cfg);
+    SimPsm& arm = rig->arm();
+    REQUIRE(arm.open());
+    arm.poll(rig->now());
+    REQUIRE(arm.enable());
+    std::int64_t t = 0;
+    const auto run = [&](std::int64_t until, const sb::hal::Pose* goal) {
+        while (t < until) {
+            t += 10'000'000;
+            REQUIRE(rig->advance_to(sb::hal::Timestamp{t}));
+            const auto st = arm.poll(sb::hal::Timestamp{t});
+            REQUIRE(arm.heartbeat(sb::hal::Timestamp{t}));
+            if (goal && st.operating_state == sb::hal::OperatingState::enabled && !st.is_busy)
+                REQUIRE(arm.servo_cp(*goal));
+        }
+    };
+    run(300'000'000, nullptr);
+    REQUIRE(arm.controller_state() == sb::hal::OperatingState::enabled);
+    sb::hal::Pose goal = arm.true_pose();
+    goal.position += Eigen::Vector3d(-20.0, 0.0, 10.0);
+    run(1'500'000'000, &goal);
+    CHECK((arm.true_pose().position - goal.position).norm() < 0.1);
+    CHECK((rig->thread().nodes()[0] - needle_swage_point(rig->needle())).norm() < 0.5);
+    CHECK(rig->thread().wound_engaged());
+    CHECK(rig->thread().polyline_length() == Approx(cfg.thread.length_mm).epsilon(0.01));
+}
+
+TEST_CASE("sim camera delivers frames on its period and reports timeouts drops and bad buffers") {
+    SimRigConfig cfg = small_rig_config();
+    auto rig = make_rig(cfg);
+    SimStereoCamera cam(*rig);
+    const sb::hal::CameraInfo info = cam.info();
+    CHECK(info.width == 320);
+    CHECK(info.nominal_period_ns == 33'333'333);
+    sb::ImageBuffer l(320, 240, sb::PixelFormat::rgb8), r(320, 240, sb::PixelFormat::rgb8);
+    sb::ImageBuffer small(160, 240, sb::PixelFormat::rgb8);
+    const sb::hal::Timestamp far{10'000'000'000};
+    CHECK(cam.grab(l.view(), r.view(), far).status == sb::hal::FrameStatus::device_fault); // not started
+    REQUIRE(cam.start());
+    CHECK(cam.grab(small.view(), r.view(), far).status == sb::hal::FrameStatus::corrupt);
+
+    auto m0 = cam.grab(l.view(), r.view(), far);
+    REQUIRE(m0.status == sb::hal::FrameStatus::ok);
+    CHECK(m0.frame_number == 0);
+    // The next frame is due one period later: a deadline before it times out
+    // without moving the world.
+    const sb::hal::Timestamp before = rig->now();
+    CHECK(cam.grab(l.view(), r.view(), m0.capture_time + 1'000'000).status == sb::hal::FrameStatus::timeout);
+    CHECK(rig->now() == before);
+    auto m1 = cam.grab(l.view(), r.view(), far);
+    REQUIRE(m1.status == sb::hal::FrameStatus::ok);
+    CHECK(m1.capture_time - m0.capture_time == info.nominal_period_ns);
+    CHECK(rig->now() == m1.capture_time);
+
+    cam.inject_drop_next(2);
+    auto dropped = cam.grab(l.view(), r.view(), far);
+    CHECK(dropped.status == sb::hal::FrameStatus::dropped);
+    CHECK(dropped.frames_dropped == 2);
+    auto m2 = cam.grab(l.view(), r.view(), far);
+    REQUIRE(m2.status == sb::hal::FrameStatus::ok);
+    CHECK(m2.frame_number == 4);
+    CHECK(m2.capture_time - m1.capture_time == 3 * info.nominal_period_ns);
+}
+
+TEST_CASE("sim camera frames are deterministic and do not allocate") {
+    REQUIRE(sb::diag::alloc_hook_active());
+    const SimRigConfig cfg = small_rig_config();
+    auto a = make_rig(cfg);
+    auto b = make_rig(cfg);
+    SimStereoCamera ca(*a), cb(*b);
+    REQUIRE(ca.start());
+    REQUIRE(cb.start());
+    sb::ImageBuffer la(320, 240, sb::PixelFormat::rgb8), ra(320, 240, sb::PixelFormat::rgb8);
+    sb::ImageBuffer lb(320, 240, sb::PixelFormat::rgb8), rb(320, 240, sb::PixelFormat::rgb8);
+    const sb::hal::Timestamp far{10'000'000'000};
+    std::uint64_t allocations = 0;
+    for (int k = 0; k < 3; ++k) {
+        sb::diag::AllocCounterScope scope;
+        const auto ma = ca.grab(la.view(), ra.view(), far);
+        allocations += scope.thread_allocations();
+        const auto mb = cb.grab(lb.view(), rb.view(), far);
+        REQUIRE(ma.status == sb::hal::FrameStatus::ok);
+        REQUIRE(mb.status == sb::hal::FrameStatus::ok);
+        CHECK(hash_image(la) == hash_image(lb));
+        CHECK(hash_image(ra) == hash_image(rb));
+    }
+    CHECK(allocations == 0);
+    CHECK(a->thread().state_hash() == b->thread().state_hash());
+}
