@@ -341,6 +341,9 @@ void ThreadPhysics::substep(const Eigen::Vector3d& anchor_pos) noexcept {
     if (!pairs_valid_ || 4.0 * md2 > margin_ * margin_) rebuild_pairs();
     solve_self_contact();
     solve_surfaces();
+    // Once more: where the thread rests on itself on a surface, the surface
+    // pass pushes the lower strand back up into the upper one.
+    if (pair_count_ > 0) solve_self_contact();
 
     const double inv_h = 1.0 / h;
     for (std::size_t i = 0; i < n_; ++i) v_[i] = (x_[i] - x_prev_[i]) * inv_h;
