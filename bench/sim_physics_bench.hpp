@@ -1,0 +1,18 @@
+#pragma once
+// Benchmarks of sb::sim::ThreadPhysics: one simulated second of a 40 cm
+// thread at 0.8 mm spacing (501 nodes), draped from a raised gripper into
+// the wound with the tail on the pad, at rest and while the gripper pulls
+// it through the wound. Sources: sim_physics_bench.cpp; links
+// sb::sim_physics and sb::alloc_counter (through bench_harness.hpp).
+#include <vector>
+
+#include "bench_harness.hpp"
+
+namespace sb::bench {
+
+/// Cases: sim_thread_40cm_rest_1s, sim_thread_40cm_pull_1s. The note
+/// carries the real-time factor (simulated s / wall s at the median run),
+/// e.g. "rt_factor=37.2".
+std::vector<CaseResult> run_sim_physics_benchmarks();
+
+} // namespace sb::bench
