@@ -7,25 +7,36 @@
 // Model (why each choice, in short; details in thread_physics.cpp):
 //  * Nodes are material points, `rest_segment_length()` apart; node 0 is
 //    the needle end. A renderer may attach patterns to node indices.
-//  * Substepped XPBD (Macklin et al., "Small steps in physics simulation"):
-//    many small implicit steps, one solve each. Position-based contact and
-//    friction are unconditionally stable and cost O(nodes) per substep.
-//  * Stretch is solved *directly* (a tridiagonal system along the chain,
-//    the wound a fixed virtual point in it), not by Gauss-Seidel: one GS
-//    sweep per substep lets a 500-node chain stretch by many percent when it
-//    is pulled, and the direct solve's multipliers are the segment tensions
-//    that decide whether the wound slips.
+//  * Substepped XPBD (Macklin et al., "Small steps in physics simulation"),
+//    1 ms substeps: implicit, so stable for any stiffness; position-based
+//    contact and friction cost O(nodes) per substep.
+//  * Stretch is solved *directly*: Newton on the chain's tridiagonal system
+//    (up to two iterations per substep; the wound is a fixed virtual point
+//    that splits its segment, or pins a node when a half would be shorter
+//    than L/3). Why: one Gauss-Seidel sweep per substep lets a 500-node
+//    chain stretch by many per cent under load, and the direct solve's
+//    multipliers are the tensions that decide whether the wound slips.
+//    Newton overshoots sideways on a taut, kinked chain (its transverse
+//    waves cross many segments per substep), so each iteration is line
+//    searched on the worst constraint error and, if no step helps, two
+//    Gauss-Seidel sweeps do that substep instead (stretch_fallbacks()).
 //  * Bending is a linear (discrete Laplacian) constraint; its system is a
 //    constant pentadiagonal matrix, factorised once and solved directly each
-//    substep, so the bending stiffness means what it says instead of
-//    depending on an iteration count.
-//  * Contacts: node and segment-midpoint spheres against the pad box (top
-//    and side walls) and the table; segment-segment capsules for self
-//    contact, with a Verlet pair list from a uniform-grid hash that is
-//    rebuilt only when something moved more than half its margin.
-//  * The wound is a material coordinate s_w pinned to the wound point. It
+//    substep, so EI means what it says instead of depending on iterations.
+//    It is off at the two nodes next to the wound (the thread turns sharply
+//    into the tissue there).
+//  * Contacts: node spheres (and segment midpoints where a segment bridges
+//    the pad's edge) against the pad box (top and side walls) and the
+//    table; segment-segment capsules for self contact, from a Verlet pair
+//    list built with a uniform-grid hash and rebuilt only when something
+//    moved more than half its margin. Coulomb friction in position form.
+//    Free nodes move at most 0.4 diameters per substep, so nothing passes
+//    through the thread between two contact checks (binds only in fast
+//    free fall).
+//  * The wound is a material coordinate s pinned to the wound point. It
 //    does not move while |tension(needle side) - tension(tail side)| is
-//    below the holding force; beyond it, it slips (kinetic force below).
+//    below wound_static_force; beyond it, it slips by what brings the jump
+//    back to the friction limit (wound_kinetic_force while slipping).
 //
 // Units are the world's: mm, s, g (forces in g*mm/s^2 = 1e-6 N).
 // Deterministic: single-threaded, fixed loop orders, no address-dependent
