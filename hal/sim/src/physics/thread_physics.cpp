@@ -113,8 +113,9 @@ Status ThreadPhysics::configure(const ThreadParams& p, const Phantom& ph) noexce
     // chain (distance = one segment) are not candidates at ~1 mm spacing.
     margin_ = std::clamp(0.8 * seg_len_ - p.diameter_mm, 0.05, 0.3);
     // Two segments can touch only if their midpoints are within
-    // (segment + diameter); stretch is < 1%, so 1.05 segments is safe.
-    cell_ = 1.05 * seg_len_ + p.diameter_mm + margin_;
+    // (segment + diameter); stretch is < 1%, so 1.05 segments is safe. Twice
+    // that, so the 2x2x2 query block of rebuild_pairs covers the reach.
+    cell_ = 2.0 * (1.05 * seg_len_ + p.diameter_mm + margin_);
     // Segments i and i+m with (m-1) segments between them are at least
     // (m-1)*spacing apart along the thread; skip those that cannot touch
     // without folding back within a diameter.
@@ -698,12 +699,20 @@ void ThreadPhysics::rebuild_pairs() noexcept {
     // Midpoints further apart than a segment plus the reach cannot touch:
     // a cheap test before the closest-point computation.
     const double mid_reach = 1.05 * seg_len_ + reach;
+    // The cell is at least 2 * mid_reach wide, so everything within reach of a
+    // midpoint lies in the 2x2x2 block of cells on the midpoint's side of
+    // its own cell in each axis: 8 lookups instead of 27.
     for (std::size_t s = 0; s < segs; ++s) {
         const auto& c = cells_[s];
-        for (int dx = -1; dx <= 1; ++dx)
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dz = -1; dz <= 1; ++dz) {
-                    const std::array<std::int64_t, 3> q{c[0] + dx, c[1] + dy, c[2] + dz};
+        std::array<int, 3> side{};
+        for (int a = 0; a < 3; ++a) {
+            const double u = mids_[s][a] * inv_cell - static_cast<double>(c[static_cast<std::size_t>(a)]);
+            side[static_cast<std::size_t>(a)] = u < 0.5 ? -1 : 1;
+        }
+        for (int cx8 = 0; cx8 < 2; ++cx8)
+            for (int cy8 = 0; cy8 < 2; ++cy8)
+                for (int cz8 = 0; cz8 < 2; ++cz8) {
+                    const std::array<std::int64_t, 3> q{c[0] + cx8 * side[0], c[1] + cy8 * side[1], c[2] + cz8 * side[2]};
                     const std::uint32_t bq = cell_bucket(q[0], q[1], q[2], mask);
                     for (std::uint32_t it = bucket_start_[bq]; it < bucket_start_[bq + 1]; ++it) {
                         const std::size_t o = bucket_items_[it];
