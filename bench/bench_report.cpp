@@ -10,6 +10,12 @@ const std::vector<Target>& foundation_targets() {
         {"nurbs_eval_200pts", 20.0, -1.0},
         {"nurbs_closest_point_200pts", -1.0, -1.0},
         {"triangulate_200_correspondences", -1.0, -1.0},
+        // Issue 3: both visible renders of a simulated stereo pair <= 30 ms.
+        {"sim_render_visible_pair_1280x720", 30000.0, -1.0},
+        // Issue 3: the thread physics at least 20x faster than real time
+        // (one simulated second in at most 50 ms), at rest and pulled.
+        {"sim_thread_40cm_rest_1s", 50000.0, -1.0},
+        {"sim_thread_40cm_pull_1s", 50000.0, -1.0},
     };
     return targets;
 }

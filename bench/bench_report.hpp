@@ -18,7 +18,7 @@ struct Target {
     double max_us_max;
 };
 
-/// The targets of issue 2 on the project's 2-core reference machine.
+/// The targets of issues 2 and 3 on the project's 2-core reference machine.
 const std::vector<Target>& foundation_targets();
 
 struct ReportVerdict {

@@ -1,6 +1,7 @@
 // `suturebox bench [--ci]`: times the kernels of the control cycle (NURBS
 // fit/evaluation/projection, triangulation, frame reading and rectification
-// at 1280x720) and prints JSON with
+// at 1280x720) and of the simulated rig (stereo render, physics real-time
+// factor), and prints JSON with
 // median and max times and heap allocations, beside the targets. Speed is
 // reported here, never asserted in unit tests.
 #include <cstdio>
@@ -12,6 +13,8 @@
 #include "geometry_bench.hpp"
 #include "io_bench.hpp"
 #include "nurbs_bench.hpp"
+#include "sim_physics_bench.hpp"
+#include "sim_render_bench.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 
 namespace sb::app {
@@ -37,7 +40,8 @@ int run_bench(const Args& in) {
     }
     auto results = bench::run_nurbs_benchmarks();
     for (auto&& more : {bench::run_geometry_benchmarks(),
-                        bench::run_io_benchmarks(std::filesystem::temp_directory_path().string())})
+                        bench::run_io_benchmarks(std::filesystem::temp_directory_path().string()),
+                        bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks()})
         results.insert(results.end(), more.begin(), more.end());
     const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());
     // Allocations are deterministic and fail both modes; timing on a shared
