@@ -10,7 +10,7 @@ function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
-foreach(cmd calib check-seq demo bench version)
+foreach(cmd calib check-seq demo sim bench version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
 endforeach()
@@ -43,3 +43,34 @@ foreach(file result.yml sequence/sequence.yml sequence/calib.yml sequence/000003
            COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/demo_a/${file} ${SB_OUT}/demo_b/${file})
   set_tests_properties(cli:demo_deterministic_${tag} PROPERTIES FIXTURES_REQUIRED "demo_a;demo_b")
 endforeach()
+
+# The simulated rig's generator: bad usage is refused with a reason, a
+# generated sequence is valid in the interchange format (the UV images
+# included), and the same seed gives the same files bit for bit.
+sb_cli_test(sim_unknown_scenario 2 "unknown scenario 'dance'" ${SB_BIN} sim generate --scenario dance --seed 1 --out ${SB_OUT}/bad)
+sb_cli_test(sim_generate_needs_out 2 "usage: suturebox sim generate" ${SB_BIN} sim generate --scenario tiers --seed 1)
+sb_cli_test(sim_generate_bad_seed 2 "--seed must be a non-negative integer" ${SB_BIN} sim generate --scenario tiers --seed -3 --out ${SB_OUT}/bad)
+sb_cli_test(sim_generate_bad_frames 2 "--frames must be an integer" ${SB_BIN} sim generate --scenario tiers --seed 1 --frames 0 --out ${SB_OUT}/bad)
+sb_cli_test(sim_generate_bad_fps 2 "--fps must be a number" ${SB_BIN} sim generate --scenario tracking-noloop --seed 1 --fps fast --out ${SB_OUT}/bad)
+sb_cli_test(sim_unknown_subcommand 2 "unknown subcommand 'fly'" ${SB_BIN} sim fly)
+
+sb_cli_test(sim_tiers_a 0 "tier 4  facing_up" ${SB_BIN} sim generate --scenario tiers --seed 2 --frames 4 --out ${SB_OUT}/sim_a)
+sb_cli_test(sim_tiers_b 0 "tier 4  facing_up" ${SB_BIN} sim generate --scenario tiers --seed 2 --frames 4 --out ${SB_OUT}/sim_b)
+set_tests_properties(cli:sim_tiers_a PROPERTIES FIXTURES_SETUP sim_a)
+set_tests_properties(cli:sim_tiers_b PROPERTIES FIXTURES_SETUP sim_b)
+sb_cli_test(sim_tiers_is_a_valid_sequence 0 "frames: 4" ${SB_BIN} check-seq ${SB_OUT}/sim_a)
+set_tests_properties(cli:sim_tiers_is_a_valid_sequence PROPERTIES FIXTURES_REQUIRED sim_a)
+foreach(file sequence.yml calib.yml 000003_L.ppm 000003_R.ppm 000002_uv_L.ppm 000001_gt_R.pgm)
+  add_test(NAME cli:sim_deterministic_${file}
+           COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/sim_a/${file} ${SB_OUT}/sim_b/${file})
+  set_tests_properties(cli:sim_deterministic_${file} PROPERTIES FIXTURES_REQUIRED "sim_a;sim_b")
+endforeach()
+foreach(scenario tracking-noloop tracking-oneloop tailshorten)
+  sb_cli_test(sim_${scenario} 0 "digest [0-9a-f]+" ${SB_BIN} sim generate --scenario ${scenario} --seed 1 --frames 3 --no-uv --out ${SB_OUT}/sim_${scenario})
+  set_tests_properties(cli:sim_${scenario} PROPERTIES FIXTURES_SETUP sim_${scenario})
+  sb_cli_test(sim_${scenario}_is_a_valid_sequence 0 "frames: 3" ${SB_BIN} check-seq ${SB_OUT}/sim_${scenario})
+  set_tests_properties(cli:sim_${scenario}_is_a_valid_sequence PROPERTIES FIXTURES_REQUIRED sim_${scenario})
+endforeach()
+# The hardness check of issue 3 on a small set (2 scenes per tier): the
+# best-tuned HSV threshold stays at or below IoU 0.3 on the facing-up tiers.
+sb_cli_test(sim_hardness_facing_up 0 "facing-up tiers pass the hardness check" ${SB_BIN} sim hardness --seed 1 --per-tier 2)
