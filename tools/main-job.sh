@@ -2,16 +2,18 @@
 # The README's main-job command: installs what is needed on a fresh Debian 12
 # machine, builds the release binary and runs the main job.
 #
-# Until the simulated rig and the tail-shortening task exist (issues 3-7), the
-# main job is the most complete end-to-end path there is: `suturebox demo`,
-# which writes a synthetic recorded sequence, reconstructs the thread from it
-# through rectified stereo geometry and NURBS fitting, writes result.yml and
-# checks it against the ground truth.
+# Until the tail-shortening task exists (issues 4-7), the main job is the most
+# complete end-to-end path there is: `suturebox demo`, which writes a
+# synthetic recorded sequence, reconstructs the thread from it through
+# rectified stereo geometry and NURBS fitting, writes result.yml and checks it
+# against the ground truth; then the simulated rig records the start of a
+# tail-shortening trial (`suturebox sim generate --scenario tailshorten`).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 bash tools/setup-debian.sh
 cmake --preset release
 cmake --build --preset release --target suturebox
-out="${1:-out/demo}"
-build/release/firmware_like/suturebox demo --out "$out"
+out="${1:-out}"
+build/release/firmware_like/suturebox demo --out "$out/demo"
+build/release/firmware_like/suturebox sim generate --scenario tailshorten --seed 1 --out "$out/sim-tailshorten"
