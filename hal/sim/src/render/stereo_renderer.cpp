@@ -361,6 +361,35 @@ struct StereoRenderer::Impl {
         }
     }
 
+    /// Rasterises one strand segment a-e (the needle wire or the thread) as
+    /// a shaded tube of `radius` into the strand layer, hidden where it is
+    /// below the surface. shade(n, H, sq, t, col, uv) gives the visible and
+    /// UV colours of the tube point with normal n (sq: how squarely it faces
+    /// the camera, t: position along the segment; H: the half vector).
+    template <class Shade>
+    void strand_segment(const render::Camera& cam, const render::CameraBuffers& b, const Vec3& a, const Vec3& e,
+                        double radius, int idx, Strand kind, const Vec3& L, Shade&& shade) noexcept {
+        Vec3 across, towards;
+        tube_frame(cam, a, e, across, towards);
+        const Vec3 H = (L + towards).normalized();
+        raster(cam, a, e, radius, radius, 0.0, [&](const PixelHit& p) {
+            const double cov = overlap_coverage(p.d, p.r);
+            if (cov <= 0.0) return;
+            const double sq = std::sqrt(std::max(0.0, 1.0 - p.s * p.s));
+            const auto z = static_cast<float>(p.z_axis - radius * sq);
+            if (z > b.surface_z[p.i] + 0.02f) return;
+            const Vec3 n = across * p.s + towards * sq;
+            Vec3 col, uvc;
+            shade(n, H, sq, p.t, col, uvc);
+            Frag fr{static_cast<float>(cov), z, {}, {}, static_cast<std::int16_t>(idx), kind, p.d <= std::max(p.r, 0.5)};
+            for (int ch = 0; ch < 3; ++ch) {
+                fr.col[ch] = static_cast<float>(col[ch]);
+                fr.uv[ch] = static_cast<float>(uvc[ch]);
+            }
+            merge(strand[p.i], fr);
+        });
+    }
+
     void merge(StrandPx& px, const Frag& f) const noexcept {
         if (f.solid) {
             if (f.strand == Strand::thread) px.thread_z = std::min(px.thread_z, f.z);
@@ -509,66 +538,34 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
     // Strands: the needle, then the thread.
     if (f.needle.visible) {
         const double rw = f.needle.wire_radius_mm;
-        for (int k = 0; k < kNeedleSegments; ++k) {
-            const Vec3& a = needle_pts[static_cast<std::size_t>(k)];
-            const Vec3& e = needle_pts[static_cast<std::size_t>(k + 1)];
-            Vec3 across, towards;
-            tube_frame(cam, a, e, across, towards);
-            const Vec3 H = (L + towards).normalized();
-            raster(cam, a, e, rw, rw, 0.0, [&](const PixelHit& p) {
-                const double cov = overlap_coverage(p.d, p.r);
-                if (cov <= 0.0) return;
-                const double sq = std::sqrt(std::max(0.0, 1.0 - p.s * p.s));
-                const auto z = static_cast<float>(p.z_axis - rw * sq);
-                if (z > b.surface_z[p.i] + 0.02f) return;
-                const Vec3 n = across * p.s + towards * sq;
-                const double diff = std::max(0.0, n.dot(L));
-                const double spec = 1.3 * std::pow(std::max(0.0, n.dot(H)), 36.0);
-                const Vec3 col = 255.0 * (Vec3(0.46, 0.46, 0.49).cwiseProduct(kLight) * (0.3 + 0.7 * diff) + spec * kLight);
-                const Vec3 uvc = 255.0 * (Vec3(0.06, 0.045, 0.10) * (0.5 + diff) + spec * Vec3(0.12, 0.08, 0.24));
-                Frag fr{static_cast<float>(cov), z, {}, {}, static_cast<std::int16_t>(k), Strand::needle, p.d <= std::max(p.r, 0.5)};
-                for (int ch = 0; ch < 3; ++ch) {
-                    fr.col[ch] = static_cast<float>(col[ch]);
-                    fr.uv[ch] = static_cast<float>(uvc[ch]);
-                }
-                merge(strand[p.i], fr);
-            });
-        }
+        for (int k = 0; k < kNeedleSegments; ++k)
+            strand_segment(cam, b, needle_pts[static_cast<std::size_t>(k)], needle_pts[static_cast<std::size_t>(k + 1)], rw,
+                           k, Strand::needle, L,
+                           [&](const Vec3& n, const Vec3& H, double, double, Vec3& col, Vec3& uvc) {
+                               const double diff = std::max(0.0, n.dot(L));
+                               const double spec = 1.3 * std::pow(std::max(0.0, n.dot(H)), 36.0);
+                               col = 255.0 * (Vec3(0.46, 0.46, 0.49).cwiseProduct(kLight) * (0.3 + 0.7 * diff) + spec * kLight);
+                               uvc = 255.0 * (Vec3(0.06, 0.045, 0.10) * (0.5 + diff) + spec * Vec3(0.12, 0.08, 0.24));
+                           });
     }
     const double r = f.thread_radius_mm;
     const Vec3 kAmbient(0.36, 0.28, 0.27);
     for (int k = 0; k + 1 < f.node_count; ++k) {
-        const Vec3& a = f.thread_nodes[k];
-        const Vec3& e = f.thread_nodes[k + 1];
-        Vec3 across, towards;
-        tube_frame(cam, a, e, across, towards);
-        const Vec3 H = (L + towards).normalized();
         const double sh = node_shade[static_cast<std::size_t>(k)];
         const double pa = paint[static_cast<std::size_t>(k)], pb = paint[static_cast<std::size_t>(k + 1)];
-        raster(cam, a, e, r, r, 0.0, [&](const PixelHit& p) {
-            const double cov = overlap_coverage(p.d, p.r);
-            if (cov <= 0.0) return;
-            const double sq = std::sqrt(std::max(0.0, 1.0 - p.s * p.s));
-            const auto z = static_cast<float>(p.z_axis - r * sq);
-            if (z > b.surface_z[p.i] + 0.02f) return;
-            const Vec3 n = across * p.s + towards * sq;
-            const double diff = std::max(0.0, n.dot(L));
-            // A braided suture scatters light inside its fibres: wrapped
-            // diffuse lighting, so its side away from the lamp is not black
-            // (a lit white thread reads brighter than the pad, as in the paper's images).
-            const double wrap = std::max(0.0, (n.dot(L) + 0.7) / 1.7);
-            const double spec = 0.32 * std::pow(std::max(0.0, n.dot(H)), 20.0);
-            const Vec3 col = 255.0 * (Vec3(0.92, 0.88, 0.78).cwiseProduct(kLight).cwiseProduct(kAmbient + Vec3::Constant(0.72 * wrap)) * sh +
-                                      spec * kLight);
-            const double glow = (pa + p.t * (pb - pa)) * (0.72 + 0.28 * sq);
-            const Vec3 uvc = 255.0 * (Vec3(0.08, 0.055, 0.13) * (0.6 + 0.4 * diff) + glow * Vec3(0.42, 0.98, 0.68));
-            Frag fr{static_cast<float>(cov), z, {}, {}, static_cast<std::int16_t>(k), Strand::thread, p.d <= std::max(p.r, 0.5)};
-            for (int ch = 0; ch < 3; ++ch) {
-                fr.col[ch] = static_cast<float>(col[ch]);
-                fr.uv[ch] = static_cast<float>(uvc[ch]);
-            }
-            merge(strand[p.i], fr);
-        });
+        strand_segment(cam, b, f.thread_nodes[k], f.thread_nodes[k + 1], r, k, Strand::thread, L,
+                       [&](const Vec3& n, const Vec3& H, double sq, double t, Vec3& col, Vec3& uvc) {
+                           const double diff = std::max(0.0, n.dot(L));
+                           // A braided suture scatters light inside its fibres: wrapped
+                           // diffuse lighting, so its side away from the lamp is not black
+                           // (a lit white thread reads brighter than the pad, as in the paper's images).
+                           const double wrap = std::max(0.0, (n.dot(L) + 0.7) / 1.7);
+                           const double spec = 0.32 * std::pow(std::max(0.0, n.dot(H)), 20.0);
+                           col = 255.0 * (Vec3(0.92, 0.88, 0.78).cwiseProduct(kLight).cwiseProduct(kAmbient + Vec3::Constant(0.72 * wrap)) * sh +
+                                          spec * kLight);
+                           const double glow = (pa + t * (pb - pa)) * (0.72 + 0.28 * sq);
+                           uvc = 255.0 * (Vec3(0.08, 0.055, 0.13) * (0.6 + 0.4 * diff) + glow * Vec3(0.42, 0.98, 0.68));
+                       });
     }
 
     // Composite the strand layer; the ground-truth mask.
