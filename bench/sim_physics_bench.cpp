@@ -3,6 +3,9 @@
 // 30 frames, so every run measures the same work.
 #include "sim_physics_bench.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -17,9 +20,21 @@ namespace {
 
 volatile double g_sink = 0.0;
 
-std::string rt_note(const char* what, double median_us) {
-    char buf[160];
-    std::snprintf(buf, sizeof buf, "rt_factor=%.1f; %s", 1e6 / median_us, what);
+// Figures of one untimed run of a case: the worst length error over its
+// frames, the solver's Gauss-Seidel fallbacks, pair-list rebuilds and how
+// far the tail shortened.
+struct RunFigures {
+    double length_err = 0.0; // max |polyline length - length| / length over the frames
+    std::uint64_t fallbacks = 0;
+    std::uint64_t rebuilds = 0;
+    double tail_shortening = 0.0;
+};
+
+std::string rt_note(const char* what, double median_us, const RunFigures& f) {
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "rt_factor=%.1f length_err=%.2f%% fallbacks=%llu rebuilds=%llu tail_shortened=%.2fmm; %s",
+                  1e6 / median_us, 100.0 * f.length_err, static_cast<unsigned long long>(f.fallbacks),
+                  static_cast<unsigned long long>(f.rebuilds), f.tail_shortening, what);
     return buf;
 }
 
@@ -45,12 +60,31 @@ std::vector<CaseResult> run_sim_physics_benchmarks() {
     const Eigen::Vector3d a0 = settled->anchor();
     const Eigen::Vector3d away = (a0 - settled->wound_point()).normalized();
 
+    // One untimed run of `frames` 1/30 s frames with the anchor at target(f).
+    const auto figures = [&](auto target) {
+        RunFigures r;
+        *t = *settled;
+        const double len = t->total_length(), tail0 = t->tail_length();
+        const std::uint64_t fb0 = t->stretch_fallbacks(), rb0 = t->pair_list_rebuilds();
+        for (int f = 1; f <= 30; ++f) {
+            (void)t->step(1.0 / 30.0, target(f));
+            r.length_err = std::max(r.length_err, std::abs(t->polyline_length() - len) / len);
+        }
+        r.fallbacks = t->stretch_fallbacks() - fb0;
+        r.rebuilds = t->pair_list_rebuilds() - rb0;
+        r.tail_shortening = tail0 - t->tail_length();
+        return r;
+    };
+    const auto rest_target = [&](int) { return a0; };
+    const auto pull_target = [&](int f) { return Eigen::Vector3d(a0 + (20.0 * f / 30.0) * away); };
+    const RunFigures rest_fig = figures(rest_target), pull_fig = figures(pull_target);
+
     auto rest = time_case("sim_thread_40cm_rest_1s", "", 1, 5, [&] {
         *t = *settled;
         for (int f = 0; f < 30; ++f) (void)t->step(1.0 / 30.0, a0);
         g_sink = t->nodes()[250].z();
     });
-    rest.note = rt_note("40 cm, 501 nodes, draped, 1 ms substeps, 30 frames", rest.median_us);
+    rest.note = rt_note("40 cm, 501 nodes, draped, 1 ms substeps, 30 frames", rest.median_us, rest_fig);
     results.push_back(rest);
 
     // 20 mm/s away from the wound: taut after ~1 mm, then pulling through.
@@ -59,7 +93,7 @@ std::vector<CaseResult> run_sim_physics_benchmarks() {
         for (int f = 1; f <= 30; ++f) (void)t->step(1.0 / 30.0, a0 + (20.0 * f / 30.0) * away);
         g_sink = t->tail_length();
     });
-    pull.note = rt_note("40 cm, 501 nodes, gripper pulling at 20 mm/s, 1 ms substeps", pull.median_us);
+    pull.note = rt_note("40 cm, 501 nodes, gripper pulling at 20 mm/s, 1 ms substeps", pull.median_us, pull_fig);
     results.push_back(pull);
     return results;
 }

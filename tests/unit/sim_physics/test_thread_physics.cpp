@@ -365,3 +365,35 @@ TEST_CASE("stepping and settling allocate nothing") {
     CHECK(ok);
     CHECK(count == 0);
 }
+
+TEST_CASE("a 40 cm thread pulled through the wound at 20 mm/s for 1 s keeps its length within 1 %") {
+    // The benchmark's scene: 501 nodes at 0.8 mm, draped from a raised
+    // gripper into the wound with a looped tail on the pad, pulled away
+    // from the wound (taut after ~1 mm, then sliding through).
+    auto t = std::make_unique<ThreadPhysics>();
+    Phantom ph;
+    ph.wound_local = Eigen::Vector2d(10.0, 0.0);
+    ThreadParams p;
+    p.length_mm = 400.0;
+    REQUIRE(t->configure(p, ph));
+    Rng rng(7);
+    DrapeSpec spec;
+    spec.anchor = Eigen::Vector3d(10.0, 5.0, 50.0);
+    spec.loop_probability = 1.0;
+    auto poly = std::make_unique<ThreadPolyline>();
+    REQUIRE(sb::sim::make_draped_polyline(ph, p, spec, rng, *poly));
+    REQUIRE(t->reset(poly->span()));
+    REQUIRE(t->settle(2.0)); // as the benchmark
+    const Eigen::Vector3d a0 = t->anchor();
+    const Eigen::Vector3d away = (a0 - t->wound_point()).normalized();
+    const double tail0 = t->tail_length();
+    double worst = 0.0;
+    for (int f = 1; f <= 30; ++f) {
+        REQUIRE(t->step(1.0 / 30.0, a0 + (20.0 * f / 30.0) * away));
+        worst = std::max(worst, std::abs(t->polyline_length() - 400.0));
+    }
+    CHECK(worst < 4.0); // < 1 %
+    // Taut almost at once: the tail shortens by about what was pulled.
+    CHECK(tail0 - t->tail_length() == Approx(20.0).margin(2.0));
+    CHECK(t->wound_engaged());
+}

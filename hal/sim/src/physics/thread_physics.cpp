@@ -312,6 +312,7 @@ void ThreadPhysics::substep(const Eigen::Vector3d& anchor_pos) noexcept {
     }
 
     solve_bending();
+    pre_slip_wound();
     // Two Newton steps: a single linearised projection per substep lets a
     // swinging chain's residual grow (the stretch runs away by tens of per
     // cent within a second); two keep it at ~1e-4 mm.
@@ -327,7 +328,8 @@ void ThreadPhysics::substep(const Eigen::Vector3d& anchor_pos) noexcept {
             first = false;
             if (stretch_rejected_) break;
             // Converged (at rest, typically after one): no second iteration.
-            if (applied > 0 && last_stretch_error_ < 1e-4 * seg_len_) break;
+            // (With a tolerance of 1e-4 L the rest case always took two.)
+            if (applied > 0 && last_stretch_error_ < kStretchTolerance * seg_len_) break;
         }
     }
     // If even the shortest line-search step made the worst constraint error
@@ -638,6 +640,29 @@ void ThreadPhysics::solve_stretch_gauss_seidel() noexcept {
         for (std::size_t i = n_ - 1; i-- > 0;) seg(i);
     }
     ++gs_fallbacks_;
+}
+
+void ThreadPhysics::pre_slip_wound() noexcept {
+    // Feasibility before the solve: the needle side (rest length s) cannot
+    // span the straight distance from the anchor to the wound unless it
+    // stretches, and below the holding force it stretches by at most
+    // s * F_static / EA. Beyond that the held-wound problem has no solution
+    // (Newton on it only throws the taut chain sideways), and the arm is far
+    // stronger than the holding force: the wound slips, kinematically, by
+    // the deficit, so the solve that follows is feasible (the straight chain
+    // that results is what a thread pulled through at the holding force
+    // is: its sag at 5 mN is ~0.06 mm over 40 mm).
+    if (!wound_engaged_) return;
+    const double d = (x_[0] - wound_).norm();
+    const double reach = s_wound_ * (1.0 + params_.wound_static_force / params_.stretch_stiffness);
+    if (!(d > reach)) return;
+    wound_sliding_ = true;
+    s_wound_ = d;
+    if (s_wound_ >= params_.length_mm) {
+        s_wound_ = params_.length_mm;
+        wound_engaged_ = false;
+        wound_sliding_ = false;
+    }
 }
 
 void ThreadPhysics::update_wound(double jump, double limit, double gain) noexcept {

@@ -37,6 +37,12 @@
 //    does not move while |tension(needle side) - tension(tail side)| is
 //    below wound_static_force; beyond it, it slips by what brings the jump
 //    back to the friction limit (wound_kinetic_force while slipping).
+//    Feasibility is decided before the solve: when the straight distance
+//    from the anchor to the wound exceeds what the needle side can span
+//    below the holding force, the wound slips kinematically by the deficit
+//    (the arm is far stronger than the holding force). Otherwise Newton on
+//    a taut chain pinned at both ends that cannot reach is infeasible and
+//    ill-conditioned, and throws the chain sideways.
 //
 // Units are the world's: mm, s, g (forces in g*mm/s^2 = 1e-6 N).
 // Deterministic: single-threaded, fixed loop orders, no address-dependent
@@ -172,10 +178,14 @@ private:
     void factor_bending() noexcept;
     void solve_bending() noexcept;
     static constexpr int kStretchIterations = 2;
+    /// Worst constraint error (in segments) after which no second Newton
+    /// iteration is done: 1e-3 L over 500 segments is < 0.1 % of the length.
+    static constexpr double kStretchTolerance = 1e-3;
     /// One Newton iteration; false when it only slipped the wound (to be
     /// solved again) or was rejected.
     bool solve_stretch_and_wound(bool first, bool may_resolve) noexcept;
     void update_wound(double jump, double limit, double gain) noexcept;
+    void pre_slip_wound() noexcept;
     static constexpr int kLineSearchTries = 4;
     void solve_stretch_gauss_seidel() noexcept;
     static constexpr int kGaussSeidelSweeps = 2;
