@@ -110,8 +110,11 @@ Status ThreadPhysics::configure(const ThreadParams& p, const Phantom& ph) noexce
     // 1 ms substeps), never for the gripper's speeds.
     v_max_ = 0.4 * p.diameter_mm / h_;
     // Verlet margin: small enough that neighbours i, i+2 along a straight
-    // chain (distance = one segment) are not candidates at ~1 mm spacing.
-    margin_ = std::clamp(0.8 * seg_len_ - p.diameter_mm, 0.05, 0.3);
+    // chain (distance = one segment) are not candidates at ~1 mm spacing,
+    // as large as that allows (0.40 mm at 0.8 mm; it was 0.26): a thread
+    // pulled through the wound slides along itself, and every half margin
+    // it slides costs a rebuild.
+    margin_ = std::clamp(0.98 * seg_len_ - p.diameter_mm, 0.05, 0.45);
     // Two segments can touch only if their midpoints are within
     // (segment + diameter); stretch is < 1%, so 1.05 segments is safe. Twice
     // that, so the 2x2x2 query block of rebuild_pairs covers the reach.
@@ -380,6 +383,7 @@ void ThreadPhysics::factor_bending() noexcept {
         if (r >= 1) d -= bl1_[r - 1] * bl1_[r - 1] * bd_[r - 1];
         if (r >= 2) d -= bl2_[r - 2] * bl2_[r - 2] * bd_[r - 2];
         bd_[r] = d;
+        bdinv_[r] = 1.0 / d;
         // l1[r] = (A[r+1][r] - l2[r-1] D[r-1] l1[r-1]) / D[r]
         double a10 = e1;
         if (r >= 1) a10 -= bl2_[r - 1] * bd_[r - 1] * bl1_[r - 1];
@@ -401,7 +405,7 @@ void ThreadPhysics::solve_bending() noexcept {
         if (r >= 2) y -= bl2_[r - 2] * blam_[r - 2];
         blam_[r] = y;
     }
-    for (std::size_t r = 0; r < m; ++r) blam_[r] /= bd_[r];
+    for (std::size_t r = 0; r < m; ++r) blam_[r] *= bdinv_[r];
     for (std::size_t rr = m; rr-- > 0;) {
         if (rr + 1 < m) blam_[rr] -= bl1_[rr] * blam_[rr + 1];
         if (rr + 2 < m) blam_[rr] -= bl2_[rr] * blam_[rr + 2];
@@ -525,8 +529,9 @@ bool ThreadPhysics::solve_stretch_and_wound(bool first, bool may_resolve) noexce
             rhs -= soff_[j] * sc_[j - 1];
         }
         const double upper = j + 1 < m ? soff_[j + 1] : 0.0;
-        sl_[j] = upper / diag;
-        sc_[j] = rhs / diag;
+        const double inv = 1.0 / diag; // one division per row: this loop is a serial chain
+        sl_[j] = upper * inv;
+        sc_[j] = rhs * inv;
         if (j == row_needle) pivot_needle = diag; // Schur complement of the needle block at W
     }
     for (std::size_t j = m - 1; j-- > 0;) sc_[j] -= sl_[j] * sc_[j + 1];

@@ -244,7 +244,7 @@ private:
     std::array<int, kThreadMaxNodes + 1> sa_{}, sb_{};
 
     // Bending: banded LDL^T of the constant pentadiagonal system.
-    std::array<double, kThreadMaxNodes> bd_{}, bl1_{}, bl2_{};
+    std::array<double, kThreadMaxNodes> bd_{}, bdinv_{}, bl1_{}, bl2_{};
     std::array<Eigen::Vector3d, kThreadMaxNodes> blam_{};
     std::array<std::uint8_t, kThreadMaxNodes> bactive_{};
     int bending_wound_k_ = -2;  ///< wound segment the factorisation was built for
