@@ -396,4 +396,9 @@ TEST_CASE("a 40 cm thread pulled through the wound at 20 mm/s for 1 s keeps its 
     // Taut almost at once: the tail shortens by about what was pulled.
     CHECK(tail0 - t->tail_length() == Approx(20.0).margin(2.0));
     CHECK(t->wound_engaged());
+    // Held still afterwards: nothing creeps through the wound.
+    const double s1 = t->wound_coordinate();
+    for (int f = 0; f < 15; ++f) REQUIRE(t->step(1.0 / 30.0, t->anchor()));
+    CHECK(t->wound_coordinate() == Approx(s1).margin(0.05));
+    CHECK(std::abs(t->polyline_length() - 400.0) < 4.0);
 }
