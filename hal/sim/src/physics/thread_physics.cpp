@@ -441,19 +441,22 @@ bool ThreadPhysics::solve_stretch_and_wound(bool first, bool may_resolve) noexce
     const double L = seg_len_;
     const double h2 = h_ * h_;
     const double alpha_per_mm = 1.0 / params_.stretch_stiffness / h2; // alpha~ = rest/EA/h^2
-    // A half shorter than a third of a segment is too nonlinear for one
+    // A half shorter than a tenth of a segment is too nonlinear for one
     // Newton step (its direction swings with any sideways motion of its
     // node). Then that node itself is pinned, kinematically, at the wound
     // point minus/plus its rest length along the thread (tangent from the
     // substep start, so the pin is fixed within the substep): the
     // constraint becomes linear, and the node's zero inverse mass
-    // decouples the system there just like W.
+    // decouples the system there just like W. (The threshold was L/3: a
+    // pin moves its node kinematically along last substep's tangent, and
+    // while the thread slides through, pinning a third of the time cost
+    // more Newton error at the wound than the short half does.)
     std::size_t m = 0;
     constexpr std::size_t none = kThreadMaxNodes + 1;
     std::size_t row_needle = none, row_tail = none;
     pinned_node_ = -1;
     const double ra = k >= 0 ? s_wound_ - static_cast<double>(k) * L : 0.0;
-    const double short_half = L / 3.0;
+    const double short_half = L / 10.0;
     const auto ku = static_cast<std::size_t>(std::max(k, 0));
     if (k >= 1 && ra < short_half) {
         const Eigen::Vector3d t = x_prev_[ku] - x_prev_[ku - 1];
@@ -662,7 +665,18 @@ void ThreadPhysics::pre_slip_wound() noexcept {
     const double reach = s_wound_ * (1.0 + params_.wound_static_force / params_.stretch_stiffness);
     if (!(d > reach)) return;
     wound_sliding_ = true;
-    s_wound_ = d;
+    // Slip to the needle side's current path length (nodes 0..k, then to
+    // the wound), at least d: the held chain then has the slack its shape
+    // already has, so the solve needs no lateral correction. Slipping to d
+    // exactly leaves a chain that must be perfectly straight (the same
+    // near-singular problem: the node next to the wound is thrown sideways).
+    // Capped at d + 0.02 L (less than one substep's pull at 20 mm/s), so a
+    // crumpled needle side does not slip more than the pull.
+    const int k = wound_segment();
+    double path = 0.0;
+    for (int i = 0; i < k; ++i) path += (x_[static_cast<std::size_t>(i) + 1] - x_[static_cast<std::size_t>(i)]).norm();
+    path += (wound_ - x_[static_cast<std::size_t>(std::max(k, 0))]).norm();
+    s_wound_ = std::clamp(path, d, d + 0.02 * seg_len_);
     if (s_wound_ >= params_.length_mm) {
         s_wound_ = params_.length_mm;
         wound_engaged_ = false;

@@ -13,7 +13,7 @@
 //  * Stretch is solved *directly*: Newton on the chain's tridiagonal system
 //    (up to two iterations per substep; the wound is a fixed virtual point
 //    that splits its segment, or pins a node when a half would be shorter
-//    than L/3). Why: one Gauss-Seidel sweep per substep lets a 500-node
+//    than L/10). Why: one Gauss-Seidel sweep per substep lets a 500-node
 //    chain stretch by many per cent under load, and the direct solve's
 //    multipliers are the tensions that decide whether the wound slips.
 //    Newton overshoots sideways on a taut, kinked chain (its transverse
