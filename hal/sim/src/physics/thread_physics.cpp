@@ -342,8 +342,18 @@ void ThreadPhysics::substep(const Eigen::Vector3d& anchor_pos) noexcept {
     // Verlet pair list: rebuilt only when some node moved more than half
     // the margin since the last build (pair distances change by at most
     // twice the largest displacement).
+    // Relative to a common shift t (any t: a pair's distance changes by at
+    // most |(dx_a - t) - (dx_b - t)|): the centre of the displacements'
+    // bounding box, so a thread dragged as a whole costs fewer rebuilds.
+    Eigen::Vector3d lo = x_[0] - x_ref_[0], hi = lo;
+    for (std::size_t i = 1; i < n_; ++i) {
+        const Eigen::Vector3d dd = x_[i] - x_ref_[i];
+        lo = lo.cwiseMin(dd);
+        hi = hi.cwiseMax(dd);
+    }
+    const Eigen::Vector3d shift = 0.5 * (lo + hi);
     double md2 = 0.0;
-    for (std::size_t i = 0; i < n_; ++i) md2 = std::max(md2, (x_[i] - x_ref_[i]).squaredNorm());
+    for (std::size_t i = 0; i < n_; ++i) md2 = std::max(md2, (x_[i] - x_ref_[i] - shift).squaredNorm());
     if (!pairs_valid_ || 4.0 * md2 > margin_ * margin_) rebuild_pairs();
     solve_self_contact();
     solve_surfaces();
