@@ -365,10 +365,11 @@ struct StereoRenderer::Impl {
     /// a shaded tube of `radius` into the strand layer, hidden where it is
     /// below the surface. shade(n, H, sq, t, col, uv) gives the visible and
     /// UV colours of the tube point with normal n (sq: how squarely it faces
-    /// the camera, t: position along the segment; H: the half vector).
+    /// the camera, t: position along the segment; H: the half vector of the
+    /// frame's light L).
     template <class Shade>
     void strand_segment(const render::Camera& cam, const render::CameraBuffers& b, const Vec3& a, const Vec3& e,
-                        double radius, int idx, Strand kind, const Vec3& L, Shade&& shade) noexcept {
+                        double radius, int idx, Strand kind, Shade&& shade) noexcept {
         Vec3 across, towards;
         tube_frame(cam, a, e, across, towards);
         const Vec3 H = (L + towards).normalized();
@@ -540,7 +541,7 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
         const double rw = f.needle.wire_radius_mm;
         for (int k = 0; k < kNeedleSegments; ++k)
             strand_segment(cam, b, needle_pts[static_cast<std::size_t>(k)], needle_pts[static_cast<std::size_t>(k + 1)], rw,
-                           k, Strand::needle, L,
+                           k, Strand::needle,
                            [&](const Vec3& n, const Vec3& H, double, double, Vec3& col, Vec3& uvc) {
                                const double diff = std::max(0.0, n.dot(L));
                                const double spec = 1.3 * std::pow(std::max(0.0, n.dot(H)), 36.0);
@@ -553,7 +554,7 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
     for (int k = 0; k + 1 < f.node_count; ++k) {
         const double sh = node_shade[static_cast<std::size_t>(k)];
         const double pa = paint[static_cast<std::size_t>(k)], pb = paint[static_cast<std::size_t>(k + 1)];
-        strand_segment(cam, b, f.thread_nodes[k], f.thread_nodes[k + 1], r, k, Strand::thread, L,
+        strand_segment(cam, b, f.thread_nodes[k], f.thread_nodes[k + 1], r, k, Strand::thread,
                        [&](const Vec3& n, const Vec3& H, double sq, double t, Vec3& col, Vec3& uvc) {
                            const double diff = std::max(0.0, n.dot(L));
                            // A braided suture scatters light inside its fibres: wrapped
