@@ -15,6 +15,12 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 
+# The suturebox binary and the benchmarks carry the simulated rig (`sim`,
+# the render/physics figures), so they need it.
+if(SUTUREBOX_WITH_OPENCV AND NOT SUTUREBOX_WITH_SIM)
+  message(FATAL_ERROR "SUTUREBOX_WITH_OPENCV=ON builds the suturebox binary, which needs SUTUREBOX_WITH_SIM=ON")
+endif()
+
 include(SutureboxWarnings)
 include(SutureboxDependencies)
 
