@@ -84,7 +84,7 @@ std::vector<CaseResult> run_sim_physics_benchmarks() {
         for (int f = 0; f < 30; ++f) (void)t->step(1.0 / 30.0, a0);
         g_sink = t->nodes()[250].z();
     });
-    rest.note = rt_note("40 cm, 501 nodes, draped, 1 ms substeps, 30 frames", rest.median_us, rest_fig);
+    rest.note = rt_note("40 cm, 501 nodes, draped, default substep, 30 frames", rest.median_us, rest_fig);
     results.push_back(rest);
 
     // 20 mm/s away from the wound: taut after ~1 mm, then pulling through.
@@ -93,7 +93,7 @@ std::vector<CaseResult> run_sim_physics_benchmarks() {
         for (int f = 1; f <= 30; ++f) (void)t->step(1.0 / 30.0, a0 + (20.0 * f / 30.0) * away);
         g_sink = t->tail_length();
     });
-    pull.note = rt_note("40 cm, 501 nodes, gripper pulling at 20 mm/s, 1 ms substeps", pull.median_us, pull_fig);
+    pull.note = rt_note("40 cm, 501 nodes, gripper pulling at 20 mm/s, default substep", pull.median_us, pull_fig);
     results.push_back(pull);
     return results;
 }

@@ -8,7 +8,7 @@
 //  * Nodes are material points, `rest_segment_length()` apart; node 0 is
 //    the needle end. A renderer may attach patterns to node indices.
 //  * Substepped XPBD (Macklin et al., "Small steps in physics simulation"),
-//    1 ms substeps: implicit, so stable for any stiffness; position-based
+//    1.5 ms substeps: implicit, so stable for any stiffness; position-based
 //    contact and friction cost O(nodes) per substep.
 //  * Stretch is solved *directly*: Newton on the chain's tridiagonal system
 //    (up to two iterations per substep; the wound is a fixed virtual point
@@ -84,7 +84,10 @@ struct ThreadParams {
     double self_friction_static = 0.3;     ///< thread on thread
     double self_friction_kinetic = 0.2;
     double damping_per_s = 1.0;  ///< velocity decay rate (air drag, internal losses)
-    double substep_s = 1.0e-3;   ///< XPBD substep (1e-5 .. 2e-3)
+    /// XPBD substep (1e-5 .. 2e-3). 1.5 ms: the 40 cm thread pulled at
+    /// 20 mm/s keeps its length within 0.6% and runs ~23x real time on
+    /// the reference machine (1 ms: 0.14%, ~19x, below issue 3's 20x).
+    double substep_s = 1.5e-3;
     bool wound_enabled = true;   ///< false: a free thread held by the gripper
     /// Tension difference across the wound below which the thread does not
     /// slide (static), and the friction while it slides (kinetic), g*mm/s^2.
