@@ -25,6 +25,7 @@
 #include "suturebox/detection/hsv_threshold.hpp"
 #include "suturebox/detection/mask_metrics.hpp"
 #include "suturebox/io/sequence.hpp"
+#include "suturebox/sim/random.hpp"
 #include "suturebox/sim/scenarios.hpp"
 
 namespace sb::app {
@@ -56,17 +57,14 @@ StereoCalibrationFile sim_calibration(const sim::StereoCameraRig& rig) {
     return f;
 }
 
-/// FNV-1a over a file's bytes, folded into `h`.
+/// A file's bytes folded into the FNV-1a digest `h`.
 bool digest_file(const fs::path& p, std::uint64_t& h) {
     std::ifstream in(p, std::ios::binary);
     if (!in) return false;
     char buf[1 << 16];
     while (in) {
         in.read(buf, sizeof buf);
-        for (std::streamsize i = 0; i < in.gcount(); ++i) {
-            h ^= static_cast<unsigned char>(buf[i]);
-            h *= 0x100000001B3ull;
-        }
+        h = sim::fnv1a(h, buf, static_cast<std::size_t>(in.gcount()));
     }
     return true;
 }
@@ -77,12 +75,10 @@ std::uint64_t digest_sequence(const std::string& dir) {
     for (const auto& e : fs::directory_iterator(dir))
         if (e.is_regular_file()) files.push_back(e.path());
     std::sort(files.begin(), files.end());
-    std::uint64_t h = 0xCBF29CE484222325ull;
+    std::uint64_t h = sim::kFnvOffset;
     for (const auto& f : files) {
-        for (char ch : f.filename().string()) {
-            h ^= static_cast<unsigned char>(ch);
-            h *= 0x100000001B3ull;
-        }
+        const std::string name = f.filename().string();
+        h = sim::fnv1a(h, name.data(), name.size());
         digest_file(f, h);
     }
     return h;

@@ -66,9 +66,7 @@ std::unique_ptr<SimRig> make_rig(const SimRigConfig& cfg) {
 }
 
 std::uint64_t hash_image(const sb::ImageBuffer& b) {
-    std::uint64_t h = 0xCBF29CE484222325ull;
-    for (std::size_t i = 0; i < b.size_bytes(); ++i) h = (h ^ b.data()[i]) * 0x100000001B3ull;
-    return h;
+    return fnv1a(kFnvOffset, b.data(), b.size_bytes());
 }
 
 } // namespace

@@ -1,6 +1,4 @@
 // The named scenarios meet what the issue asks of them.
-#include <cstring>
-
 #include <catch2/catch.hpp>
 
 #include "suturebox/sim/scenario_layout.hpp"
@@ -129,15 +127,10 @@ TEST_CASE("scenario frames of one seed are identical and another seed differs") 
         Frames img((*gen)->camera());
         ScenarioFrame f;
         REQUIRE((*gen)->next(img.targets(), f));
-        std::uint64_t h = 0xCBF29CE484222325ull;
+        std::uint64_t h = kFnvOffset;
         for (const sb::ImageBuffer* b : {&img.left, &img.right, &img.mask_left})
-            for (std::size_t i = 0; i < b->size_bytes(); ++i) h = (h ^ b->data()[i]) * 0x100000001B3ull;
-        for (const auto& p : f.centre_line_camera)
-            for (int k = 0; k < 3; ++k) {
-                std::uint64_t bits = 0;
-                std::memcpy(&bits, &p[k], sizeof bits);
-                h = (h ^ bits) * 0x100000001B3ull;
-            }
+            h = fnv1a(h, b->data(), b->size_bytes());
+        for (const auto& p : f.centre_line_camera) h = fnv1a(h, p.data(), 3 * sizeof(double));
         return h;
     };
     CHECK(first_frame(5) == first_frame(5));

@@ -13,7 +13,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
+
+#include "suturebox/sim/random.hpp"
 
 namespace sb::sim {
 
@@ -247,12 +248,8 @@ Eigen::Vector3d ThreadPhysics::material_point(double s) const noexcept {
 }
 
 std::uint64_t ThreadPhysics::state_hash() const noexcept {
-    std::uint64_t hsh = 1469598103934665603ull;
-    const auto mix = [&hsh](double v) {
-        unsigned char b[sizeof(double)];
-        std::memcpy(b, &v, sizeof v);
-        for (unsigned char c : b) hsh = (hsh ^ c) * 1099511628211ull;
-    };
+    std::uint64_t hsh = kFnvOffset;
+    const auto mix = [&hsh](double v) { hsh = fnv1a(hsh, &v, sizeof v); };
     for (std::size_t i = 0; i < n_; ++i)
         for (int c = 0; c < 3; ++c) {
             mix(x_[i][c]);

@@ -5,6 +5,7 @@
 // and distributions written out here. Same seed -> same numbers, on every
 // compiler and architecture.
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 
 namespace sb::sim {
@@ -21,6 +22,16 @@ constexpr std::uint64_t splitmix64(std::uint64_t& state) noexcept {
 constexpr std::uint64_t hash64(std::uint64_t key) noexcept {
     std::uint64_t s = key;
     return splitmix64(s);
+}
+
+/// FNV-1a: the simulator's one digest of bytes (the physics state hash,
+/// image and sequence digests). Fold `n` bytes into `h`, starting from
+/// kFnvOffset.
+inline constexpr std::uint64_t kFnvOffset = 0xCBF29CE484222325ull;
+inline std::uint64_t fnv1a(std::uint64_t h, const void* data, std::size_t n) noexcept {
+    const auto* p = static_cast<const unsigned char*>(data);
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001B3ull;
+    return h;
 }
 
 class Rng {
