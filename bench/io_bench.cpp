@@ -64,7 +64,7 @@ std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
         SequenceFrame meta;
         meta.index = f;
         meta.t_ns = 1'000'000'000LL * (f + 1);
-        SequenceWriter::FrameImages images{l.view(), r.view(), dl.view(), dr.view(), gl.view(), gr.view(), {}, {}};
+        SequenceWriter::FrameImages images{l.view(), r.view(), dl.view(), dr.view(), gl.view(), gr.view(), {}, {}, {}, {}};
         if (auto s = writer->append(meta, images); !s)
             return read_case_failed(s.error().message());
     }

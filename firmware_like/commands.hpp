@@ -19,5 +19,6 @@ int run_check_seq(const Args& args);
 int run_demo(const Args& args);
 int run_bench(const Args& args);
 int run_sim(const Args& args);
+int run_label(const Args& args);
 
 } // namespace sb::app

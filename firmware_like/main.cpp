@@ -31,6 +31,8 @@ constexpr CommandEntry kCommands[] = {
     {"sim", "sim generate|hardness ...",
      "the simulated rig: record a scenario as a sequence (generate), check the scenes' hardness (hardness)",
      sb::app::run_sim},
+    {"label", "label SEQ --out DIR [--config F] [--json F]",
+     "LUV training labels from a sequence's UV images, with their quality against gt masks", sb::app::run_label},
     {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
     {"version", "version", "print the version", sb::app::run_version},
 };

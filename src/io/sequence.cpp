@@ -61,7 +61,7 @@ LoadResult<std::unique_ptr<StereoRectifier>> make_rectifier(const StereoCalibrat
 // blank, '{' or ','), so det_left is not mistaken for left.
 
 constexpr const char* kPathKeys[] = {"calibration", "left", "right", "det_left", "det_right", "gt_mask_left",
-                                     "gt_mask_right", "uv_left", "uv_right"};
+                                     "gt_mask_right", "uv_left", "uv_right", "label_left", "label_right"};
 
 /// What read_sequence_yml hands to FileStorage (see above).
 std::string prepare_for_opencv(const std::string& text) {
@@ -146,6 +146,8 @@ Result<void, LoadError> parse_frame_images(const cv::FileNode& n, const Where& w
         {"gt_mask_right", &f.gt_mask_right, false},
         {"uv_left", &f.uv_left, false},
         {"uv_right", &f.uv_right, false},
+        {"label_left", &f.label_left, false},
+        {"label_right", &f.label_right, false},
     };
     for (const Field& field : fields) {
         auto s = field.required ? req_string(n[field.name], w.sub(field.name))
@@ -331,6 +333,8 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
             if (!f.gt_mask_right.empty()) fs << "gt_mask_right" << f.gt_mask_right;
             if (!f.uv_left.empty()) fs << "uv_left" << f.uv_left;
             if (!f.uv_right.empty()) fs << "uv_right" << f.uv_right;
+            if (!f.label_left.empty()) fs << "label_left" << f.label_left;
+            if (!f.label_right.empty()) fs << "label_right" << f.label_right;
             if (f.gt_curve.rows() > 0) fs << "gt_curve" << to_cv(f.gt_curve);
             if (f.gt_tail_length) fs << "gt_tail_length" << *f.gt_tail_length;
             if (f.tier != 0) fs << "tier" << f.tier;
@@ -353,7 +357,7 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
 // SequenceReader
 
 struct SequenceReader::Paths {
-    std::string left, right, det_left, det_right, gt_mask_left, gt_mask_right, uv_left, uv_right;
+    std::string left, right, det_left, det_right, gt_mask_left, gt_mask_right, uv_left, uv_right, label_left, label_right;
 };
 
 SequenceReader::SequenceReader() = default;
@@ -444,6 +448,8 @@ Result<void, LoadError> SequenceReader::check_images(const std::string& calib_pa
             {f.det_right, &p.det_right, "det_right"},
             {f.gt_mask_left, &p.gt_mask_left, "gt_mask_left"},
             {f.gt_mask_right, &p.gt_mask_right, "gt_mask_right"},
+            {f.label_left, &p.label_left, "label_left"},
+            {f.label_right, &p.label_right, "label_right"},
         };
         for (const Optional& o : optional) {
             if (o.rel.empty()) continue;
@@ -483,6 +489,8 @@ SequenceFrameBuffers SequenceReader::make_buffers() const {
     if (any(&Paths::gt_mask_right)) b.gt_mask_right = ImageBuffer(w, h, PixelFormat::gray8);
     if (any(&Paths::uv_left)) b.uv_left = ImageBuffer(w, h, format_);
     if (any(&Paths::uv_right)) b.uv_right = ImageBuffer(w, h, format_);
+    if (any(&Paths::label_left)) b.label_left = ImageBuffer(w, h, PixelFormat::gray8);
+    if (any(&Paths::label_right)) b.label_right = ImageBuffer(w, h, PixelFormat::gray8);
     return b;
 }
 
@@ -533,6 +541,8 @@ Result<void, LoadError> SequenceReader::read_frame(std::size_t i, SequenceFrameB
         {p.gt_mask_right, "gt_mask_right", 1, out.gt_mask_right, out.has_gt_mask_right, PixelFormat::gray8},
         {p.uv_left, "uv_left", 0, out.uv_left, out.has_uv_left, format_},
         {p.uv_right, "uv_right", 1, out.uv_right, out.has_uv_right, format_},
+        {p.label_left, "label_left", 0, out.label_left, out.has_label_left, PixelFormat::gray8},
+        {p.label_right, "label_right", 1, out.label_right, out.has_label_right, PixelFormat::gray8},
     };
     for (const Optional& o : optional) {
         o.has = false;
@@ -628,6 +638,8 @@ Result<void, LoadError> SequenceWriter::append(const SequenceFrame& meta, const 
         {images.gt_mask_right, "gt_mask_right", "_gt_R", true, f.gt_mask_right},
         {images.uv_left, "uv_left", "_uv_L", false, f.uv_left},
         {images.uv_right, "uv_right", "_uv_R", false, f.uv_right},
+        {images.label_left, "label_left", "_label_L", true, f.label_left},
+        {images.label_right, "label_right", "_label_R", true, f.label_right},
     };
     for (const Image& im : list) {
         im.field.clear();

@@ -45,6 +45,8 @@ struct SequenceFrame {
     std::string gt_mask_right;
     std::string uv_left;  ///< project extension: the same instant under UV light (simulator, LUV labels)
     std::string uv_right;
+    std::string label_left;  ///< project extension: training label made from the UV image (suturebox label)
+    std::string label_right;
     Eigen::MatrixX3d gt_curve;            ///< N x 3, head end first; 0 rows when absent
     std::optional<double> gt_tail_length; ///< absent when not recorded
     int tier = 0;                         ///< 1-4; 0 when absent
@@ -72,12 +74,16 @@ struct SequenceFrameBuffers {
     ImageBuffer gt_mask_right;
     ImageBuffer uv_left;  ///< same format as left/right
     ImageBuffer uv_right;
+    ImageBuffer label_left; ///< gray8
+    ImageBuffer label_right;
     bool has_det_left = false;
     bool has_det_right = false;
     bool has_gt_mask_left = false;
     bool has_gt_mask_right = false;
     bool has_uv_left = false;
     bool has_uv_right = false;
+    bool has_label_left = false;
+    bool has_label_right = false;
 };
 
 class SequenceReader {
@@ -153,6 +159,8 @@ public:
         ImageView gt_mask_right;
         ImageView uv_left;  ///< the sequence's image format, like left/right
         ImageView uv_right;
+        ImageView label_left; ///< gray8
+        ImageView label_right;
     };
 
     /// Creates SEQ (and parents) and writes the calibration there as
