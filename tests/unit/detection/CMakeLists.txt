@@ -1,1 +1,7 @@
 sb_add_test(test_detection SOURCES test_hsv_threshold.cpp LIBS sb::detection)
+# ThreadDetector implementations: the HSV adapter, the tile geometry, and the
+# network detector on the tiny U-Net fixture (tests/data/detector/make-fixture.py).
+sb_add_test(test_threshold_detector SOURCES test_threshold_detector.cpp LIBS sb::detection)
+sb_add_test(test_tile_planner SOURCES test_tile_planner.cpp LIBS sb::detection)
+sb_add_test(test_network_detector SOURCES test_network_detector.cpp LIBS sb::detection opencv::dnn)
+target_compile_definitions(test_network_detector PRIVATE SB_DETECTOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/data/detector")

@@ -1,0 +1,426 @@
+// The tiled U-Net detector on OpenCV dnn; see network_detector.hpp.
+#include "suturebox/detection/network_detector.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+
+#include "suturebox/io/detail/file_storage_util.hpp"
+
+namespace sb::detect {
+
+namespace {
+
+constexpr const char* kFormat = "suturebox-detector";
+constexpr int kVersion = 1;
+
+// ---------------------------------------------------------------------------
+// The ONNX file's declared input shape. OpenCV 4.6 has no API for it, so the
+// few protobuf fields on the way are read here (start-up code): ModelProto
+// .graph (7) -> GraphProto.input (11) -> ValueInfoProto {name (1), type (2)}
+// -> TypeProto.tensor_type (1) -> {elem_type (1), shape (2)} ->
+// TensorShapeProto.dim (1) -> Dimension {dim_value (1) | dim_param (2)}.
+
+struct Pb {
+    const unsigned char* p;
+    const unsigned char* end;
+    bool ok = true;
+
+    bool more() const { return ok && p < end; }
+    std::uint64_t varint() {
+        std::uint64_t v = 0;
+        for (int shift = 0; shift < 64; shift += 7) {
+            if (p >= end) break;
+            const unsigned char b = *p++;
+            v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
+            if (!(b & 0x80)) return v;
+        }
+        ok = false;
+        return 0;
+    }
+    /// Reads one field's tag; for length-delimited fields `sub` is its payload.
+    bool field(int& number, int& wire, Pb& sub) {
+        const std::uint64_t tag = varint();
+        number = static_cast<int>(tag >> 3);
+        wire = static_cast<int>(tag & 7);
+        switch (wire) {
+            case 0: sub = Pb{p, p}; break; // caller reads the varint
+            case 1: skip(8); break;
+            case 5: skip(4); break;
+            case 2: {
+                const std::uint64_t n = varint();
+                if (!ok || n > static_cast<std::uint64_t>(end - p)) return ok = false;
+                sub = Pb{p, p + n};
+                p += n;
+                break;
+            }
+            default: return ok = false;
+        }
+        return ok;
+    }
+    void skip(std::size_t n) {
+        if (n > static_cast<std::size_t>(end - p)) ok = false;
+        else p += n;
+    }
+};
+
+struct DeclaredInput {
+    bool found = false;
+    int elem_type = 0;           ///< 1 = float32
+    std::vector<std::int64_t> dims; ///< -1 for a symbolic dimension
+};
+
+void read_tensor_type(Pb t, DeclaredInput& in) {
+    int num = 0, wire = 0;
+    Pb sub{nullptr, nullptr};
+    while (t.more() && t.field(num, wire, sub)) {
+        if (num == 1 && wire == 0) in.elem_type = static_cast<int>(t.varint());
+        else if (wire == 0) t.varint();
+        else if (num == 2 && wire == 2) {
+            Pb shape = sub;
+            while (shape.more() && shape.field(num, wire, sub)) {
+                if (wire == 0) { shape.varint(); continue; }
+                if (num != 1 || wire != 2) continue;
+                Pb dim = sub;
+                std::int64_t value = -1;
+                while (dim.more() && dim.field(num, wire, sub)) {
+                    if (wire == 0) {
+                        const std::uint64_t v = dim.varint();
+                        if (num == 1) value = static_cast<std::int64_t>(v);
+                    }
+                }
+                in.dims.push_back(value);
+            }
+        }
+    }
+}
+
+DeclaredInput declared_input(const std::string& bytes, const std::string& input_name) {
+    DeclaredInput in;
+    const auto* data = reinterpret_cast<const unsigned char*>(bytes.data());
+    Pb model{data, data + bytes.size()};
+    int num = 0, wire = 0;
+    Pb graph{nullptr, nullptr};
+    while (model.more() && model.field(num, wire, graph)) {
+        if (wire == 0) { model.varint(); continue; }
+        if (num != 7 || wire != 2) continue;
+        Pb g = graph, value_info{nullptr, nullptr};
+        while (g.more() && g.field(num, wire, value_info)) {
+            if (wire == 0) { g.varint(); continue; }
+            if (num != 11 || wire != 2) continue;
+            Pb vi = value_info, sub{nullptr, nullptr};
+            std::string name;
+            DeclaredInput candidate;
+            while (vi.more() && vi.field(num, wire, sub)) {
+                if (wire == 0) { vi.varint(); continue; }
+                if (num == 1 && wire == 2) name.assign(reinterpret_cast<const char*>(sub.p), static_cast<std::size_t>(sub.end - sub.p));
+                if (num == 2 && wire == 2) {
+                    Pb type = sub, tt{nullptr, nullptr};
+                    while (type.more() && type.field(num, wire, tt)) {
+                        if (wire == 0) { type.varint(); continue; }
+                        if (num == 1 && wire == 2) read_tensor_type(tt, candidate);
+                    }
+                }
+            }
+            if (name == input_name) {
+                candidate.found = true;
+                return candidate;
+            }
+        }
+    }
+    return in;
+}
+
+std::string shape_text(const std::vector<std::int64_t>& dims) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < dims.size(); ++i) {
+        if (i > 0) s += ',';
+        if (dims[i] < 0) s += '?';
+        else s += std::to_string(dims[i]);
+    }
+    s += ']';
+    return s;
+}
+
+std::string shape_text(const cv::Mat& m) {
+    std::vector<std::int64_t> d;
+    for (int i = 0; i < m.dims; ++i) d.push_back(m.size[i]);
+    return shape_text(d);
+}
+
+// ---------------------------------------------------------------------------
+// The sidecar yml.
+
+LoadResult<NetworkModelInfo> read_model_yml(const std::string& path) {
+    NetworkModelInfo info;
+    info.yml_path = path;
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "no such file (the detector model's yml)");
+    cv::FileStorage fs;
+    try {
+        if (!fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened as OpenCV YAML");
+    } catch (const cv::Exception& e) {
+        return load_fail(path, "", io_detail::describe_cv_exception(e));
+    }
+    const auto string_key = [&](const char* key, std::string& out) -> LoadResult<bool> {
+        const cv::FileNode n = fs[key];
+        if (!n.isString()) return load_fail(path, key, "expected a string, got " + io_detail::type_name(n));
+        out = n.string();
+        return true;
+    };
+    const auto int_key = [&](const char* key, int& out, int lo, int hi) -> LoadResult<bool> {
+        const cv::FileNode n = fs[key];
+        if (!n.isInt()) return load_fail(path, key, "expected an integer, got " + io_detail::type_name(n));
+        out = static_cast<int>(n);
+        if (out < lo || out > hi)
+            return load_fail(path, key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(out));
+        return true;
+    };
+    std::string format, onnx, order;
+    if (auto r = string_key("format", format); !r) return Unexpected(r.error());
+    if (format != kFormat) return load_fail(path, "format", "expected \"" + std::string(kFormat) + "\", got \"" + format + "\"");
+    int version = 0;
+    if (auto r = int_key("version", version, kVersion, kVersion); !r) return Unexpected(r.error());
+    if (auto r = string_key("onnx", onnx); !r) return Unexpected(r.error());
+    if (auto r = int_key("tile", info.tile, 3, 4096); !r) return Unexpected(r.error());
+    if (auto r = int_key("batch", info.batch, 1, 1024); !r) return Unexpected(r.error());
+    if (auto r = int_key("margin", info.margin, 0, 2048); !r) return Unexpected(r.error());
+    if (info.tile - 2 * info.margin < 3)
+        return load_fail(path, "margin", "leaves no inner region: tile - 2 * margin must be >= 3 (tile " +
+                                             std::to_string(info.tile) + ", margin " + std::to_string(info.margin) + ")");
+    if (auto r = string_key("input_name", info.input_name); !r) return Unexpected(r.error());
+    if (auto r = string_key("output_name", info.output_name); !r) return Unexpected(r.error());
+    const cv::FileNode scale = fs["input_scale"];
+    if (!scale.isReal() && !scale.isInt())
+        return load_fail(path, "input_scale", "expected a number, got " + io_detail::type_name(scale));
+    info.input_scale = static_cast<double>(scale);
+    if (!(info.input_scale > 0.0) || !std::isfinite(info.input_scale))
+        return load_fail(path, "input_scale", "must be a positive number (1/255 for inputs in [0,1])");
+    if (auto r = string_key("channel_order", order); !r) return Unexpected(r.error());
+    if (order != "RGB" && order != "BGR") return load_fail(path, "channel_order", "expected RGB or BGR, got \"" + order + "\"");
+    info.bgr = order == "BGR";
+    const std::filesystem::path onnx_path(onnx);
+    info.onnx_path = (onnx_path.is_absolute() ? onnx_path : std::filesystem::path(path).parent_path() / onnx_path).string();
+    return info;
+}
+
+LoadResult<bool> check_declared_input(const NetworkModelInfo& info) {
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(info.onnx_path, ec);
+    std::ifstream f(info.onnx_path, std::ios::binary);
+    if (ec || !f) return load_fail(info.onnx_path, "", "no such file or not readable (named by " + info.yml_path + ", key onnx)");
+    std::string bytes(static_cast<std::size_t>(size), '\0');
+    if (!f.read(bytes.data(), static_cast<std::streamsize>(bytes.size())))
+        return load_fail(info.onnx_path, "", "could not be read");
+    const DeclaredInput in = declared_input(bytes, info.input_name);
+    if (!in.found)
+        return load_fail(info.onnx_path, info.input_name,
+                         "the model has no graph input of this name (input_name in " + info.yml_path + ")");
+    if (in.elem_type != 1) return load_fail(info.onnx_path, info.input_name, "the input must be float32 (ONNX elem_type 1), got elem_type " + std::to_string(in.elem_type));
+    const std::vector<std::int64_t> want{info.batch, 3, info.tile, info.tile};
+    bool match = in.dims.size() == 4;
+    for (std::size_t i = 0; match && i < 4; ++i) match = in.dims[i] == want[i] || (i == 0 && in.dims[i] < 0);
+    if (!match)
+        return load_fail(info.onnx_path, info.input_name,
+                         "declared input shape " + shape_text(in.dims) + " does not match " + shape_text(want) +
+                             " ([batch,3,tile,tile] from " + info.yml_path + ")");
+    return true;
+}
+
+std::uint8_t to_byte(float p) noexcept {
+    if (!(p > 0.0f)) return 0; // also NaN
+    if (p >= 1.0f) return 255;
+    return static_cast<std::uint8_t>(p * 255.0f + 0.5f);
+}
+
+} // namespace
+
+NetworkDetector::NetworkDetector(NetworkModelInfo info, TilePlanner planner, int width, int height)
+    : info_(std::move(info)), planner_(std::move(planner)), width_(width), height_(height) {}
+
+LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const NetworkDetectorConfig& config) {
+    auto info = read_model_yml(config.model_path);
+    if (!info) return Unexpected(info.error());
+    const std::string& yml = config.model_path;
+    if (config.threads < 1) return load_fail(yml, "", "threads must be >= 1");
+    if (config.tracking_tiles < 1) return load_fail(yml, "", "tracking_tiles must be >= 1");
+    if (config.width < info->tile || config.height < info->tile)
+        return load_fail(yml, "tile", "the image (" + std::to_string(config.width) + "x" + std::to_string(config.height) +
+                                          ") is smaller than one tile (" + std::to_string(info->tile) + ")");
+    if (auto r = check_declared_input(*info); !r) return Unexpected(r.error());
+
+    const int tracking = (config.tracking_tiles + info->batch - 1) / info->batch * info->batch;
+    auto planner = TilePlanner::create(TileGeometry{config.width, config.height, info->tile, info->margin}, tracking);
+    if (!planner) return load_fail(yml, "", planner.error().reason);
+
+    std::unique_ptr<NetworkDetector> d(new NetworkDetector(std::move(*info), std::move(*planner), config.width, config.height));
+    const NetworkModelInfo& m = d->info_;
+    try {
+        cv::setNumThreads(config.threads);
+        d->net_ = cv::dnn::readNetFromONNX(m.onnx_path);
+        if (d->net_.empty()) return load_fail(m.onnx_path, "", "OpenCV dnn loaded an empty network");
+        d->net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+        d->net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+    } catch (const cv::Exception& e) {
+        return load_fail(m.onnx_path, "", "OpenCV dnn cannot read the model: " + e.msg);
+    }
+    const int shape[4] = {m.batch, 3, m.tile, m.tile};
+    d->blob_.create(4, shape, CV_32F);
+    d->blob_.setTo(cv::Scalar(0.5));
+    d->outputs_.resize(1);
+    try {
+        // Warm-up: the first forward allocates the net's buffers.
+        d->net_.setInput(d->blob_, m.input_name);
+        d->net_.forward(d->outputs_, m.output_name);
+    } catch (const cv::Exception& e) {
+        return load_fail(m.onnx_path, "",
+                         "the warm-up forward on a " + shape_text(d->blob_) + " input (" + m.input_name + ") -> " + m.output_name +
+                             " failed; does the model match " + yml + "? OpenCV: " + e.msg);
+    }
+    const cv::Mat& out = d->outputs_.size() == 1 ? d->outputs_[0] : cv::Mat();
+    const bool shape_ok = out.dims == 4 && out.size[0] == m.batch && out.size[1] == 1 && out.size[2] == m.tile &&
+                          out.size[3] == m.tile && out.type() == CV_32F && out.isContinuous();
+    if (!shape_ok)
+        return load_fail(m.onnx_path, m.output_name,
+                         "output shape " + shape_text(out) + " is not [" + std::to_string(m.batch) + ",1," + std::to_string(m.tile) +
+                             "," + std::to_string(m.tile) + "] float32");
+    return d;
+}
+
+Status NetworkDetector::check_views(const ImageView& rgb, const DetectionView& out) const noexcept {
+    if (rgb.empty() || rgb.format != PixelFormat::rgb8 || rgb.width != width_ || rgb.height != height_ ||
+        rgb.stride < static_cast<std::size_t>(3 * width_))
+        return fail(Errc::invalid_argument, "NetworkDetector: expected an rgb8 image of the detector's size");
+    const auto gray_ok = [&](const ImageView& v) {
+        return !v.empty() && v.format == PixelFormat::gray8 && v.width == width_ && v.height == height_ &&
+               v.stride >= static_cast<std::size_t>(width_);
+    };
+    if (!gray_ok(out.probability) || !gray_ok(out.observed))
+        return fail(Errc::invalid_argument, "NetworkDetector: probability and observed must be gray8 of the detector's size");
+    return {};
+}
+
+void NetworkDetector::clear(const DetectionView& out) noexcept {
+    for (int y = 0; y < out.probability.height; ++y) {
+        std::memset(out.probability.row(y), 0, static_cast<std::size_t>(out.probability.width));
+        std::memset(out.observed.row(y), 0, static_cast<std::size_t>(out.observed.width));
+    }
+}
+
+Status NetworkDetector::forward() noexcept {
+    try {
+        // setInput copies into the input layer's buffer (same shape: no
+        // reallocation); forward(std::vector<Mat>&, name) hands back the
+        // output blob OpenCV keeps in place (outputs_[0] keeps its data).
+        net_.setInput(blob_, info_.input_name);
+        net_.forward(outputs_, info_.output_name);
+    } catch (const cv::Exception&) {
+        return fail(Errc::device_fault, "NetworkDetector: OpenCV dnn forward failed");
+    } catch (...) {
+        return fail(Errc::device_fault, "NetworkDetector: forward threw");
+    }
+    ++forwards_;
+    return {};
+}
+
+Status NetworkDetector::forward_allocation_probe() noexcept {
+    const std::uint64_t before = forwards_;
+    auto s = forward();
+    forwards_ = before;
+    return s;
+}
+
+Status NetworkDetector::run_batch(const ImageView& rgb, const TileOrigin* tiles, int count, const DetectionView& out) noexcept {
+    const int t = info_.tile, b = info_.batch;
+    const float scale = static_cast<float>(info_.input_scale);
+    const std::size_t plane = static_cast<std::size_t>(t) * static_cast<std::size_t>(t);
+    float* base = blob_.ptr<float>();
+    const int c0 = info_.bgr ? 2 : 0, c2 = info_.bgr ? 0 : 2;
+    for (int k = 0; k < b; ++k) {
+        const TileOrigin& o = tiles[std::min(k, count - 1)];
+        float* r = base + (static_cast<std::size_t>(k) * 3 + static_cast<std::size_t>(c0)) * plane;
+        float* g = base + (static_cast<std::size_t>(k) * 3 + 1) * plane;
+        float* bl = base + (static_cast<std::size_t>(k) * 3 + static_cast<std::size_t>(c2)) * plane;
+        for (int y = 0; y < t; ++y) {
+            const std::uint8_t* p = rgb.row(o.y + y) + 3 * o.x;
+            const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(t);
+            for (int x = 0; x < t; ++x, p += 3) {
+                r[row + static_cast<std::size_t>(x)] = static_cast<float>(p[0]) * scale;
+                g[row + static_cast<std::size_t>(x)] = static_cast<float>(p[1]) * scale;
+                bl[row + static_cast<std::size_t>(x)] = static_cast<float>(p[2]) * scale;
+            }
+        }
+    }
+    if (auto s = forward(); !s) return s;
+    const cv::Mat& prob = outputs_[0];
+    if (prob.dims != 4 || prob.size[0] != b || prob.size[2] != t || prob.size[3] != t)
+        return fail(Errc::device_fault, "NetworkDetector: the forward's output changed shape");
+    const float* pb = prob.ptr<float>();
+    for (int k = 0; k < std::min(count, b); ++k) {
+        const TileOrigin& o = tiles[k];
+        const PixelRect in = planner_.inner_region(o);
+        const float* tile_p = pb + static_cast<std::size_t>(k) * plane;
+        for (int y = in.y0; y < in.y1; ++y) {
+            const float* src = tile_p + static_cast<std::size_t>(y - o.y) * static_cast<std::size_t>(t) - o.x;
+            std::uint8_t* dst = out.probability.row(y);
+            std::uint8_t* obs = out.observed.row(y);
+            for (int x = in.x0; x < in.x1; ++x) {
+                dst[x] = std::max(dst[x], to_byte(src[x]));
+                obs[x] = 255;
+            }
+        }
+    }
+    return {};
+}
+
+Status NetworkDetector::begin_full(const ImageView& rgb, const DetectionView& out) noexcept {
+    next_full_tile_ = -1;
+    if (auto s = check_views(rgb, out); !s) return s;
+    clear(out);
+    pending_rgb_ = rgb;
+    pending_out_ = out;
+    next_full_tile_ = 0;
+    return {};
+}
+
+Result<bool> NetworkDetector::advance_full(int max_batches) noexcept {
+    if (next_full_tile_ < 0) return fail(Errc::not_ready, "NetworkDetector: advance_full without begin_full");
+    const auto& grid = planner_.grid();
+    const int n = static_cast<int>(grid.size());
+    for (int i = 0; i < max_batches && next_full_tile_ < n; ++i) {
+        const int count = std::min(info_.batch, n - next_full_tile_);
+        if (auto s = run_batch(pending_rgb_, grid.data() + next_full_tile_, count, pending_out_); !s) {
+            next_full_tile_ = -1;
+            return Unexpected(s.error());
+        }
+        next_full_tile_ += count;
+    }
+    if (next_full_tile_ < n) return false;
+    next_full_tile_ = -1;
+    return true;
+}
+
+Status NetworkDetector::detect_full(const ImageView& rgb, const DetectionView& out) noexcept {
+    if (auto s = begin_full(rgb, out); !s) return s;
+    auto done = advance_full(std::numeric_limits<int>::max());
+    if (!done) return Unexpected(done.error());
+    return {};
+}
+
+Status NetworkDetector::detect_along(const ImageView& rgb, const PixelPolyline& predicted, const DetectionView& out) noexcept {
+    next_full_tile_ = -1;
+    if (auto s = check_views(rgb, out); !s) return s;
+    if (predicted.count < 0 || (predicted.count > 0 && predicted.xy == nullptr))
+        return fail(Errc::invalid_argument, "NetworkDetector: polyline with points but no data");
+    clear(out);
+    const auto& tiles = planner_.plan_along(predicted.xy, predicted.count);
+    const int n = static_cast<int>(tiles.size()); // a whole number of batches
+    for (int first = 0; first < n; first += info_.batch)
+        if (auto s = run_batch(rgb, tiles.data() + first, std::min(info_.batch, n - first), out); !s) return s;
+    return {};
+}
+
+} // namespace sb::detect

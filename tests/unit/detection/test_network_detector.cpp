@@ -1,0 +1,393 @@
+// NetworkDetector on the tiny U-Net fixture (tests/data/detector, made by
+// make-fixture.py): loading and its errors, tiling against a direct OpenCV
+// dnn reference, tracking mode, determinism, and heap allocations.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/utility.hpp>
+#include <opencv2/dnn.hpp>
+
+#include "suturebox/core/image.hpp"
+#include "suturebox/detection/network_detector.hpp"
+#include "suturebox/diagnostics/alloc_counter.hpp"
+#include "temp_dir.hpp"
+
+using Catch::Matchers::Contains;
+using sb::ImageBuffer;
+using sb::PixelFormat;
+using sb::detect::NetworkDetector;
+using sb::detect::NetworkDetectorConfig;
+
+namespace {
+
+const std::string kDir = SB_DETECTOR_TEST_DIR;
+constexpr int kW = 160, kH = 120;
+
+NetworkDetectorConfig config(int tracking_tiles = 8) {
+    NetworkDetectorConfig c;
+    c.model_path = kDir + "/thread-unet.yml";
+    c.width = kW;
+    c.height = kH;
+    c.tracking_tiles = tracking_tiles;
+    return c;
+}
+
+std::string read_text(const std::string& path) {
+    std::ifstream f(path);
+    std::stringstream s;
+    s << f.rdbuf();
+    return s.str();
+}
+
+std::string edit(std::string text, const std::string& from, const std::string& to) {
+    const auto at = text.find(from);
+    REQUIRE(at != std::string::npos);
+    return text.replace(at, from.size(), to);
+}
+
+/// The fixture's yml edited and written into `dir`, with the ONNX named by
+/// absolute path unless `onnx` is given.
+std::string write_yml(const sb::test::TempDir& dir, const std::string& from, const std::string& to,
+                      const std::string& onnx = kDir + "/tiny-unet.onnx") {
+    std::string text = edit(read_text(kDir + "/thread-unet.yml"), "onnx: \"tiny-unet.onnx\"", "onnx: \"" + onnx + "\"");
+    if (!from.empty()) text = edit(text, from, to);
+    std::ofstream(dir.file("model.yml")) << text;
+    return dir.file("model.yml");
+}
+
+std::string create_error(const NetworkDetectorConfig& c) {
+    auto d = NetworkDetector::create(c);
+    REQUIRE_FALSE(d);
+    return d.error().message();
+}
+
+/// A dim textured background with a bright curved thread and a few bright dots.
+ImageBuffer scene(int w = kW, int h = kH) {
+    ImageBuffer img(w, h, PixelFormat::rgb8);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            std::uint8_t* p = img.view().row(y) + 3 * x;
+            p[0] = static_cast<std::uint8_t>(60 + (x * 7 + y * 3) % 50);
+            p[1] = static_cast<std::uint8_t>(30 + (x * 5 + y * 11) % 40);
+            p[2] = static_cast<std::uint8_t>(40 + (x + y) % 30);
+            const double ty = h / 2.0 + h / 4.0 * std::sin(x * 0.05);
+            if (std::abs(y - ty) < 1.5 || (x % 37 == 3 && y % 29 == 5)) p[0] = p[1] = p[2] = 235;
+        }
+    return img;
+}
+
+struct Out {
+    ImageBuffer prob{kW, kH, PixelFormat::gray8};
+    ImageBuffer obs{kW, kH, PixelFormat::gray8};
+    sb::detect::DetectionView view() { return {prob.view(), obs.view()}; }
+};
+
+bool same(const ImageBuffer& a, const ImageBuffer& b) { return std::equal(a.data(), a.data() + a.size_bytes(), b.data()); }
+
+int count_value(const ImageBuffer& img, std::uint8_t v) {
+    return static_cast<int>(std::count(img.data(), img.data() + img.size_bytes(), v));
+}
+
+} // namespace
+
+TEST_CASE("network detector loads the fixture model") {
+    auto d = NetworkDetector::create(config(10));
+    if (!d) FAIL(d.error().message());
+    NetworkDetector& det = **d;
+    CHECK(std::string(det.name()) == "unet");
+    CHECK(det.width() == kW);
+    CHECK(det.height() == kH);
+    CHECK(det.model().tile == 32);
+    CHECK(det.model().batch == 4);
+    CHECK(det.model().margin == 4);
+    CHECK(det.model().input_name == "image");
+    CHECK(det.model().output_name == "prob");
+    CHECK(det.model().onnx_path == kDir + "/tiny-unet.onnx");
+    CHECK(det.tracking_tiles() == 12); // 10 rounded up to whole batches of 4
+    CHECK(det.tracking_batches() == 3);
+    // 160x120 with 24 px inner sides: 1 + ceil(128 / 24) = 7 by 1 + ceil(88 / 24) = 5.
+    CHECK(det.planner().grid().size() == 35u);
+    CHECK(det.full_batches() == 9);
+    CHECK(det.forwards() == 0);
+}
+
+TEST_CASE("network detector refuses a missing yml or onnx") {
+    auto c = config();
+    c.model_path = kDir + "/no-such-model.yml";
+    CHECK_THAT(create_error(c), Contains(c.model_path) && Contains("no such file"));
+    sb::test::TempDir dir("sb-det");
+    c.model_path = write_yml(dir, "", "", dir.file("missing.onnx"));
+    CHECK_THAT(create_error(c), Contains(dir.file("missing.onnx")) && Contains("no such file") && Contains(c.model_path));
+    // Relative names resolve beside the yml.
+    c.model_path = write_yml(dir, "", "", "missing.onnx");
+    CHECK_THAT(create_error(c), Contains(dir.file("missing.onnx")));
+}
+
+TEST_CASE("network detector refuses a yml of another format or with bad keys") {
+    sb::test::TempDir dir("sb-det");
+    auto c = config();
+    c.model_path = write_yml(dir, "format: suturebox-detector", "format: something-else");
+    CHECK_THAT(create_error(c), Contains(c.model_path) && Contains("format") && Contains("something-else"));
+    c.model_path = write_yml(dir, "version: 1", "version: 2");
+    CHECK_THAT(create_error(c), Contains("version"));
+    c.model_path = write_yml(dir, "margin: 4", "margin: 15");
+    CHECK_THAT(create_error(c), Contains("margin") && Contains("inner region"));
+    c.model_path = write_yml(dir, "channel_order: RGB", "channel_order: RGBA");
+    CHECK_THAT(create_error(c), Contains("channel_order"));
+    c.model_path = write_yml(dir, "tile: 32", "tile: big");
+    CHECK_THAT(create_error(c), Contains("tile") && Contains("expected an integer"));
+    std::ofstream(dir.file("junk.yml")) << "not yaml {{{";
+    c.model_path = dir.file("junk.yml");
+    CHECK_THAT(create_error(c), Contains(dir.file("junk.yml")));
+}
+
+TEST_CASE("network detector refuses a model whose shape does not match the yml") {
+    sb::test::TempDir dir("sb-det");
+    auto c = config();
+    // Fully convolutional: OpenCV would run a 48-px model on 32-px tiles without complaint.
+    c.model_path = write_yml(dir, "", "", kDir + "/tiny-unet-t48.onnx");
+    CHECK_THAT(create_error(c), Contains("tiny-unet-t48.onnx") && Contains("[4,3,48,48]") && Contains("[4,3,32,32]"));
+    c.model_path = write_yml(dir, "", "", kDir + "/tiny-unet-gray.onnx");
+    CHECK_THAT(create_error(c), Contains("tiny-unet-gray.onnx") && Contains("[4,1,32,32]"));
+    c.model_path = write_yml(dir, "tile: 32", "tile: 16");
+    CHECK_THAT(create_error(c), Contains("[4,3,32,32]") && Contains("[4,3,16,16]"));
+    c.model_path = write_yml(dir, "input_name: image", "input_name: input");
+    CHECK_THAT(create_error(c), Contains("no graph input"));
+    // The declared input matches but forward fails (no such output): OpenCV's
+    // exception is caught and reported.
+    c.model_path = write_yml(dir, "output_name: prob", "output_name: logits");
+    CHECK_THAT(create_error(c), Contains("warm-up forward") && Contains("logits"));
+}
+
+TEST_CASE("network detector refuses an image smaller than a tile and bad images at detect") {
+    auto c = config();
+    c.width = 31;
+    CHECK_THAT(create_error(c), Contains("smaller than one tile"));
+    auto d = NetworkDetector::create(config());
+    REQUIRE(d);
+    ImageBuffer small(kW - 1, kH, PixelFormat::rgb8), gray(kW, kH, PixelFormat::gray8), rgb = scene();
+    Out out;
+    ImageBuffer small_out(kW, kH - 1, PixelFormat::gray8);
+    const float xy[] = {10.f, 10.f, 100.f, 100.f};
+    CHECK_FALSE((*d)->detect_full(small.view(), out.view()));
+    CHECK_FALSE((*d)->detect_full(gray.view(), out.view()));
+    CHECK_FALSE((*d)->detect_along(small.view(), {xy, 2}, out.view()));
+    CHECK_FALSE((*d)->detect_full(rgb.view(), {small_out.view(), out.obs.view()}));
+    CHECK_FALSE((*d)->detect_along(rgb.view(), {xy, 2}, {out.prob.view(), sb::ImageView{}}));
+    CHECK_FALSE((*d)->detect_along(rgb.view(), {nullptr, 3}, out.view()));
+    CHECK_FALSE((*d)->advance_full(1));
+    CHECK((*d)->forwards() == 0);
+    CHECK((*d)->detect_full(rgb.view(), out.view()));
+}
+
+TEST_CASE("network detector full pass covers every pixel and matches OpenCV dnn run tile by tile") {
+    auto d = NetworkDetector::create(config());
+    REQUIRE(d);
+    NetworkDetector& det = **d;
+    ImageBuffer rgb = scene();
+    Out out;
+    REQUIRE(det.detect_full(rgb.view(), out.view()));
+    CHECK(det.forwards() == 9u);
+    CHECK(count_value(out.obs, 255) == kW * kH);
+
+    // Reference: each grid tile alone (in every slot of a batch), the
+    // inner regions merged by maximum.
+    cv::dnn::Net net = cv::dnn::readNetFromONNX(kDir + "/tiny-unet.onnx");
+    const int T = 32;
+    const int shape[4] = {4, 3, T, T};
+    cv::Mat blob(4, shape, CV_32F);
+    ImageBuffer ref(kW, kH, PixelFormat::gray8);
+    std::fill(ref.data(), ref.data() + ref.size_bytes(), std::uint8_t{0});
+    for (const auto& o : det.planner().grid()) {
+        for (int b = 0; b < 4; ++b)
+            for (int c = 0; c < 3; ++c)
+                for (int y = 0; y < T; ++y)
+                    for (int x = 0; x < T; ++x)
+                        blob.ptr<float>(b, c)[y * T + x] = rgb.view().row(o.y + y)[3 * (o.x + x) + c] / 255.0f;
+        net.setInput(blob, "image");
+        const cv::Mat p = net.forward("prob");
+        const sb::detect::PixelRect r = det.planner().inner_region(o);
+        for (int y = r.y0; y < r.y1; ++y)
+            for (int x = r.x0; x < r.x1; ++x) {
+                const float v = p.ptr<float>(0, 0)[(y - o.y) * T + (x - o.x)];
+                const auto q = static_cast<std::uint8_t>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+                std::uint8_t& dst = ref.view().row(y)[x];
+                dst = std::max(dst, q);
+            }
+    }
+    int worst = 0, differ = 0;
+    for (std::size_t i = 0; i < ref.size_bytes(); ++i) {
+        const int diff = std::abs(int(ref.data()[i]) - int(out.prob.data()[i]));
+        worst = std::max(worst, diff);
+        differ += diff != 0;
+    }
+    INFO(differ << " pixels differ, by at most " << worst);
+    CHECK(worst <= 1);          // float rounding of a batch-mate in another slot
+    CHECK(differ < kW * kH / 100);
+    // The output follows the input: the bright thread scores above the background.
+    const int ty = kH / 2; // the thread crosses x = 0 at mid-height
+    CHECK(out.prob.view().row(ty)[1] > out.prob.view().row(5)[20]);
+}
+
+TEST_CASE("network detector incremental full pass equals detect_full") {
+    auto d = NetworkDetector::create(config());
+    REQUIRE(d);
+    ImageBuffer rgb = scene();
+    Out a, b;
+    REQUIRE((*d)->detect_full(rgb.view(), a.view()));
+    std::fill(b.prob.data(), b.prob.data() + b.prob.size_bytes(), std::uint8_t{77});
+    REQUIRE((*d)->begin_full(rgb.view(), b.view()));
+    int calls = 0;
+    for (;;) {
+        auto done = (*d)->advance_full(2);
+        REQUIRE(done);
+        ++calls;
+        if (*done) break;
+        CHECK(count_value(b.obs, 255) < kW * kH);
+    }
+    CHECK(calls == 5); // 9 batches, 2 per call
+    CHECK(same(a.prob, b.prob));
+    CHECK(same(a.obs, b.obs));
+    CHECK_FALSE((*d)->advance_full(1)); // the pass is over
+}
+
+TEST_CASE("network detector is bit-identical on repeat") {
+    auto d = NetworkDetector::create(config());
+    REQUIRE(d);
+    ImageBuffer rgb = scene();
+    Out a, b;
+    const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
+    REQUIRE((*d)->detect_full(rgb.view(), a.view()));
+    REQUIRE((*d)->detect_full(rgb.view(), b.view()));
+    CHECK(same(a.prob, b.prob));
+    REQUIRE((*d)->detect_along(rgb.view(), {xy, 3}, a.view()));
+    REQUIRE((*d)->detect_full(rgb.view(), b.view())); // something else in between
+    REQUIRE((*d)->detect_along(rgb.view(), {xy, 3}, b.view()));
+    CHECK(same(a.prob, b.prob));
+    CHECK(same(a.obs, b.obs));
+    // A second detector from the same files agrees too.
+    auto e = NetworkDetector::create(config());
+    REQUIRE(e);
+    REQUIRE((*e)->detect_along(rgb.view(), {xy, 3}, b.view()));
+    CHECK(same(a.prob, b.prob));
+}
+
+TEST_CASE("network detector tracking mode looks only along the polyline, at a fixed cost") {
+    auto d = NetworkDetector::create(config(8));
+    REQUIRE(d);
+    NetworkDetector& det = **d;
+    ImageBuffer rgb = scene();
+    Out full, along;
+    REQUIRE(det.detect_full(rgb.view(), full.view()));
+    const std::vector<float> shortline = {40.f, 60.f, 70.f, 62.f};
+    const std::vector<float> longline = {2.f, 2.f, 158.f, 20.f, 5.f, 60.f, 150.f, 110.f, 10.f, 115.f};
+    const std::vector<float> outside = {-50.f, -50.f, -10.f, 500.f};
+    for (const auto* line : {&shortline, &longline, &outside}) {
+        // Stale content must be cleared.
+        std::fill(along.obs.data(), along.obs.data() + along.obs.size_bytes(), std::uint8_t{255});
+        std::fill(along.prob.data(), along.prob.data() + along.prob.size_bytes(), std::uint8_t{200});
+        const auto before = det.forwards();
+        REQUIRE(det.detect_along(rgb.view(), {line->data(), static_cast<int>(line->size() / 2)}, along.view()));
+        CHECK(det.forwards() - before == 2u); // 8 tiles, batches of 4, whatever the polyline
+        for (int y = 0; y < kH; ++y)
+            for (int x = 0; x < kW; ++x) {
+                const std::uint8_t o = along.obs.view().row(y)[x], p = along.prob.view().row(y)[x];
+                if (o == 0) REQUIRE(p == 0);
+                else REQUIRE(o == 255);
+            }
+    }
+    // The short polyline: observed around it, not far away. (Probabilities
+    // need not equal the full pass's: a pixel's value depends on where its
+    // tile lies, i.e. on the context the net saw.)
+    REQUIRE(det.detect_along(rgb.view(), {shortline.data(), 2}, along.view()));
+    CHECK_FALSE(det.last_along().budget_exhausted());
+    for (int x = 40; x <= 70; ++x) CHECK(along.obs.view().row(61)[x] == 255);
+    CHECK(along.obs.view().row(5)[150] == 0);
+    CHECK(along.obs.view().row(115)[5] == 0);
+    const int observed = count_value(along.obs, 255);
+    CHECK(observed < kW * kH / 2);
+    CHECK(count_value(along.prob, 0) < kW * kH); // something was written
+    // The long one needs more than 8 tiles: reported, and its start is covered first.
+    REQUIRE(det.detect_along(rgb.view(), {longline.data(), 5}, along.view()));
+    CHECK(det.last_along().budget_exhausted());
+    CHECK(det.last_along().uncovered_length_px > 0.0);
+    CHECK(along.obs.view().row(2)[2] == 255);
+    CHECK(along.obs.view().row(115)[10] == 0);
+}
+
+TEST_CASE("network detector allocates nothing beyond OpenCV dnn's own forward allocations") {
+    REQUIRE(sb::diag::alloc_hook_active());
+    auto d = NetworkDetector::create(config(8));
+    REQUIRE(d);
+    NetworkDetector& det = **d;
+    ImageBuffer rgb = scene();
+    Out out;
+    const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
+    REQUIRE(det.detect_full(rgb.view(), out.view()));
+    REQUIRE(det.detect_along(rgb.view(), {xy, 3}, out.view()));
+
+    // What one bare forward allocates, measured twice: a fixed count.
+    std::uint64_t per_forward = 0;
+    for (int i = 0; i < 2; ++i) {
+        sb::diag::AllocCounterScope scope;
+        REQUIRE(det.forward_allocation_probe());
+        const auto n = scope.process_allocations();
+        CHECK(scope.thread_allocations() == n); // threads = 1: nothing on other threads
+        if (i == 1) CHECK(n == per_forward);
+        per_forward = n;
+    }
+    // The same count as a plain OpenCV dnn net, set up as in the docs.
+    {
+        cv::dnn::Net net = cv::dnn::readNetFromONNX(kDir + "/tiny-unet.onnx");
+        const int shape[4] = {4, 3, 32, 32};
+        cv::Mat blob(4, shape, CV_32F, cv::Scalar(0.25));
+        std::vector<cv::Mat> outs(1);
+        for (int i = 0; i < 2; ++i) {
+            net.setInput(blob, "image");
+            net.forward(outs, "prob");
+        }
+        sb::diag::AllocCounterScope scope;
+        net.setInput(blob, "image");
+        net.forward(outs, "prob");
+        CHECK(scope.process_allocations() == per_forward);
+    }
+    WARN("OpenCV " CV_VERSION " dnn forward of the fixture allocates " << per_forward << " times per call");
+    CHECK(per_forward > 0); // if this fails, OpenCV stopped allocating: tighten the bounds below to 0
+
+    // The detector itself adds none: allocations are exactly forwards x per_forward.
+    for (int i = 0; i < 2; ++i) {
+        const auto f0 = det.forwards();
+        sb::diag::AllocCounterScope scope;
+        REQUIRE(det.detect_full(rgb.view(), out.view()));
+        const auto thread = scope.thread_allocations(), process = scope.process_allocations();
+        const auto forwards = det.forwards() - f0;
+        CHECK(forwards == 9u);
+        CHECK(thread == forwards * per_forward);
+        CHECK(process == forwards * per_forward);
+    }
+    for (int i = 0; i < 2; ++i) {
+        sb::diag::AllocCounterScope scope;
+        REQUIRE(det.detect_along(rgb.view(), {xy, 3}, out.view()));
+        CHECK(scope.thread_allocations() == 2 * per_forward);
+        CHECK(scope.process_allocations() == 2 * per_forward);
+    }
+    {
+        sb::diag::AllocCounterScope scope;
+        REQUIRE(det.begin_full(rgb.view(), out.view()));
+        REQUIRE(det.advance_full(3));
+        CHECK(scope.process_allocations() == 3 * per_forward);
+    }
+    // Errors do not allocate either.
+    {
+        ImageBuffer small(kW - 1, kH, PixelFormat::rgb8);
+        sb::diag::AllocCounterScope scope;
+        CHECK_FALSE(det.detect_full(small.view(), out.view()));
+        CHECK(scope.process_allocations() == 0);
+    }
+}
