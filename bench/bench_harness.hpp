@@ -19,6 +19,10 @@ struct CaseResult {
     double max_us = 0.0;
     double min_us = 0.0;
     std::uint64_t allocations = 0; ///< heap allocations summed over all timed runs
+    /// Of the timed runs' allocations, those proven to happen inside OpenCV
+    /// dnn's forward (a fixed count per forward, see network_detector.hpp),
+    /// reported apart from `allocations`; 0 for every other case.
+    std::uint64_t opencv_dnn_allocations = 0;
     std::string note;              ///< e.g. problem size
 };
 

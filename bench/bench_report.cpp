@@ -16,6 +16,10 @@ const std::vector<Target>& foundation_targets() {
         // (one simulated second in at most 50 ms), at rest and pulled.
         {"sim_thread_40cm_rest_1s", 50000.0, -1.0},
         {"sim_thread_40cm_pull_1s", 50000.0, -1.0},
+        // Issue 4: the U-Net on a whole 1280x720 frame (initialisation)
+        // <= 250 ms, and the tracking mode's tile budget on a stereo pair <= 40 ms.
+        {"detector_full_1280x720", 250000.0, -1.0},
+        {"detector_along_stereo_1280x720", 40000.0, -1.0},
     };
     return targets;
 }
@@ -39,6 +43,8 @@ ReportVerdict write_json_report(std::FILE* out, const std::vector<CaseResult>& r
                      "\"min_us\": %.3f, \"heap_allocations\": %llu",
                      r.name.c_str(), r.note.c_str(), r.runs, r.median_us, r.max_us, r.min_us,
                      static_cast<unsigned long long>(r.allocations));
+        if (r.opencv_dnn_allocations > 0)
+            std::fprintf(out, ", \"opencv_dnn_allocations\": %llu", static_cast<unsigned long long>(r.opencv_dnn_allocations));
         // A case whose setup failed has no runs: that is a failure, not a pass.
         verdict.allocation_free = verdict.allocation_free && r.allocations == 0 && r.runs > 0;
         if (const Target* t = find_target(targets, r.name)) {

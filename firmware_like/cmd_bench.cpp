@@ -10,6 +10,7 @@
 #include "bench_report.hpp"
 #include "cli_args.hpp"
 #include "commands.hpp"
+#include "detector_bench.hpp"
 #include "geometry_bench.hpp"
 #include "io_bench.hpp"
 #include "nurbs_bench.hpp"
@@ -41,7 +42,8 @@ int run_bench(const Args& in) {
     auto results = bench::run_nurbs_benchmarks();
     for (auto&& more : {bench::run_geometry_benchmarks(),
                         bench::run_io_benchmarks(std::filesystem::temp_directory_path().string()),
-                        bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks()})
+                        bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks(),
+                        bench::run_detector_benchmarks()})
         results.insert(results.end(), more.begin(), more.end());
     const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());
     // Allocations are deterministic and fail both modes; timing on a shared
