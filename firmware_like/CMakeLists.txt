@@ -9,6 +9,7 @@ add_executable(suturebox
   cmd_bench.cpp
   cmd_sim.cpp
   cmd_label.cpp
+  cmd_detect.cpp
   derived_sequence.cpp
   detection_config.cpp)
 target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSION}")

@@ -20,5 +20,7 @@ int run_demo(const Args& args);
 int run_bench(const Args& args);
 int run_sim(const Args& args);
 int run_label(const Args& args);
+int run_detect(const Args& args);
+int run_eval(const Args& args);
 
 } // namespace sb::app

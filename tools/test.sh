@@ -3,7 +3,8 @@
 # machine, then builds and runs every test the way CI does:
 #   1. debug build with AddressSanitizer + UndefinedBehaviorSanitizer and
 #      EIGEN_RUNTIME_NO_MALLOC, all tests;
-#   2. release build (what the rig runs), all tests, and a quick benchmark run;
+#   2. release build (what the rig runs), all tests, a quick benchmark run,
+#      and the detector's smoke training (tests/training/smoke-training.sh);
 #   3. aarch64 cross build of the OpenCV-free libraries and their tests, run
 #      under qemu-user.
 # Exits non-zero when anything fails.
@@ -18,6 +19,9 @@ cmake --workflow --preset debug
 echo "== release =="
 cmake --workflow --preset release
 build/release/firmware_like/suturebox bench --ci > build/release/bench.json
+
+echo "== detector smoke training (simulator -> labels -> PyTorch -> ONNX -> C++ detector) =="
+bash tests/training/smoke-training.sh build/release/firmware_like/suturebox build/release/smoke-training
 
 echo "== aarch64 cross build (OpenCV-free libraries), tests under qemu-user =="
 cmake --workflow --preset aarch64

@@ -4,13 +4,14 @@ set(SB_EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/expect.sh)
 set(SB_BIN $<TARGET_FILE:suturebox>)
 set(SB_DATA ${PROJECT_SOURCE_DIR}/tests/data)
 set(SB_RIG ${PROJECT_SOURCE_DIR}/firmware_like/config/rig.yml)
+set(SB_UV_LABELS ${PROJECT_SOURCE_DIR}/firmware_like/config/uv-labels.yml)
 set(SB_OUT ${CMAKE_CURRENT_BINARY_DIR}/out)
 
 function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
-foreach(cmd calib check-seq demo sim bench version)
+foreach(cmd calib check-seq demo sim label detect eval bench version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
 endforeach()
@@ -78,3 +79,35 @@ endforeach()
 # The hardness check of issue 3 on a small set (2 scenes per tier): the
 # best-tuned HSV threshold stays at or below IoU 0.3 on the facing-up tiers.
 sb_cli_test(sim_hardness_facing_up 0 "facing-up tiers pass the hardness check" ${SB_BIN} sim hardness --seed 1 --per-tier 2)
+
+# Module 1 (issue 4): LUV labels from the generated sequence's UV images,
+# good enough to train on (IoU >= 0.6 against the exact masks on these four
+# frames; the full dataset's figure is in models/MODEL_CARD.md); the label
+# tool refuses a sequence without UV images, a bad config, and writing over
+# its source.
+sb_cli_test(label_sim_tiers 0 "overall  images     8  IoU 0\\.([6-9])" ${SB_BIN} label ${SB_OUT}/sim_a --config ${SB_UV_LABELS} --out ${SB_OUT}/label_a --json ${SB_OUT}/label_a.json)
+set_tests_properties(cli:label_sim_tiers PROPERTIES FIXTURES_REQUIRED sim_a FIXTURES_SETUP label_a)
+sb_cli_test(label_output_is_a_valid_sequence 0 "frames: 4" ${SB_BIN} check-seq ${SB_OUT}/label_a)
+set_tests_properties(cli:label_output_is_a_valid_sequence PROPERTIES FIXTURES_REQUIRED label_a)
+sb_cli_test(label_needs_uv 2 "has no uv_left/uv_right images" ${SB_BIN} label ${SB_OUT}/sim_tracking-noloop --config ${SB_UV_LABELS} --out ${SB_OUT}/bad_label)
+set_tests_properties(cli:label_needs_uv PROPERTIES FIXTURES_REQUIRED sim_tracking-noloop)
+sb_cli_test(label_bad_config 2 "uv_labels_bad_mode\\.yml: uv_labels\\.mode" ${SB_BIN} label ${SB_OUT}/sim_a --out ${SB_OUT}/bad_label --config ${SB_DATA}/config/uv_labels_bad_mode.yml)
+sb_cli_test(label_refuses_own_source 2 "is the source sequence itself" ${SB_BIN} label ${SB_OUT}/sim_a --config ${SB_UV_LABELS} --out ${SB_OUT}/sim_a)
+set_tests_properties(cli:label_bad_config cli:label_refuses_own_source PROPERTIES FIXTURES_REQUIRED sim_a)
+
+# Detection over a sequence writes det_left/det_right maps that the reader
+# accepts as recorded detections; a missing model is a clear start-up error.
+sb_cli_test(detect_threshold 0 "detect: 4 frames" ${SB_BIN} detect ${SB_OUT}/sim_a --out ${SB_OUT}/det_thr --detector threshold --config ${SB_DATA}/config/detector_fixture.yml)
+sb_cli_test(detect_network_fixture 0 "detect: 4 frames" ${SB_BIN} detect ${SB_OUT}/sim_a --out ${SB_OUT}/det_net --config ${SB_DATA}/config/detector_fixture.yml)
+set_tests_properties(cli:detect_threshold cli:detect_network_fixture PROPERTIES FIXTURES_REQUIRED sim_a)
+set_tests_properties(cli:detect_network_fixture PROPERTIES FIXTURES_SETUP det_net)
+sb_cli_test(detect_output_has_detections 0 "recorded detections: 4 frames" ${SB_BIN} check-seq ${SB_OUT}/det_net)
+set_tests_properties(cli:detect_output_has_detections PROPERTIES FIXTURES_REQUIRED det_net)
+sb_cli_test(detect_missing_model 2 "no-such-model\\.yml" ${SB_BIN} detect ${SB_OUT}/sim_a --out ${SB_OUT}/bad_det --config ${SB_DATA}/config/detector_missing_model.yml)
+sb_cli_test(detect_unknown_detector 2 "unknown detector 'magic'" ${SB_BIN} detect ${SB_OUT}/sim_a --out ${SB_OUT}/bad_det --detector magic --config ${SB_DATA}/config/detector_fixture.yml)
+set_tests_properties(cli:detect_missing_model cli:detect_unknown_detector PROPERTIES FIXTURES_REQUIRED sim_a)
+sb_cli_test(eval_detection_table 0 "HSV oracle \\(bound\\)" ${SB_BIN} eval detection ${SB_OUT}/sim_a --json ${SB_OUT}/eval_det.json --config ${SB_DATA}/config/detector_fixture.yml)
+set_tests_properties(cli:eval_detection_table PROPERTIES FIXTURES_REQUIRED sim_a FIXTURES_SETUP eval_det)
+sb_cli_test(eval_detection_json 0 "\"tier4\": \\{\"images\": 2" cat ${SB_OUT}/eval_det.json)
+set_tests_properties(cli:eval_detection_json PROPERTIES FIXTURES_REQUIRED eval_det)
+sb_cli_test(eval_needs_subcommand 2 "usage: suturebox eval detection" ${SB_BIN} eval)

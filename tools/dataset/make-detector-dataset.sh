@@ -25,6 +25,10 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
 bin="${2:-$here/build/release/firmware_like/suturebox}"
 jobs="${JOBS:-2}"
 [ -x "$bin" ] || { echo "make-detector-dataset: $bin is not built" >&2; exit 2; }
+# A private copy of the binary: a rebuild during the run cannot swap it.
+mkdir -p "$root/.bin"
+cp "$bin" "$root/.bin/suturebox"
+bin="$root/.bin/suturebox"
 
 # split scenario count frames fps seed0
 if [ "${SCALE:-full}" = smoke ]; then
@@ -52,6 +56,7 @@ for line in "${plan[@]}"; do
 done
 
 one() {
+  set -euo pipefail
   local split="$1" scenario="$2" frames="$3" fps="$4" seed="$5"
   local name="$scenario-$seed" raw="$root/.raw/$scenario-$seed" out="$root/$split/$scenario-$seed"
   [ -f "$out/sequence.yml" ] && return 0   # resumable: finished sequences are kept
@@ -65,6 +70,9 @@ one() {
 }
 export -f one
 export root bin
-xargs -P "$jobs" -L 1 bash -c 'one "$@"' _ < "$tasks"
-rm -rf "$root/.raw" "$tasks"
+if ! xargs -P "$jobs" -L 1 bash -c 'one "$@"' _ < "$tasks"; then
+  echo "make-detector-dataset: some sequences failed (see above); run the same command again to finish them" >&2
+  exit 1
+fi
+rm -rf "$root/.raw" "$root/.bin" "$tasks"
 echo "make-detector-dataset: $(find "$root" -name sequence.yml | wc -l) sequences in $root"

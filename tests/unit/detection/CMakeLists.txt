@@ -5,3 +5,5 @@ sb_add_test(test_threshold_detector SOURCES test_threshold_detector.cpp LIBS sb:
 sb_add_test(test_tile_planner SOURCES test_tile_planner.cpp LIBS sb::detection)
 sb_add_test(test_network_detector SOURCES test_network_detector.cpp LIBS sb::detection opencv::dnn)
 target_compile_definitions(test_network_detector PRIVATE SB_DETECTOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/data/detector")
+# LUV label extraction from UV-light images (suturebox label).
+sb_add_test(test_uv_labeler SOURCES test_uv_labeler.cpp LIBS sb::detection)

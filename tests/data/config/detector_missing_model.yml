@@ -1,0 +1,13 @@
+%YAML:1.0
+---
+network:
+  model: "no-such-model.yml"
+  threads: 1
+  tracking_tiles: 8
+threshold:
+  h_min: 0
+  h_max: 40
+  s_min: 0
+  s_max: 90
+  v_min: 150
+  v_max: 255
