@@ -8,6 +8,7 @@
 #include <fstream>
 #include <limits>
 
+#include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/io/detail/file_storage_util.hpp"
 
 namespace sb::detect {
@@ -257,6 +258,7 @@ LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const Netwo
     if (!planner) return load_fail(yml, "", planner.error().reason);
 
     std::unique_ptr<NetworkDetector> d(new NetworkDetector(std::move(*info), std::move(*planner), config.width, config.height));
+    d->use_pool_ = config.use_pool;
     const NetworkModelInfo& m = d->info_;
     try {
         cv::setNumThreads(config.threads);
@@ -272,7 +274,9 @@ LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const Netwo
     d->blob_.setTo(cv::Scalar(0.5));
     d->outputs_.resize(1);
     try {
-        // Warm-up: the first forward allocates the net's buffers.
+        // Warm-up: the first forward allocates the net's buffers (on the
+        // heap, at start-up: they live as long as the net, and would only
+        // take room in the pool).
         d->net_.setInput(d->blob_, m.input_name);
         d->net_.forward(d->outputs_, m.output_name);
     } catch (const cv::Exception& e) {
@@ -287,6 +291,22 @@ LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const Netwo
         return load_fail(m.onnx_path, m.output_name,
                          "output shape " + shape_text(out) + " is not [" + std::to_string(m.batch) + ",1," + std::to_string(m.tile) +
                              "," + std::to_string(m.tile) + "] float32");
+    if (d->uses_pool()) {
+        // Second warm-up, in the pool: what a steady-state forward needs. (The
+        // peak is reset: start-up code, run before other pool users start.)
+        sb::diag::reset_pool_peak();
+        const auto before = sb::diag::pool_stats();
+        if (auto s = d->forward(); !s) return load_fail(m.onnx_path, "", std::string("the pooled warm-up forward failed: ") + s.error().reason);
+        d->forwards_ = 0;
+        const auto after = sb::diag::pool_stats();
+        d->pool_bytes_per_forward_ = after.peak_bytes_in_use - before.bytes_in_use;
+        if (after.overflows != before.overflows)
+            return load_fail(m.onnx_path, "",
+                             "the allocation pool could not serve a forward (" + std::to_string(after.overflows - before.overflows) +
+                                 " allocations went to the heap; pool " + std::to_string(after.reserved_bytes) + " bytes, " +
+                                 std::to_string(after.carved_bytes) + " carved, " + std::to_string(after.bytes_in_use) +
+                                 " in use): reserve a larger pool at start-up, or set use_pool false");
+    }
     return d;
 }
 
@@ -310,7 +330,17 @@ void NetworkDetector::clear(const DetectionView& out) noexcept {
     }
 }
 
+bool NetworkDetector::uses_pool() const noexcept { return use_pool_ && sb::diag::pool_available(); }
+
 Status NetworkDetector::forward() noexcept {
+    if (uses_pool()) {
+        const sb::diag::PoolAllocationScope pool; // OpenCV's per-forward allocations come from the pool
+        return forward_unpooled();
+    }
+    return forward_unpooled();
+}
+
+Status NetworkDetector::forward_unpooled() noexcept {
     try {
         // setInput copies into the input layer's buffer (same shape: no
         // reallocation); forward(std::vector<Mat>&, name) hands back the

@@ -34,16 +34,26 @@
 // are written as round(p * 255).
 //
 // Allocation: this class allocates nothing after create(). OpenCV 4.6's
-// Net::forward itself does: a fixed number of heap allocations per forward,
-// the same for every call after the first (std::vector<Mat> temporaries in
+// Net::forward itself does: a fixed number of allocations per forward, the
+// same for every call after the first (std::vector<Mat> temporaries in
 // Net::Impl::forwardLayer, cv::Mat header copies of 4-D blobs, whose size
-// and step arrays are heap-allocated when dims > 2, and parallel_for_ loop
-// bodies). No form of forward avoids them. forward_allocation_probe()
-// exists so tests and benchmarks can measure that count and prove the
-// detector adds none of its own (see tests/unit/detection).
+// and step arrays are malloc'ed when dims > 2, and parallel_for_ loop
+// bodies). No form of forward avoids them, so with use_pool (the default)
+// every forward runs inside a sb::diag::PoolAllocationScope and they are
+// served by the preallocated allocation pool (diagnostics/alloc_counter.hpp),
+// not by the heap, whenever a pool is reserved (pool_available()). The
+// application reserves the pool once at start-up, *before* create(); create()
+// reserves nothing, but runs its second warm-up forward inside the pool and
+// reports what that forward needed (pool_bytes_per_forward()), and fails if
+// the pool overflowed on it. Without a pool (none reserved, or a sanitizer
+// build, where the pool does not exist) forward allocates from the heap as
+// before. forward_allocation_probe() exists so tests and benchmarks can
+// measure what one forward allocates from the heap (0 with the pool) and
+// prove the detector adds nothing of its own (see tests/unit/detection).
 //
 // Threads: cv::setNumThreads(threads) is process-wide OpenCV state; create()
 // sets it.
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -64,6 +74,9 @@ struct NetworkDetectorConfig {
     int height = 720;
     int threads = 1;         ///< cv::setNumThreads (OpenCV's pool; 1 = the calling thread only)
     int tracking_tiles = 32; ///< tiles per detect_along; rounded up to whole batches
+    /// Run every forward inside a PoolAllocationScope when a pool is reserved
+    /// (OpenCV dnn's per-forward allocations then come from the pool).
+    bool use_pool = true;
 };
 
 /// What the sidecar yml says (paths resolved).
@@ -110,8 +123,17 @@ public:
     const AlongPlanReport& last_along() const noexcept { return planner_.along_report(); }
 
     /// One forward of the current input blob, nothing written: for tests and
-    /// benchmarks measuring what OpenCV's forward alone allocates or costs.
+    /// benchmarks measuring what OpenCV's forward alone allocates or costs
+    /// (in the pool when the detector uses it, like every forward).
     Status forward_allocation_probe() noexcept;
+
+    /// True when forwards run inside a PoolAllocationScope (use_pool and a pool reserved).
+    bool uses_pool() const noexcept;
+    /// Pool bytes one forward needed at create(): the rise of the pool's
+    /// high-water mark (peak bytes in use, by size class) over a warm-up
+    /// forward; 0 when create() found no pool. Size the pool as the sum of
+    /// its users' needs plus sb::diag::kPoolClassSlackBytes.
+    std::size_t pool_bytes_per_forward() const noexcept { return pool_bytes_per_forward_; }
 
     NetworkDetector(const NetworkDetector&) = delete;
     NetworkDetector& operator=(const NetworkDetector&) = delete;
@@ -126,6 +148,7 @@ private:
     /// past the end) and merges their inner regions into `out`.
     Status run_batch(const ImageView& rgb, const TileOrigin* tiles, int count, const DetectionView& out) noexcept;
     Status forward() noexcept;
+    Status forward_unpooled() noexcept;
 
     NetworkModelInfo info_;
     TilePlanner planner_;
@@ -135,6 +158,8 @@ private:
     cv::Mat blob_;                 ///< [B,3,T,T] float32, preallocated
     std::vector<cv::Mat> outputs_; ///< forward's output ([B,1,T,T]); OpenCV keeps it in place
     std::uint64_t forwards_ = 0;
+    bool use_pool_ = true;
+    std::size_t pool_bytes_per_forward_ = 0;
     // Incremental full pass.
     ImageView pending_rgb_;
     DetectionView pending_out_;

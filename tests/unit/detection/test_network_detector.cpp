@@ -94,6 +94,14 @@ int count_value(const ImageBuffer& img, std::uint8_t v) {
     return static_cast<int>(std::count(img.data(), img.data() + img.size_bytes(), v));
 }
 
+/// Reserves this process's allocation pool once, as the application does at
+/// start-up; false in builds without one (sanitizers).
+bool reserve_test_pool() {
+    if (!sb::diag::pool_supported()) return false;
+    if (!sb::diag::pool_available()) REQUIRE(sb::diag::reserve_pool(std::size_t{32} << 20) == sb::diag::PoolReserveResult::ok);
+    return true;
+}
+
 } // namespace
 
 TEST_CASE("network detector loads the fixture model") {
@@ -322,27 +330,37 @@ TEST_CASE("network detector tracking mode looks only along the polyline, at a fi
 }
 
 TEST_CASE("network detector allocates nothing beyond OpenCV dnn's own forward allocations") {
+    // With the pool (glibc builds) OpenCV's forward allocations come from it
+    // and the heap sees none; without (sanitizer builds) they are heap
+    // allocations, a fixed count per forward. Either way the detector adds none.
     REQUIRE(sb::diag::alloc_hook_active());
+    const bool pooled = reserve_test_pool();
     auto d = NetworkDetector::create(config(8));
     REQUIRE(d);
     NetworkDetector& det = **d;
+    CHECK(det.uses_pool() == pooled);
+    if (pooled) CHECK(det.pool_bytes_per_forward() > 0);
+    else CHECK(det.pool_bytes_per_forward() == 0);
     ImageBuffer rgb = scene();
     Out out;
     const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
     REQUIRE(det.detect_full(rgb.view(), out.view()));
     REQUIRE(det.detect_along(rgb.view(), {xy, 3}, out.view()));
 
-    // What one bare forward allocates, measured twice: a fixed count.
-    std::uint64_t per_forward = 0;
+    // What one bare forward allocates (heap, pool), measured twice: fixed counts.
+    std::uint64_t per_forward = 0, pool_per_forward = 0;
     for (int i = 0; i < 2; ++i) {
         sb::diag::AllocCounterScope scope;
         REQUIRE(det.forward_allocation_probe());
-        const auto n = scope.process_allocations();
+        const auto n = scope.process_allocations(), p = scope.pool_allocations();
         CHECK(scope.thread_allocations() == n); // threads = 1: nothing on other threads
         if (i == 1) CHECK(n == per_forward);
+        if (i == 1) CHECK(p == pool_per_forward);
         per_forward = n;
+        pool_per_forward = p;
     }
-    // The same count as a plain OpenCV dnn net, set up as in the docs.
+    // The same count as a plain OpenCV dnn net, set up as in the docs (in
+    // the pool too when there is one).
     {
         cv::dnn::Net net = cv::dnn::readNetFromONNX(kDir + "/tiny-unet.onnx");
         const int shape[4] = {4, 3, 32, 32};
@@ -353,41 +371,164 @@ TEST_CASE("network detector allocates nothing beyond OpenCV dnn's own forward al
             net.forward(outs, "prob");
         }
         sb::diag::AllocCounterScope scope;
-        net.setInput(blob, "image");
-        net.forward(outs, "prob");
-        CHECK(scope.process_allocations() == per_forward);
+        if (pooled) {
+            sb::diag::PoolAllocationScope pool;
+            net.setInput(blob, "image");
+            net.forward(outs, "prob");
+        } else {
+            net.setInput(blob, "image");
+            net.forward(outs, "prob");
+        }
+        const auto heap = scope.process_allocations(), pool = scope.pool_allocations();
+        CHECK(heap == per_forward);
+        CHECK(pool == pool_per_forward);
     }
-    WARN("OpenCV " CV_VERSION " dnn forward of the fixture allocates " << per_forward << " times per call");
-    CHECK(per_forward > 0); // if this fails, OpenCV stopped allocating: tighten the bounds below to 0
+    const auto opencv_allocations = pooled ? pool_per_forward : per_forward;
+    WARN("OpenCV " CV_VERSION " dnn forward of the fixture allocates " << opencv_allocations << " times per call ("
+         << (pooled ? "served by the pool; " + std::to_string(det.pool_bytes_per_forward()) + " pool bytes per forward"
+                    : std::string("from the heap: no pool in this build"))
+         << ")");
+    CHECK(opencv_allocations > 0); // if this fails, OpenCV stopped allocating: the pool is no longer needed
+    if (pooled) {
+        CHECK(per_forward == 0);
+        CHECK(pool_per_forward > 0);
+    } else {
+        CHECK(pool_per_forward == 0);
+    }
 
-    // The detector itself adds none: allocations are exactly forwards x per_forward.
+    // The detector itself adds none: heap allocations are exactly forwards x
+    // per_forward (0 with the pool), pool allocations forwards x pool_per_forward.
     for (int i = 0; i < 2; ++i) {
         const auto f0 = det.forwards();
         sb::diag::AllocCounterScope scope;
         REQUIRE(det.detect_full(rgb.view(), out.view()));
-        const auto thread = scope.thread_allocations(), process = scope.process_allocations();
+        const auto thread = scope.thread_allocations(), process = scope.process_allocations(), pool = scope.pool_allocations();
         const auto forwards = det.forwards() - f0;
         CHECK(forwards == 9u);
         CHECK(thread == forwards * per_forward);
         CHECK(process == forwards * per_forward);
+        CHECK(pool == forwards * pool_per_forward);
     }
     for (int i = 0; i < 2; ++i) {
         sb::diag::AllocCounterScope scope;
         REQUIRE(det.detect_along(rgb.view(), {xy, 3}, out.view()));
-        CHECK(scope.thread_allocations() == 2 * per_forward);
-        CHECK(scope.process_allocations() == 2 * per_forward);
+        const auto thread = scope.thread_allocations(), process = scope.process_allocations(), pool = scope.pool_allocations();
+        CHECK(thread == 2 * per_forward);
+        CHECK(process == 2 * per_forward);
+        CHECK(pool == 2 * pool_per_forward);
     }
     {
         sb::diag::AllocCounterScope scope;
         REQUIRE(det.begin_full(rgb.view(), out.view()));
         REQUIRE(det.advance_full(3));
-        CHECK(scope.process_allocations() == 3 * per_forward);
+        const auto process = scope.process_allocations(), pool = scope.pool_allocations();
+        CHECK(process == 3 * per_forward);
+        CHECK(pool == 3 * pool_per_forward);
     }
     // Errors do not allocate either.
     {
         ImageBuffer small(kW - 1, kH, PixelFormat::rgb8);
         sb::diag::AllocCounterScope scope;
         CHECK_FALSE(det.detect_full(small.view(), out.view()));
-        CHECK(scope.process_allocations() == 0);
+        const auto process = scope.process_allocations(), pool = scope.pool_allocations();
+        CHECK(process == 0);
+        CHECK(pool == 0);
     }
+}
+
+TEST_CASE("network detector with the pool makes no heap allocations over 200 calls and the pool does not grow") {
+    if (!reserve_test_pool()) {
+        WARN("no allocation pool in this build (sanitizer): covered by the exact-count test");
+        return;
+    }
+    auto d = NetworkDetector::create(config(8));
+    REQUIRE(d);
+    NetworkDetector& det = **d;
+    REQUIRE(det.uses_pool());
+    ImageBuffer rgb = scene();
+    Out out;
+    const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
+    const auto one_round = [&] {
+        bool ok = det.detect_full(rgb.view(), out.view()).has_value();
+        ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
+        ok = det.begin_full(rgb.view(), out.view()).has_value() && ok;
+        for (;;) {
+            auto done = det.advance_full(4);
+            if (!done) return false;
+            if (*done) break;
+        }
+        return ok;
+    };
+    sb::diag::reset_pool_peak();
+    bool ok = one_round();
+    ok = one_round() && ok;
+    const auto warm = sb::diag::pool_stats();
+    std::uint64_t thread = 0, process = 0, overflows = 0, pooled = 0;
+    {
+        sb::diag::AllocCounterScope scope;
+        for (int i = 2; i < 200; ++i) ok = one_round() && ok;
+        thread = scope.thread_allocations();
+        process = scope.process_allocations();
+        overflows = scope.pool_overflows();
+        pooled = scope.pool_allocations();
+    }
+    const auto end = sb::diag::pool_stats();
+    CHECK(ok);
+    CHECK(thread == 0);
+    CHECK(process == 0);
+    CHECK(overflows == 0);
+    CHECK(pooled > 0);
+    CHECK(end.blocks_in_use == warm.blocks_in_use);
+    CHECK(end.bytes_in_use == warm.bytes_in_use);
+    CHECK(end.peak_bytes_in_use == warm.peak_bytes_in_use);
+    CHECK(end.carved_bytes == warm.carved_bytes);
+    CHECK(warm.peak_bytes_in_use - warm.bytes_in_use <= det.pool_bytes_per_forward());
+    WARN("pool after 200 rounds: " << end.carved_bytes << " bytes carved, peak " << end.peak_bytes_in_use << " in use, "
+                                   << end.blocks_in_use << " blocks held between calls; " << det.pool_bytes_per_forward()
+                                   << " bytes per forward at create");
+}
+
+TEST_CASE("network detector with use_pool false allocates from the heap") {
+    reserve_test_pool();
+    auto c = config(8);
+    c.use_pool = false;
+    auto d = NetworkDetector::create(c);
+    REQUIRE(d);
+    CHECK_FALSE((*d)->uses_pool());
+    CHECK((*d)->pool_bytes_per_forward() == 0);
+    REQUIRE((*d)->forward_allocation_probe());
+    sb::diag::AllocCounterScope scope;
+    REQUIRE((*d)->forward_allocation_probe());
+    const auto heap = scope.process_allocations(), pool = scope.pool_allocations();
+    CHECK(heap > 0);
+    CHECK(pool == 0);
+}
+
+TEST_CASE("network detector with the pool and two OpenCV threads makes no heap allocations on any thread") {
+    // The pool scope is process-wide: OpenCV's worker threads allocate from it too.
+    if (!reserve_test_pool()) return;
+    auto c = config(8);
+    c.threads = 2;
+    auto d = NetworkDetector::create(c);
+    REQUIRE(d);
+    NetworkDetector& det = **d;
+    ImageBuffer rgb = scene();
+    Out out;
+    const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
+    bool ok = det.detect_full(rgb.view(), out.view()).has_value();
+    ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
+    std::uint64_t process = 0, overflows = 0;
+    {
+        sb::diag::AllocCounterScope scope;
+        for (int i = 0; i < 20; ++i) {
+            ok = det.detect_full(rgb.view(), out.view()).has_value() && ok;
+            ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
+        }
+        process = scope.process_allocations();
+        overflows = scope.pool_overflows();
+    }
+    cv::setNumThreads(1);
+    CHECK(ok);
+    CHECK(process == 0);
+    CHECK(overflows == 0);
 }
