@@ -212,8 +212,8 @@ void json_scores(std::ofstream& js, const char* name, const Scores& s, const std
 void print_row(const char* name, const Scores& s) {
     std::printf("%-22s", name);
     for (std::size_t k : {1u, 2u, 3u, 4u, 0u}) {
-        if (s.images[k] == 0) std::printf(" |    -     -     -");
-        else std::printf(" | %.2f  %.2f  %.2f", s.counts[k].recall(), s.counts[k].precision(), s.counts[k].iou());
+        if (s.images[k] == 0) std::printf(" | -     -     -   ");
+        else std::printf(" | %.2f  %.2f  %.2f ", s.counts[k].recall(), s.counts[k].precision(), s.counts[k].iou());
     }
     std::printf("\n");
 }
@@ -318,9 +318,8 @@ static int run_eval_detection(const Args& args_in) {
     }
 
     std::printf("detection on %d images of %zu sequences (p > 0.5 against gt masks)\n", images, seqs.size());
-    std::printf("%-22s | Tier 1: R     P    IoU | Tier 2: R     P    IoU | Tier 3: R     P    IoU | Tier 4: R     P    IoU | "
-                "Overall: R    P    IoU\n",
-                "");
+    std::printf("%-22s | Tier 1           | Tier 2           | Tier 3           | Tier 4           | Overall\n", "");
+    std::printf("%-22s | R     P     IoU  | R     P     IoU  | R     P     IoU  | R     P     IoU  | R     P     IoU\n", "");
     print_row("U-Net (network)", net_scores);
     print_row("HSV threshold", thr_scores);
     print_row("HSV oracle (bound)", oracle_scores);

@@ -4,12 +4,14 @@
 // loop (`run`) and the simulator (`sim`) are added by later work; today the
 // binary checks calibrations and recordings, runs the synthetic end-to-end
 // demonstration and the benchmarks.
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <exception>
 #include <string>
 
 #include "commands.hpp"
+#include "suturebox/diagnostics/alloc_counter.hpp"
 
 namespace {
 
@@ -51,7 +53,19 @@ void print_help(std::FILE* out) {
 
 } // namespace
 
+/// The process's allocation pool (diagnostics/alloc_counter.hpp): third-party
+/// code that allocates inside the cycle (OpenCV dnn's forward) is served from
+/// it, never from the heap. Reserved once, before any detector exists;
+/// sanitizer builds have no pool and run on the heap as before.
+constexpr std::size_t kAllocationPoolBytes = std::size_t{16} << 20;
+
 int main(int argc, char** argv) {
+    if (sb::diag::pool_supported()) {
+        if (const auto r = sb::diag::reserve_pool(kAllocationPoolBytes); r != sb::diag::PoolReserveResult::ok) {
+            std::fprintf(stderr, "suturebox: cannot reserve the allocation pool: %s\n", sb::diag::to_string(r));
+            return sb::app::kExitInternal;
+        }
+    }
     if (argc < 2 || std::strcmp(argv[1], "--help") == 0 || std::strcmp(argv[1], "-h") == 0 ||
         std::strcmp(argv[1], "help") == 0) {
         print_help(stdout);

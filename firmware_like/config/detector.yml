@@ -12,12 +12,15 @@ network:
   # every cycle; rounded up to whole batches of the model).
   tracking_tiles: 32
 # The paper's colour-threshold baseline: an HSV box (OpenCV's 8-bit HSV,
-# H in [0, 180)). Tuned on the training set's labels by the oracle search
-# of `suturebox eval detection` (its "best threshold box" line).
+# H in [0, 180)). The best box on 320 training images (the 40 tiers scenes
+# of seeds 100000-100039, against their exact masks: generous to the
+# baseline), from the oracle search of `suturebox eval detection`:
+#   suturebox eval detection DATA/train/tiers-1000[0-3]? --json F
+# ("best threshold box on these images").
 threshold:
-  h_min: 0
-  h_max: 40
+  h_min: 8
+  h_max: 11
   s_min: 0
-  s_max: 90
-  v_min: 150
+  s_max: 111
+  v_min: 84
   v_max: 255

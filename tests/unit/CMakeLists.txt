@@ -1,5 +1,6 @@
 # One folder of tests per library; each folder's CMakeLists calls sb_add_test.
 add_subdirectory(core)
+add_subdirectory(diagnostics)
 add_subdirectory(nurbs)
 add_subdirectory(geometry)
 add_subdirectory(reconstruction)
