@@ -70,8 +70,10 @@ std::vector<CaseResult> run_detector_benchmarks(const std::string& source_dir) {
     config.model_path = model;
     config.width = kW;
     config.height = kH;
-    config.threads = 1;
-    config.tracking_tiles = 32;
+    // As firmware_like/config/detector.yml runs it on the rig: both cores,
+    // 16 tiles per image in tracking mode.
+    config.threads = 2;
+    config.tracking_tiles = 16;
     auto created = detect::NetworkDetector::create(config);
     if (!created) {
         const std::string why = "model: " + model + ": " + created.error().message();
@@ -92,16 +94,19 @@ std::vector<CaseResult> run_detector_benchmarks(const std::string& source_dir) {
 
     // OpenCV's own allocations per forward (fixed after the warm-up).
     (void)det.forward_allocation_probe();
-    std::uint64_t per_forward = 0;
+    std::uint64_t per_forward = 0, pool_per_forward = 0;
     {
         diag::AllocCounterScope scope;
         g_sink = det.forward_allocation_probe().has_value();
-        per_forward = scope.thread_allocations();
+        per_forward = scope.process_allocations();
+        pool_per_forward = scope.pool_allocations();
     }
 
     const std::string tiles = "tile " + std::to_string(m.tile) + ", batch " + std::to_string(m.batch) + ", margin " +
-                              std::to_string(m.margin) + ", 1 OpenCV thread";
-    const std::string dnn = "; OpenCV dnn forward allocates " + std::to_string(per_forward) + " times per forward (reported apart)";
+                              std::to_string(m.margin) + ", 2 OpenCV threads";
+    const std::string dnn = "; OpenCV dnn forward: " + std::to_string(pool_per_forward) + " allocations served by the pool (" +
+                            std::to_string(det.pool_bytes_per_forward()) + " B), " + std::to_string(per_forward) +
+                            " from the heap (reported apart)";
     const std::string which = std::string("model: ") + model + (real ? "" : " (the tiny test fixture, not the real U-Net)");
 
     const std::uint64_t full_forwards = static_cast<std::uint64_t>(det.full_batches());

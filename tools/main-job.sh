@@ -7,7 +7,8 @@
 # synthetic recorded sequence, reconstructs the thread from it through
 # rectified stereo geometry and NURBS fitting, writes result.yml and checks it
 # against the ground truth; then the simulated rig records the start of a
-# tail-shortening trial (`suturebox sim generate --scenario tailshorten`).
+# tail-shortening trial (`suturebox sim generate --scenario tailshorten`) and
+# the learned detector runs on it (`suturebox detect`, `suturebox eval detection`).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -17,3 +18,7 @@ cmake --build --preset release --target suturebox
 out="${1:-out}"
 build/release/firmware_like/suturebox demo --out "$out/demo"
 build/release/firmware_like/suturebox sim generate --scenario tailshorten --seed 1 --out "$out/sim-tailshorten"
+# Module 1 on that recording: the committed U-Net's probability maps
+# (det_left/det_right), scored against the simulator's exact masks.
+build/release/firmware_like/suturebox detect "$out/sim-tailshorten" --out "$out/sim-tailshorten-detected"
+build/release/firmware_like/suturebox eval detection "$out/sim-tailshorten" --json "$out/sim-tailshorten-detection.json"

@@ -111,3 +111,9 @@ set_tests_properties(cli:eval_detection_table PROPERTIES FIXTURES_REQUIRED sim_a
 sb_cli_test(eval_detection_json 0 "\"tier4\": \\{\"images\": 2" cat ${SB_OUT}/eval_det.json)
 set_tests_properties(cli:eval_detection_json PROPERTIES FIXTURES_REQUIRED eval_det)
 sb_cli_test(eval_needs_subcommand 2 "usage: suturebox eval detection" ${SB_BIN} eval)
+# The committed model (models/thread-unet.yml, the product's detector.yml)
+# loads and finds the thread on the generated tiers frames: overall IoU of at
+# least 0.5 on these 8 images (the test set's figures are in models/MODEL_CARD.md).
+set(SB_DETECTOR ${PROJECT_SOURCE_DIR}/firmware_like/config/detector.yml)
+sb_cli_test(eval_detection_committed_model 0 "U-Net \\(network\\).*\\| [01]\\.[0-9][0-9]  [01]\\.[0-9][0-9]  0\\.[5-9][0-9] $" ${SB_BIN} eval detection ${SB_OUT}/sim_a --json ${SB_OUT}/eval_committed.json --config ${SB_DETECTOR})
+set_tests_properties(cli:eval_detection_committed_model PROPERTIES FIXTURES_REQUIRED sim_a)
