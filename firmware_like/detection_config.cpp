@@ -2,17 +2,10 @@
 
 #include <filesystem>
 
+#include "config_read.hpp"
 #include "suturebox/io/config_file.hpp"
 
 namespace sb::app {
-
-// Reads one key into `out`, or returns its error from the enclosing function.
-#define SB_READ(out, expr)                               \
-    do {                                                 \
-        auto v = (expr);                                 \
-        if (!v) return Unexpected<LoadError>{v.error()}; \
-        out = *v;                                        \
-    } while (0)
 
 LoadResult<detect::UvLabelConfig> load_uv_label_config(const std::string& path) {
     auto file = ConfigFile::open(path);
@@ -57,6 +50,5 @@ LoadResult<DetectorSettings> load_detector_settings(const std::string& path) {
     return s;
 }
 
-#undef SB_READ
 
 } // namespace sb::app
