@@ -26,6 +26,7 @@
 #include "commands.hpp"
 #include "derived_sequence.hpp"
 #include "detection_config.hpp"
+#include "tier_scores.hpp"
 #include "suturebox/detection/hsv_threshold.hpp"
 #include "suturebox/detection/mask_metrics.hpp"
 #include "suturebox/detection/network_detector.hpp"
@@ -71,14 +72,6 @@ LoadResult<DetectorRun> make_detector(const std::string& kind, const DetectorSet
     run.probability = ImageBuffer(width, height, PixelFormat::gray8);
     run.observed = ImageBuffer(width, height, PixelFormat::gray8);
     return run;
-}
-
-/// Pixels with probability > 127 (p > 0.5) as a 255/0 mask, for scoring.
-void threshold_map(const ImageBuffer& probability, ImageBuffer& mask) {
-    const std::size_t n = probability.size_bytes();
-    const std::uint8_t* p = probability.data();
-    std::uint8_t* m = mask.data();
-    for (std::size_t i = 0; i < n; ++i) m[i] = p[i] > 127 ? 255 : 0;
 }
 
 int detect_usage() {
@@ -174,42 +167,18 @@ int run_detect(const Args& args_in) {
 
 namespace {
 
-/// Counts per group: [0] overall, [1..4] tiers.
-struct Scores {
-    std::array<detect::MaskCounts, 5> counts{};
-    std::array<int, 5> images{};
-    void add(int tier, const detect::MaskCounts& c) {
-        counts[0] += c;
-        ++images[0];
-        if (tier >= 1 && tier <= 4) {
-            counts[static_cast<std::size_t>(tier)] += c;
-            ++images[static_cast<std::size_t>(tier)];
-        }
-    }
-};
-
-constexpr const char* kGroups[] = {"overall", "tier1", "tier2", "tier3", "tier4"};
-
-void json_scores(std::ofstream& js, const char* name, const Scores& s, const std::string& extra) {
+void json_scores(std::ofstream& js, const char* name, const TierScores& s, const std::string& extra) {
     js << "  \"" << name << "\": {";
     bool first = true;
     for (std::size_t k = 0; k < s.counts.size(); ++k) {
         if (s.images[k] == 0 && k != 0) continue;
-        char buf[320];
-        const auto& c = s.counts[k];
-        std::snprintf(buf, sizeof buf,
-                      "%s\n    \"%s\": {\"images\": %d, \"iou\": %.6f, \"precision\": %.6f, \"recall\": %.6f, "
-                      "\"true_positive\": %lld, \"false_positive\": %lld, \"false_negative\": %lld}",
-                      first ? "" : ",", kGroups[k], s.images[k], c.iou(), c.precision(), c.recall(),
-                      static_cast<long long>(c.true_positive), static_cast<long long>(c.false_positive),
-                      static_cast<long long>(c.false_negative));
-        js << buf;
+        js << (first ? "" : ",") << "\n    " << s.json_group(k);
         first = false;
     }
     js << extra << "\n  }";
 }
 
-void print_row(const char* name, const Scores& s) {
+void print_row(const char* name, const TierScores& s) {
     std::printf("%-22s", name);
     for (std::size_t k : {1u, 2u, 3u, 4u, 0u}) {
         if (s.images[k] == 0) std::printf(" | -     -     -   ");
@@ -263,10 +232,9 @@ static int run_eval_detection(const Args& args_in) {
         return kExitBadInput;
     }
     std::array<detect::HsvThresholdTuner, 5> oracle;
-    Scores net_scores, thr_scores;
+    TierScores net_scores, thr_scores;
     ImageBuffer image(width, height, PixelFormat::rgb8);
     ImageBuffer truth(width, height, PixelFormat::gray8);
-    ImageBuffer mask(width, height, PixelFormat::gray8);
     int images = 0;
     for (const SequenceReader& seq : seqs) {
         for (std::size_t i = 0; i < seq.frame_count(); ++i) {
@@ -289,8 +257,8 @@ static int run_eval_detection(const Args& args_in) {
                         std::fprintf(stderr, "suturebox eval detection: %s: %s\n", where.c_str(), s.error().reason);
                         return kExitFailed;
                     }
-                    threshold_map(run->probability, mask);
-                    auto m = detect::compare_masks(mask.view(), truth.view());
+                    // compare_masks reads > 127 (p > 0.5) as thread in both maps.
+                    auto m = detect::compare_masks(run->probability.view(), truth.view());
                     if (!m) {
                         std::fprintf(stderr, "suturebox eval detection: %s: %s\n", where.c_str(), m.error().reason);
                         return kExitFailed;
@@ -307,13 +275,13 @@ static int run_eval_detection(const Args& args_in) {
         std::fprintf(stderr, "suturebox eval detection: no frame has ground-truth masks (gt_mask_left/right)\n");
         return kExitBadInput;
     }
-    Scores oracle_scores;
+    TierScores oracle_scores;
     detect::HsvRange oracle_box;
     for (std::size_t k = 0; k < oracle.size(); ++k) {
         auto b = oracle[k].best();
         if (!b) continue;
         oracle_scores.counts[k] = b->counts;
-        oracle_scores.images[k] = k == 0 ? net_scores.images[0] : net_scores.images[k];
+        oracle_scores.images[k] = net_scores.images[k];
         if (k == 0) oracle_box = b->range;
     }
 

@@ -16,6 +16,7 @@
 #include "commands.hpp"
 #include "derived_sequence.hpp"
 #include "detection_config.hpp"
+#include "tier_scores.hpp"
 #include "suturebox/detection/mask_metrics.hpp"
 #include "suturebox/detection/uv_labeler.hpp"
 #include "suturebox/io/pnm.hpp"
@@ -78,8 +79,7 @@ int run_label(const Args& args_in) {
 
     namespace fs = std::filesystem;
     ImageBuffer label(seq.width(), seq.height(), PixelFormat::gray8);
-    std::array<detect::MaskCounts, 5> counts{}; // [0] overall, [1..4] tiers
-    std::array<int, 5> images{};
+    TierScores quality;
     int labelled = 0;
     for (std::size_t i = 0; i < seq.frame_count(); ++i) {
         const SequenceFrame& f = seq.frame(i);
@@ -122,12 +122,7 @@ int run_label(const Args& args_in) {
                 std::fprintf(stderr, "suturebox label: frame %d: %s\n", f.index, m.error().reason);
                 return kExitBadInput;
             }
-            counts[0] += *m;
-            ++images[0];
-            if (f.tier >= 1 && f.tier <= 4) {
-                counts[static_cast<std::size_t>(f.tier)] += *m;
-                ++images[static_cast<std::size_t>(f.tier)];
-            }
+            quality.add(f.tier, *m);
         }
     }
     if (auto r = derived->finish(); !r) {
@@ -139,26 +134,17 @@ int run_label(const Args& args_in) {
         return kExitBadInput;
     }
     std::printf("labelled %d images of %zu frames -> %s\n", labelled, seq.frame_count(), out_dir->c_str());
-    static const char* const kNames[] = {"overall", "tier1", "tier2", "tier3", "tier4"};
-    if (images[0] > 0) {
+    if (quality.images[0] > 0) {
         std::printf("label quality against gt masks:\n");
-        for (std::size_t k = 0; k < counts.size(); ++k)
-            if (images[k] > 0) print_counts(stdout, kNames[k], counts[k], images[k]);
+        for (std::size_t k = 0; k < quality.counts.size(); ++k)
+            if (quality.images[k] > 0)
+                print_counts(stdout, TierScores::kGroups[k], quality.counts[k], quality.images[k]);
     }
     if (json_path) {
         std::ofstream js(*json_path);
-        js << "{\n  \"images_labelled\": " << labelled << ",\n  \"images_with_gt\": " << images[0];
-        for (std::size_t k = 0; k < counts.size(); ++k) {
-            if (images[k] == 0) continue;
-            char buf[256];
-            std::snprintf(buf, sizeof buf,
-                          ",\n  \"%s\": {\"images\": %d, \"iou\": %.6f, \"precision\": %.6f, \"recall\": %.6f, "
-                          "\"true_positive\": %lld, \"false_positive\": %lld, \"false_negative\": %lld}",
-                          kNames[k], images[k], counts[k].iou(), counts[k].precision(), counts[k].recall(),
-                          static_cast<long long>(counts[k].true_positive), static_cast<long long>(counts[k].false_positive),
-                          static_cast<long long>(counts[k].false_negative));
-            js << buf;
-        }
+        js << "{\n  \"images_labelled\": " << labelled << ",\n  \"images_with_gt\": " << quality.images[0];
+        for (std::size_t k = 0; k < quality.counts.size(); ++k)
+            if (quality.images[k] > 0) js << ",\n  " << quality.json_group(k);
         js << "\n}\n";
         if (!js) {
             std::fprintf(stderr, "suturebox label: cannot write %s\n", json_path->c_str());
