@@ -1,4 +1,12 @@
 # The rig application: one binary, `suturebox`, with subcommands (main.cpp).
+
+# The figures of `suturebox eval reconstruction` (offline evaluation code),
+# a library of its own so the unit tests (tests/unit/evaluation) link it.
+add_library(sb_eval_metrics STATIC reconstruction_metrics.cpp)
+target_include_directories(sb_eval_metrics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(sb_eval_metrics PUBLIC sb::core sb::geometry Eigen3::Eigen PRIVATE opencv::core opencv::imgproc sb::warnings)
+add_library(sb::eval_metrics ALIAS sb_eval_metrics)
+
 add_executable(suturebox
   main.cpp
   rig_config.cpp
