@@ -18,9 +18,10 @@ add_executable(suturebox
   cmd_sim.cpp
   cmd_label.cpp
   cmd_detect.cpp
+  cmd_eval_reconstruction.cpp
   derived_sequence.cpp
   detection_config.cpp)
 target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSION}")
 target_link_libraries(suturebox PRIVATE
-  sb::core sb::nurbs sb::geometry sb::reconstruction sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter
+  sb::core sb::nurbs sb::geometry sb::reconstruction sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter sb::eval_metrics
   opencv::core opencv::imgproc sb::warnings)

@@ -37,8 +37,10 @@ constexpr CommandEntry kCommands[] = {
      "LUV training labels from a sequence's UV images, with their quality against gt masks", sb::app::run_label},
     {"detect", "detect SEQ --out DIR [--detector network|threshold]",
      "run a thread detector over a sequence; writes a copy with det_left/det_right maps", sb::app::run_detect},
-    {"eval", "eval detection SEQ... --json FILE",
-     "score the detectors against ground-truth masks per tier (the paper's Table I)", sb::app::run_eval},
+    {"eval", "eval detection|reconstruction ...",
+     "score against the ground truth per tier: the detectors (detection, the paper's Table I), 3D thread models "
+     "of result.yml (reconstruction, Table II)",
+     sb::app::run_eval},
     {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
     {"version", "version", "print the version", sb::app::run_version},
 };

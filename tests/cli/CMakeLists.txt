@@ -117,3 +117,35 @@ sb_cli_test(eval_needs_subcommand 2 "usage: suturebox eval detection" ${SB_BIN} 
 set(SB_DETECTOR ${PROJECT_SOURCE_DIR}/firmware_like/config/detector.yml)
 sb_cli_test(eval_detection_committed_model 0 "U-Net \\(network\\).*\\| [01]\\.[0-9][0-9]  [01]\\.[0-9][0-9]  0\\.[5-9][0-9] $" ${SB_BIN} eval detection ${SB_OUT}/sim_a --json ${SB_OUT}/eval_committed.json --config ${SB_DETECTOR})
 set_tests_properties(cli:eval_detection_committed_model PROPERTIES FIXTURES_REQUIRED sim_a)
+
+# eval reconstruction (issue 5): result.yml against the ground truth of its
+# sequence, per tier (Table II). The demo's models score a small mean
+# reprojection error and a high coverage on its own sequence (its frames are
+# tier 1); mismatched or bad result files are refused naming the file and
+# the frame; several SEQ --result pairs go into one table; the JSON is
+# deterministic.
+set(SB_EVAL_DATA ${SB_DATA}/eval)
+set(SB_DEMO_SEQ ${SB_OUT}/demo_a/sequence)
+sb_cli_test(eval_reconstruction_has_own_help 0 "usage: suturebox eval reconstruction SEQ --result RESULT\\.yml" ${SB_BIN} eval reconstruction --help)
+sb_cli_test(eval_reconstruction_needs_result 2 "SEQ '.*sequence' needs its --result RESULT\\.yml after it" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --json ${SB_OUT}/eval_rec_bad.json)
+sb_cli_test(eval_reconstruction_needs_json 2 "usage: suturebox eval reconstruction" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml)
+sb_cli_test(eval_reconstruction_missing_sequence 2 "sequences/does_not_exist" ${SB_BIN} eval reconstruction ${SB_DATA}/sequences/does_not_exist --result ${SB_EVAL_DATA}/result_3_frames.yml --json ${SB_OUT}/eval_rec_bad.json)
+sb_cli_test(eval_reconstruction_bad_result 2 "result_not_a_result\\.yml: format: is \"suture-seq\", expected \"suture-result\"" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_not_a_result.yml --json ${SB_OUT}/eval_rec_bad.json)
+sb_cli_test(eval_reconstruction_frame_count 2 "result_3_frames\\.yml: the result has 3 frames but .*demo_a/sequence/sequence\\.yml has 4: no result for frame index 3" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_3_frames.yml --json ${SB_OUT}/eval_rec_bad.json)
+sb_cli_test(eval_reconstruction_frame_index 2 "result_wrong_index\\.yml: frames\\[3\\]: index 5, but frame 3 of .*sequence\\.yml has index 3" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_wrong_index.yml --json ${SB_OUT}/eval_rec_bad.json)
+sb_cli_test(eval_reconstruction_allow_missing 0 "Rejected \\(frames\\) +\\| +4/4 " ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_3_frames.yml --json ${SB_OUT}/eval_rec_missing.json --allow-missing)
+sb_cli_test(eval_reconstruction_demo_reprojection 0 "Mean reproj\\. err\\. \\(px\\) +\\| +0\\.[0-9][0-9] \\|" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_a.json)
+sb_cli_test(eval_reconstruction_demo_coverage 0 "GT coverage \\(%\\) +\\| +(9[0-9]\\.[0-9]|100\\.0) \\|" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_b.json)
+sb_cli_test(eval_reconstruction_demo_overlays 0 "overlays: 8 images in" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_c.json --overlays ${SB_OUT}/eval_rec_overlays)
+sb_cli_test(eval_reconstruction_pairs 0 "8 frames of 2 sequences \\(8 scored, 0 rejected\\)" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml ${SB_OUT}/demo_b/sequence --result ${SB_OUT}/demo_b/result.yml --json ${SB_OUT}/eval_rec_pairs.json)
+set_tests_properties(cli:eval_reconstruction_needs_result cli:eval_reconstruction_needs_json cli:eval_reconstruction_bad_result
+  cli:eval_reconstruction_frame_count cli:eval_reconstruction_frame_index cli:eval_reconstruction_allow_missing
+  cli:eval_reconstruction_demo_overlays PROPERTIES FIXTURES_REQUIRED demo_a)
+set_tests_properties(cli:eval_reconstruction_demo_reprojection PROPERTIES FIXTURES_REQUIRED demo_a FIXTURES_SETUP eval_rec_a)
+set_tests_properties(cli:eval_reconstruction_demo_coverage PROPERTIES FIXTURES_REQUIRED demo_a FIXTURES_SETUP eval_rec_b)
+set_tests_properties(cli:eval_reconstruction_pairs PROPERTIES FIXTURES_REQUIRED "demo_a;demo_b")
+add_test(NAME cli:eval_reconstruction_deterministic_json
+         COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/eval_rec_a.json ${SB_OUT}/eval_rec_b.json)
+set_tests_properties(cli:eval_reconstruction_deterministic_json PROPERTIES FIXTURES_REQUIRED "eval_rec_a;eval_rec_b")
+sb_cli_test(eval_reconstruction_json_groups 0 "\"overall\": \\{" cat ${SB_OUT}/eval_rec_a.json)
+set_tests_properties(cli:eval_reconstruction_json_groups PROPERTIES FIXTURES_REQUIRED eval_rec_a)
