@@ -18,6 +18,9 @@ add_executable(suturebox
   cmd_sim.cpp
   cmd_label.cpp
   cmd_detect.cpp
+  cmd_reconstruct.cpp
+  detector_run.cpp
+  tracer_config.cpp
   cmd_eval_reconstruction.cpp
   derived_sequence.cpp
   detection_config.cpp)

@@ -27,11 +27,10 @@
 #include "commands.hpp"
 #include "derived_sequence.hpp"
 #include "detection_config.hpp"
+#include "detector_run.hpp"
 #include "tier_scores.hpp"
 #include "suturebox/detection/hsv_threshold.hpp"
 #include "suturebox/detection/mask_metrics.hpp"
-#include "suturebox/detection/network_detector.hpp"
-#include "suturebox/detection/threshold_detector.hpp"
 #include "suturebox/io/pnm.hpp"
 #include "suturebox/io/sequence.hpp"
 
@@ -42,38 +41,6 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr const char* kDefaultConfig = "firmware_like/config/detector.yml";
-
-/// One detector with the buffers it writes into, built at start-up.
-struct DetectorRun {
-    std::unique_ptr<detect::ThreadDetector> detector;
-    ImageBuffer probability;
-    ImageBuffer observed;
-    detect::DetectionView view() { return {probability.view(), observed.view()}; }
-};
-
-LoadResult<DetectorRun> make_detector(const std::string& kind, const DetectorSettings& settings, int width, int height) {
-    DetectorRun run;
-    if (kind == "network") {
-        detect::NetworkDetectorConfig c;
-        c.model_path = settings.model_path;
-        c.width = width;
-        c.height = height;
-        c.threads = settings.threads;
-        c.tracking_tiles = settings.tracking_tiles;
-        auto d = detect::NetworkDetector::create(c);
-        if (!d) return Unexpected<LoadError>{d.error()};
-        run.detector = std::move(*d);
-    } else if (kind == "threshold") {
-        auto d = detect::ThresholdDetector::create(width, height, settings.threshold);
-        if (!d) return load_fail(settings.source_path, "threshold", d.error().reason);
-        run.detector = std::make_unique<detect::ThresholdDetector>(std::move(*d));
-    } else {
-        return load_fail("--detector", "", "unknown detector '" + kind + "' (network or threshold)");
-    }
-    run.probability = ImageBuffer(width, height, PixelFormat::gray8);
-    run.observed = ImageBuffer(width, height, PixelFormat::gray8);
-    return run;
-}
 
 int detect_usage() {
     std::fprintf(stderr,

@@ -37,6 +37,8 @@ constexpr CommandEntry kCommands[] = {
      "LUV training labels from a sequence's UV images, with their quality against gt masks", sb::app::run_label},
     {"detect", "detect SEQ --out DIR [--detector network|threshold]",
      "run a thread detector over a sequence; writes a copy with det_left/det_right maps", sb::app::run_detect},
+    {"reconstruct", "reconstruct SEQ --out RESULT.yml [--detections recorded|network|threshold]",
+     "trace the thread in 2D and reconstruct it in 3D, every frame on its own (modules 2-3)", sb::app::run_reconstruct},
     {"eval", "eval detection|reconstruction ...",
      "score against the ground truth per tier: the detectors (detection, the paper's Table I), 3D thread models "
      "of result.yml (reconstruction, Table II)",

@@ -1,0 +1,1129 @@
+#include "suturebox/tracing/thread_tracer.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#ifdef SUTUREBOX_TRACER_DEBUG
+#include <cstdio>
+#endif
+#include <limits>
+#include <vector>
+
+namespace sb::trace {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+constexpr std::uint8_t kUnexplored = 255;
+constexpr int kMaxFanAngles = 361; // 360 / 1 degree + 1
+constexpr int kWidthProbes = 64;   // strongest pixels the thread width is measured at
+constexpr int kMaxRun = 32;        // longest mask run counted by the width probe
+constexpr int kMaxEndExtensionSteps = 128;
+
+struct MaskPixel {
+    std::int32_t x = 0;
+    std::int32_t y = 0;
+};
+
+/// A node of the candidate tree of one half-segment: a point and the node it
+/// came from. Paths share prefixes, so a path is just the index of its tip.
+struct PathNode {
+    Eigen::Vector2d p = Eigen::Vector2d::Zero();
+    int parent = -1;
+};
+
+/// One candidate path of the beam: its tip and what the score needs. Its
+/// explored squares and covered boxes live in the beam's grid slots.
+struct BeamPath {
+    int tip = -1;
+    double heading = 0.0; // radians, image frame (x right, y down)
+    double sum_turn2 = 0.0;
+    int steps = 0;
+    long long covered = 0; // mask pixels in the boxes the path touched
+    double score = 0.0;
+};
+
+/// An extension of a beam path: direction and length of the step, its end.
+struct Extension {
+    int parent = 0; // index into the current beam
+    double heading = 0.0;
+    double turn = 0.0;
+    Eigen::Vector2d end = Eigen::Vector2d::Zero();
+    long long gain = 0;
+    double score = 0.0;
+    int order = 0; // deterministic tie-break
+};
+
+/// A traced segment: a range of the segment point pool.
+struct Segment {
+    int begin = 0;
+    int count = 0;
+    double length = 0.0;
+};
+
+/// A chain of segments during merging; each entry is a segment and whether it
+/// is read backwards.
+struct ChainLink {
+    int segment = 0;
+    bool reversed = false;
+};
+
+double wrap_angle(double a) noexcept {
+    while (a > kPi) a -= 2.0 * kPi;
+    while (a <= -kPi) a += 2.0 * kPi;
+    return a;
+}
+
+/// Smallest angle between two undirected lines, in [0, pi/2].
+double line_angle(double a, double b) noexcept {
+    double d = std::fmod(std::abs(a - b), kPi);
+    return std::min(d, kPi - d);
+}
+
+double angle_between(const Eigen::Vector2d& a, const Eigen::Vector2d& b) noexcept {
+    const double c = a.dot(b), s = a.x() * b.y() - a.y() * b.x();
+    return std::abs(std::atan2(s, c));
+}
+
+} // namespace
+
+Status validate(const TracerParams& p) noexcept {
+    const auto bad = [](const char* why) { return Status{fail(Errc::invalid_argument, why)}; };
+    if (p.probability_threshold < 1 || p.probability_threshold > 255) return bad("probability_threshold must be in [1, 255]");
+    if (!(p.min_component_area_px >= 0.0)) return bad("min_component_area_px must be >= 0");
+    if (!(p.min_remaining_px >= 0.0)) return bad("min_remaining_px must be >= 0");
+    if (p.max_mask_pixels < 16 || p.max_mask_pixels > 4'000'000) return bad("max_mask_pixels must be in [16, 4000000]");
+    if (!(p.reference_width_px >= 16.0)) return bad("reference_width_px must be >= 16");
+    double last = 0.0;
+    int lengths = 0;
+    for (double l : p.step_lengths_px) {
+        if (l == 0.0) break;
+        if (!(l > last) || !std::isfinite(l)) return bad("step_lengths_px must be positive and increasing");
+        last = l;
+        ++lengths;
+    }
+    if (lengths == 0) return bad("step_lengths_px needs at least one length");
+    if (!(p.fan_half_angle_deg > 0.0 && p.fan_half_angle_deg <= 180.0)) return bad("fan_half_angle_deg must be in (0, 180]");
+    if (!(p.fan_step_deg >= 1.0 && p.fan_step_deg <= p.fan_half_angle_deg)) return bad("fan_step_deg must be in [1, fan_half_angle_deg]");
+    if (!(p.first_step_deg >= 1.0 && p.first_step_deg <= 90.0)) return bad("first_step_deg must be in [1, 90]");
+    if (p.samples_per_step < 2 || p.samples_per_step > 64) return bad("samples_per_step must be in [2, 64]");
+    if (!(p.max_off_mask_fraction >= 0.0 && p.max_off_mask_fraction < 1.0)) return bad("max_off_mask_fraction must be in [0, 1)");
+    if (!(p.support_radius_px >= 0.0 && p.support_radius_px <= 3.0)) return bad("support_radius_px must be in [0, 3]");
+    if (!(p.explored_cell_px >= 2.0)) return bad("explored_cell_px must be >= 2");
+    if (!(p.coverage_box_px >= 2.0)) return bad("coverage_box_px must be >= 2");
+    if (!(p.turn_weight >= 0.0)) return bad("turn_weight must be >= 0");
+    if (!(p.crossing_max_turn_deg >= 0.0 && p.crossing_max_turn_deg <= 90.0)) return bad("crossing_max_turn_deg must be in [0, 90]");
+    if (!(p.crossing_min_angle_deg >= 0.0 && p.crossing_min_angle_deg <= 90.0)) return bad("crossing_min_angle_deg must be in [0, 90]");
+    if (!(p.end_prune_px >= 0.0)) return bad("end_prune_px must be >= 0");
+    if (p.beam_width < 1 || p.beam_width > kMaxBeamWidth) return bad("beam_width must be in [1, 8]");
+    if (p.branches_per_path < 1 || p.branches_per_path > kMaxBeamWidth) return bad("branches_per_path must be in [1, 8]");
+    if (!(p.branch_separation_deg >= 0.0)) return bad("branch_separation_deg must be >= 0");
+    if (!(p.erase_radius_px >= 0.5)) return bad("erase_radius_px must be >= 0.5");
+    if (!(p.max_gap_px >= 0.0)) return bad("max_gap_px must be >= 0");
+    if (!(p.max_merge_turn_deg > 0.0 && p.max_merge_turn_deg <= 180.0)) return bad("max_merge_turn_deg must be in (0, 180]");
+    if (!(p.merge_turn_weight >= 0.0)) return bad("merge_turn_weight must be >= 0");
+    if (!(p.end_direction_px > 0.0)) return bad("end_direction_px must be > 0");
+    if (!(p.output_spacing_px >= 0.25 && p.output_spacing_px <= 16.0)) return bad("output_spacing_px must be in [0.25, 16]");
+    if (!(p.centre_window_px >= 0.0 && p.centre_window_px <= 16.0)) return bad("centre_window_px must be in [0, 16]");
+    if (p.max_segments < 1 || p.max_segments > kMaxSegments) return bad("max_segments must be in [1, 32]");
+    if (p.max_steps_per_half < 1 || p.max_steps_per_half > kMaxStepsPerHalf) return bad("max_steps_per_half must be in [1, 256]");
+    if (p.max_step_probes < 1000) return bad("max_step_probes must be >= 1000");
+    return {};
+}
+
+struct ThreadTracer::Workspace {
+    // -- per image, sized at create() ------------------------------------------
+    int cap_width = 0, cap_height = 0;
+    std::vector<std::uint8_t> alive;   // 1: mask pixel not yet erased
+    std::vector<std::uint8_t> support; // alive mask pixels within the support radius
+    std::vector<std::int32_t> label;   // index into `pixels` or -1
+    std::vector<MaskPixel> pixels;     // thresholded pixels, scan order
+    std::vector<std::int32_t> parent;  // union-find over `pixels`
+    std::vector<std::int32_t> order;   // kept pixels, most confident first
+    std::array<std::int32_t, 257> bucket{};
+    // -- coarse grids ------------------------------------------------------------
+    int cells_cap = 0, boxes_cap = 0;
+    std::vector<std::int32_t> box_count; // alive mask pixels per coverage box
+    // Per beam slot (two generations): explored headings and covered boxes.
+    std::vector<std::uint8_t> explored[2][kMaxBeamWidth];
+    std::vector<std::uint64_t> covered[2][kMaxBeamWidth];
+    std::vector<std::uint8_t> seed_explored; // the first half's explored squares, for the second half
+    std::vector<std::uint64_t> seed_covered;
+    // -- search ------------------------------------------------------------------
+    std::vector<PathNode> nodes;
+    std::vector<Extension> extensions;
+    std::array<double, kMaxFanAngles> fan_offsets{};
+    std::array<std::uint8_t, kMaxFanAngles> fan_valid{};
+    std::array<Eigen::Vector2d, kMaxFanAngles> fan_end{};
+    // -- segments and output -------------------------------------------------------
+    std::vector<Eigen::Vector2d> half_a, half_b; // node chains of the two halves
+    std::vector<Eigen::Vector2d> segment_points;
+    std::array<Segment, kMaxSegments> segments{};
+    std::array<ChainLink, kMaxSegments> links{};
+    std::array<int, kMaxSegments + 1> chain_begin{};
+    std::vector<Eigen::Vector2d> chain_points; // vertices of the chosen chain
+    std::vector<Eigen::Vector2d> out;
+};
+
+ThreadTracer::ThreadTracer(const TracerParams& params, int max_width, int max_height)
+    : params_(params), ws_(std::make_unique<Workspace>()) {
+    Workspace& w = *ws_;
+    const std::size_t n = static_cast<std::size_t>(max_width) * static_cast<std::size_t>(max_height);
+    w.cap_width = max_width;
+    w.cap_height = max_height;
+    w.alive.assign(n, 0);
+    w.support.assign(n, 0);
+    w.label.assign(n, -1);
+    const std::size_t np = static_cast<std::size_t>(params.max_mask_pixels);
+    w.pixels.resize(np);
+    w.parent.resize(np);
+    w.order.resize(np);
+    // Grids for the create() size; an image of another aspect may need more
+    // cells, so leave room for a quarter more on each axis.
+    const double scale = max_width / params.reference_width_px;
+    const auto cells = [&](double side_px) {
+        const double s = std::max(1.0, side_px * scale);
+        const int gx = static_cast<int>(std::ceil(max_width / s)) + 2;
+        const int gy = static_cast<int>(std::ceil(max_height / s)) + 2;
+        return static_cast<int>(std::ceil(gx * 1.25)) * static_cast<int>(std::ceil(gy * 1.25));
+    };
+    w.cells_cap = cells(params.explored_cell_px);
+    w.boxes_cap = cells(params.coverage_box_px);
+    w.box_count.assign(static_cast<std::size_t>(w.boxes_cap), 0);
+    const std::size_t words = (static_cast<std::size_t>(w.boxes_cap) + 63) / 64;
+    for (auto& gen : w.explored)
+        for (auto& g : gen) g.assign(static_cast<std::size_t>(w.cells_cap), kUnexplored);
+    for (auto& gen : w.covered)
+        for (auto& g : gen) g.assign(words, 0);
+    w.seed_explored.assign(static_cast<std::size_t>(w.cells_cap), kUnexplored);
+    w.seed_covered.assign(words, 0);
+    w.nodes.resize(static_cast<std::size_t>(kMaxBeamWidth) * (kMaxStepsPerHalf + 2));
+    w.extensions.resize(static_cast<std::size_t>(kMaxBeamWidth) * kMaxBeamWidth);
+    w.half_a.resize(kMaxStepsPerHalf + 2);
+    w.half_b.resize(kMaxStepsPerHalf + 2);
+    w.segment_points.resize(static_cast<std::size_t>(kMaxSegments) * (2 * kMaxStepsPerHalf + 3));
+    w.chain_points.resize(static_cast<std::size_t>(kMaxSegments) * (2 * kMaxStepsPerHalf + 3) +
+                          2 * kMaxEndExtensionSteps + 4);
+    w.out.resize(kMaxTracePoints);
+}
+
+ThreadTracer::~ThreadTracer() = default;
+
+Result<std::unique_ptr<ThreadTracer>> ThreadTracer::create(const TracerParams& params, int max_width, int max_height) {
+    if (Status s = validate(params); !s) return fail(s.error().code, s.error().reason);
+    if (max_width < 16 || max_height < 16 || max_width > 8192 || max_height > 8192)
+        return fail(Errc::invalid_argument, "tracer image size must be within [16, 8192] on each side");
+    return std::unique_ptr<ThreadTracer>(new ThreadTracer(params, max_width, max_height));
+}
+
+namespace {
+
+/// Everything one trace() call needs: the image, the scaled parameters and
+/// the workspace. Lives on the stack of trace().
+class TraceRun {
+public:
+    TraceRun(const TracerParams& p, ThreadTracer::Workspace& w, ImageView prob, TraceStats& stats) noexcept;
+
+    Status threshold_and_prune() noexcept;
+    void measure_width() noexcept;
+    void trace_segments() noexcept;
+    Status merge_and_output(std::span<const Eigen::Vector2d>& out) noexcept;
+    void clear() noexcept;
+
+private:
+    // geometry helpers
+    std::size_t at(int x, int y) const noexcept { return static_cast<std::size_t>(y) * width_ + x; }
+    bool inside(int x, int y) const noexcept { return x >= 0 && y >= 0 && x < width_ && y < height_; }
+    int cell_of(const Eigen::Vector2d& p) const noexcept;
+    int box_of(const Eigen::Vector2d& p) const noexcept;
+    bool supported(double x, double y) const noexcept {
+        const int xi = static_cast<int>(std::lround(x)), yi = static_cast<int>(std::lround(y));
+        return inside(xi, yi) && w_.support[at(xi, yi)] > 0;
+    }
+    std::uint8_t prob_at(int x, int y) const noexcept { return prob_.row(y)[x]; }
+
+    bool step_valid(const Eigen::Vector2d& from, const Eigen::Vector2d& dir, double length) noexcept;
+    Eigen::Vector2d centre_across(const Eigen::Vector2d& p, const Eigen::Vector2d& dir, double radius,
+                                  bool alive_only) const noexcept;
+    int fan_extensions(const BeamPath& path, const std::uint8_t* explored, const std::uint64_t* covered, bool full_circle,
+                       Extension* out, int capacity) noexcept;
+    long long coverage_gain(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const std::uint64_t* covered) const noexcept;
+    void mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double heading, std::uint8_t* explored,
+                   std::uint64_t* covered) const noexcept;
+    double path_score(long long covered, double sum_turn2, int steps) const noexcept;
+    int trace_half(const Eigen::Vector2d& start, double heading, bool full_circle, bool seeded,
+                   std::vector<Eigen::Vector2d>& chain, double& first_heading) noexcept;
+    void erase_along(const Eigen::Vector2d* pts, int n) noexcept;
+    void erase_pixel(int index) noexcept;
+    void erase_disc(const Eigen::Vector2d& c, double r) noexcept;
+    Eigen::Vector2d end_direction(const Eigen::Vector2d* pts, int n, bool at_back) const noexcept;
+    int extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen::Vector2d* out, int capacity) const noexcept;
+
+    const TracerParams& p_;
+    ThreadTracer::Workspace& w_;
+    ImageView prob_;
+    TraceStats& stats_;
+    int width_ = 0, height_ = 0;
+    double scale_ = 1.0;
+    double steps_px_[kMaxStepLengths] = {};
+    int step_count_ = 0;
+    double cell_px_ = 1.0, box_px_ = 1.0;
+    int cells_x_ = 0, cells_y_ = 0, boxes_x_ = 0, boxes_y_ = 0;
+    int support_r_ = 1;
+    double erase_r_ = 3.0, centre_r_ = 2.0;
+    int pixel_count_ = 0, kept_count_ = 0;
+    long long remaining_ = 0;
+    long long total_at_segment_ = 1;
+    int segment_count_ = 0;
+    int segment_points_used_ = 0;
+    bool out_of_probes_ = false;
+};
+
+TraceRun::TraceRun(const TracerParams& p, ThreadTracer::Workspace& w, ImageView prob, TraceStats& stats) noexcept
+    : p_(p), w_(w), prob_(prob), stats_(stats), width_(prob.width), height_(prob.height) {
+    scale_ = width_ / p.reference_width_px;
+    for (double l : p.step_lengths_px) {
+        if (l == 0.0 || step_count_ == kMaxStepLengths) break;
+        steps_px_[step_count_++] = l * scale_;
+    }
+    cell_px_ = std::max(1.0, p.explored_cell_px * scale_);
+    box_px_ = std::max(1.0, p.coverage_box_px * scale_);
+    cells_x_ = static_cast<int>(std::ceil(width_ / cell_px_)) + 1;
+    cells_y_ = static_cast<int>(std::ceil(height_ / cell_px_)) + 1;
+    boxes_x_ = static_cast<int>(std::ceil(width_ / box_px_)) + 1;
+    boxes_y_ = static_cast<int>(std::ceil(height_ / box_px_)) + 1;
+    support_r_ = static_cast<int>(std::lround(p.support_radius_px));
+    erase_r_ = std::max(0.5, p.erase_radius_px * scale_);
+    centre_r_ = p.centre_window_px;
+}
+
+int TraceRun::cell_of(const Eigen::Vector2d& p) const noexcept {
+    const int cx = std::clamp(static_cast<int>(std::floor(p.x() / cell_px_)), 0, cells_x_ - 1);
+    const int cy = std::clamp(static_cast<int>(std::floor(p.y() / cell_px_)), 0, cells_y_ - 1);
+    return cy * cells_x_ + cx;
+}
+
+int TraceRun::box_of(const Eigen::Vector2d& p) const noexcept {
+    const int bx = std::clamp(static_cast<int>(std::floor(p.x() / box_px_)), 0, boxes_x_ - 1);
+    const int by = std::clamp(static_cast<int>(std::floor(p.y() / box_px_)), 0, boxes_y_ - 1);
+    return by * boxes_x_ + bx;
+}
+
+// -- Algorithm 1, lines 1-2: threshold, connected components, area filter ------
+
+Status TraceRun::threshold_and_prune() noexcept {
+    if (cells_x_ * cells_y_ > w_.cells_cap || boxes_x_ * boxes_y_ > w_.boxes_cap)
+        return fail(Errc::invalid_argument, "image aspect needs more explored squares than create() sized");
+    const std::uint8_t thr = static_cast<std::uint8_t>(p_.probability_threshold);
+    const int cap = p_.max_mask_pixels;
+    int n = 0;
+    for (int y = 0; y < height_; ++y) {
+        const std::uint8_t* row = prob_.row(y);
+        for (int x = 0; x < width_; ++x) {
+            if (row[x] < thr) continue;
+            if (n == cap) {
+                pixel_count_ = n;
+                stats_.mask_pixels = n;
+                return fail(Errc::capacity_exceeded, "more detected pixels than max_mask_pixels");
+            }
+            w_.pixels[static_cast<std::size_t>(n)] = MaskPixel{x, y};
+            w_.label[at(x, y)] = n;
+            w_.parent[static_cast<std::size_t>(n)] = n;
+            ++n;
+        }
+    }
+    pixel_count_ = n;
+    stats_.mask_pixels = n;
+    // Union-find over 8-neighbours already visited in scan order (W, NW, N, NE).
+    const auto find = [this](std::int32_t i) {
+        while (w_.parent[static_cast<std::size_t>(i)] != i) {
+            const std::int32_t g = w_.parent[static_cast<std::size_t>(w_.parent[static_cast<std::size_t>(i)])];
+            w_.parent[static_cast<std::size_t>(i)] = g;
+            i = g;
+        }
+        return i;
+    };
+    for (int i = 0; i < n; ++i) {
+        const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+        constexpr int dx[4] = {-1, -1, 0, 1};
+        constexpr int dy[4] = {0, -1, -1, -1};
+        for (int k = 0; k < 4; ++k) {
+            const int x = q.x + dx[k], y = q.y + dy[k];
+            if (!inside(x, y)) continue;
+            const std::int32_t j = w_.label[at(x, y)];
+            if (j < 0) continue;
+            const std::int32_t a = find(i), b = find(j);
+            if (a != b) w_.parent[static_cast<std::size_t>(std::max(a, b))] = std::min(a, b);
+        }
+    }
+    // Component sizes: counted at the roots (reuse `order` as the counter).
+    for (int i = 0; i < n; ++i) w_.order[static_cast<std::size_t>(i)] = 0;
+    for (int i = 0; i < n; ++i) ++w_.order[static_cast<std::size_t>(find(i))];
+    // The area threshold is a length of thread at the reference width; a
+    // wider thread covers proportionally more pixels per length.
+    measure_width();
+    const double min_area = p_.min_component_area_px * scale_ * std::max(1.0, stats_.thread_width_px);
+    int components = 0;
+    for (int i = 0; i < n; ++i) {
+        const std::int32_t r = find(i);
+        const bool keep = w_.order[static_cast<std::size_t>(r)] >= min_area;
+        if (r == i && keep) ++components;
+        const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+        if (!keep) {
+            ++stats_.removed_small_pixels;
+            continue;
+        }
+        w_.alive[at(q.x, q.y)] = 1;
+    }
+    stats_.components = components;
+    // Support counts and coverage-box counts of the kept pixels; the kept
+    // pixels ordered by confidence (counting sort on the 8-bit value, scan
+    // order within a value: deterministic).
+    std::fill(w_.box_count.begin(), w_.box_count.begin() + boxes_x_ * boxes_y_, 0);
+    w_.bucket.fill(0);
+    int kept = 0;
+    for (int i = 0; i < n; ++i) {
+        const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+        if (!w_.alive[at(q.x, q.y)]) continue;
+        ++kept;
+        ++w_.bucket[static_cast<std::size_t>(255 - prob_at(q.x, q.y)) + 1];
+        ++w_.box_count[static_cast<std::size_t>(box_of(Eigen::Vector2d(q.x, q.y)))];
+        for (int yy = std::max(0, q.y - support_r_); yy <= std::min(height_ - 1, q.y + support_r_); ++yy)
+            for (int xx = std::max(0, q.x - support_r_); xx <= std::min(width_ - 1, q.x + support_r_); ++xx)
+                ++w_.support[at(xx, yy)];
+    }
+    for (int v = 1; v < 257; ++v) w_.bucket[static_cast<std::size_t>(v)] += w_.bucket[static_cast<std::size_t>(v - 1)];
+    for (int i = 0; i < n; ++i) {
+        const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+        if (!w_.alive[at(q.x, q.y)]) continue;
+        w_.order[static_cast<std::size_t>(w_.bucket[static_cast<std::size_t>(255 - prob_at(q.x, q.y))]++)] = i;
+    }
+    kept_count_ = kept;
+    remaining_ = kept;
+    return {};
+}
+
+/// The thread's apparent width: at the most confident pixels, the shorter of
+/// the horizontal and vertical mask runs through them (a line of width w
+/// shows runs of w / |sin| and w / |cos|, so the shorter is w to w * sqrt 2).
+void TraceRun::measure_width() noexcept {
+    const std::uint8_t thr = static_cast<std::uint8_t>(p_.probability_threshold);
+    std::array<int, kWidthProbes> runs{};
+    int m = 0;
+    // The strongest pixels: scan values from 255 down (bounded: 256 x n).
+    for (int v = 255; v >= thr && m < kWidthProbes; --v) {
+        for (int i = 0; i < pixel_count_ && m < kWidthProbes; ++i) {
+            const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+            if (prob_at(q.x, q.y) != v) continue;
+            const auto run = [&](int dx, int dy) {
+                int len = 1;
+                for (int s = 1; s < kMaxRun; ++s) {
+                    const int x = q.x + s * dx, y = q.y + s * dy;
+                    if (!inside(x, y) || prob_at(x, y) < thr) break;
+                    ++len;
+                }
+                for (int s = 1; s < kMaxRun; ++s) {
+                    const int x = q.x - s * dx, y = q.y - s * dy;
+                    if (!inside(x, y) || prob_at(x, y) < thr) break;
+                    ++len;
+                }
+                return len;
+            };
+            runs[static_cast<std::size_t>(m++)] = std::min(run(1, 0), run(0, 1));
+        }
+        if (v == 0) break;
+    }
+    if (m == 0) {
+        stats_.thread_width_px = 0.0;
+        return;
+    }
+    std::sort(runs.begin(), runs.begin() + m);
+    // Median, divided by the mean of 1 and sqrt 2 for the unknown direction.
+    const double width = runs[static_cast<std::size_t>(m / 2)] / 1.2;
+    stats_.thread_width_px = width;
+    erase_r_ = std::max(erase_r_, 0.5 * width + 1.5);
+    centre_r_ = std::max(centre_r_, 0.5 * width + 1.0);
+}
+
+// -- the local tracer -----------------------------------------------------------------
+
+bool TraceRun::step_valid(const Eigen::Vector2d& from, const Eigen::Vector2d& dir, double length) noexcept {
+    const int s = p_.samples_per_step;
+    const int allowed_off = static_cast<int>(std::floor(p_.max_off_mask_fraction * s + 1e-9));
+    int off = 0;
+    for (int k = 1; k <= s; ++k) {
+        const Eigen::Vector2d q = from + dir * (length * k / s);
+        ++stats_.probes;
+        if (!supported(q.x(), q.y()) && ++off > allowed_off) return false;
+    }
+    // The end itself must be on the mask: a step may cross a gap, not end in one.
+    return supported(from.x() + dir.x() * length, from.y() + dir.y() * length);
+}
+
+/// Moves p across `dir` to the probability-weighted centre of the mask within
+/// `radius` (the ridge), sampling at half-pixel steps with bilinear weights.
+Eigen::Vector2d TraceRun::centre_across(const Eigen::Vector2d& p, const Eigen::Vector2d& dir, double radius,
+                                        bool alive_only) const noexcept {
+    const Eigen::Vector2d nrm(-dir.y(), dir.x());
+    const int half = static_cast<int>(std::ceil(radius * 2.0));
+    const double floor_w = 0.5 * p_.probability_threshold;
+    double sw = 0.0, so = 0.0;
+    for (int a = -1; a <= 1; ++a) {
+        for (int k = -half; k <= half; ++k) {
+            const double o = 0.5 * k;
+            const Eigen::Vector2d q = p + nrm * o + dir * (0.75 * a);
+            const int x0 = static_cast<int>(std::floor(q.x())), y0 = static_cast<int>(std::floor(q.y()));
+            if (x0 < 0 || y0 < 0 || x0 + 1 >= width_ || y0 + 1 >= height_) continue;
+            const double fx = q.x() - x0, fy = q.y() - y0;
+            double v = 0.0;
+            for (int j = 0; j < 2; ++j)
+                for (int i = 0; i < 2; ++i) {
+                    const int x = x0 + i, y = y0 + j;
+                    if (alive_only && !w_.alive[at(x, y)]) continue;
+                    const double wgt = (i ? fx : 1.0 - fx) * (j ? fy : 1.0 - fy);
+                    v += wgt * std::max(0.0, prob_at(x, y) - floor_w);
+                }
+            sw += v;
+            so += v * o;
+        }
+    }
+    if (sw <= 0.0) return p;
+    return p + nrm * (so / sw);
+}
+
+long long TraceRun::coverage_gain(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
+                                  const std::uint64_t* covered) const noexcept {
+    // Boxes touched by the step's samples, each counted once.
+    std::array<int, 66> seen{};
+    int ns = 0;
+    long long gain = 0;
+    const int s = p_.samples_per_step;
+    for (int k = 0; k <= s; ++k) {
+        const int box = box_of(a + (b - a) * (static_cast<double>(k) / s));
+        if ((covered[box >> 6] >> (box & 63)) & 1u) continue;
+        bool dup = false;
+        for (int i = 0; i < ns; ++i) dup = dup || seen[static_cast<std::size_t>(i)] == box;
+        if (dup) continue;
+        seen[static_cast<std::size_t>(ns++)] = box;
+        gain += w_.box_count[static_cast<std::size_t>(box)];
+    }
+    return gain;
+}
+
+void TraceRun::mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double heading, std::uint8_t* explored,
+                         std::uint64_t* covered) const noexcept {
+    const int s = p_.samples_per_step;
+    double h = std::fmod(heading, kPi);
+    if (h < 0.0) h += kPi;
+    const auto q = static_cast<std::uint8_t>(std::min(179.0, std::floor(h / kDeg)));
+    for (int k = 0; k <= s; ++k) {
+        const Eigen::Vector2d p = a + (b - a) * (static_cast<double>(k) / s);
+        const int c = cell_of(p);
+        if (explored[c] == kUnexplored) explored[c] = q;
+        const int box = box_of(p);
+        covered[box >> 6] |= std::uint64_t{1} << (box & 63);
+    }
+}
+
+double TraceRun::path_score(long long covered, double sum_turn2, int steps) const noexcept {
+    const double coverage = static_cast<double>(covered) / static_cast<double>(std::max<long long>(1, total_at_segment_));
+    return coverage - p_.turn_weight * (steps > 0 ? sum_turn2 / steps : 0.0);
+}
+
+/// The extensions of one path: every fan direction with its smallest valid
+/// step; contiguous runs of valid directions are one branch each (the run's
+/// middle direction follows the thread), at most branches_per_path of them,
+/// the best by the extended path's score.
+int TraceRun::fan_extensions(const BeamPath& path, const std::uint8_t* explored, const std::uint64_t* covered,
+                             bool full_circle, Extension* out, int capacity) noexcept {
+    const double turn_from = path.heading;
+    const Eigen::Vector2d from = w_.nodes[static_cast<std::size_t>(path.tip)].p;
+    const double step_deg = full_circle ? p_.first_step_deg : p_.fan_step_deg;
+    const double half_deg = full_circle ? 180.0 : p_.fan_half_angle_deg;
+    const int count = full_circle ? std::min(kMaxFanAngles, static_cast<int>(std::floor(360.0 / step_deg + 1e-9)))
+                                  : std::min(kMaxFanAngles, static_cast<int>(std::floor(2.0 * half_deg / step_deg + 1e-9)) + 1);
+    const int from_cell = cell_of(from);
+    const double cross_turn = p_.crossing_max_turn_deg * kDeg;
+    const double cross_angle = p_.crossing_min_angle_deg * kDeg;
+    for (int i = 0; i < count; ++i) {
+        const double off = (-half_deg + i * step_deg) * kDeg;
+        w_.fan_offsets[static_cast<std::size_t>(i)] = off;
+        w_.fan_valid[static_cast<std::size_t>(i)] = 0;
+        if (stats_.probes >= p_.max_step_probes) {
+            out_of_probes_ = true;
+            continue;
+        }
+        const double h = path.heading + off;
+        const Eigen::Vector2d dir(std::cos(h), std::sin(h));
+        for (int l = 0; l < step_count_; ++l) {
+            if (!step_valid(from, dir, steps_px_[l])) continue;
+            const Eigen::Vector2d end = from + dir * steps_px_[l];
+            // Explored squares: only the current square may be re-entered
+            // freely; an earlier one only by going straight across it.
+            bool blocked = false;
+            for (const Eigen::Vector2d& q : {Eigen::Vector2d(from + dir * (0.5 * steps_px_[l])), end}) {
+                const int c = cell_of(q);
+                if (c == from_cell || explored[c] == kUnexplored) continue;
+                const double earlier = (explored[c] + 0.5) * kDeg;
+                const bool straight = full_circle ? false : std::abs(wrap_angle(h - turn_from)) <= cross_turn;
+                if (!straight || line_angle(earlier, h) < cross_angle) blocked = true;
+            }
+            if (blocked) break; // a longer step lands further into explored ground
+            w_.fan_valid[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>(l + 1);
+            w_.fan_end[static_cast<std::size_t>(i)] = end;
+            break;
+        }
+    }
+    // Runs of valid directions. On the full circle the fan wraps; start the
+    // scan at an invalid direction so a run is never split at the seam.
+    int first = 0;
+    if (full_circle) {
+        first = -1;
+        for (int i = 0; i < count; ++i)
+            if (!w_.fan_valid[static_cast<std::size_t>(i)]) {
+                first = i;
+                break;
+            }
+        if (first < 0) first = 0; // valid all round: a blob, not a thread; one run
+    }
+    int n = 0;
+    std::array<Extension, kMaxFanAngles / 2 + 2> runs{};
+    int nruns = 0;
+    for (int k = 0; k < count;) {
+        const int i = (first + k) % count;
+        if (!w_.fan_valid[static_cast<std::size_t>(i)]) {
+            ++k;
+            continue;
+        }
+        int len = 0;
+        while (k + len < count && w_.fan_valid[static_cast<std::size_t>((first + k + len) % count)]) ++len;
+        const int mid = (first + k + len / 2) % count;
+        Extension e;
+        e.heading = wrap_angle(path.heading + w_.fan_offsets[static_cast<std::size_t>(mid)]);
+        e.turn = full_circle ? 0.0 : wrap_angle(e.heading - turn_from);
+        const Eigen::Vector2d dir(std::cos(e.heading), std::sin(e.heading));
+        e.end = centre_across(w_.fan_end[static_cast<std::size_t>(mid)], dir, support_r_ + 1.0, true);
+        e.order = nruns;
+        if (nruns < static_cast<int>(runs.size())) runs[static_cast<std::size_t>(nruns++)] = e;
+        k += len;
+    }
+    // Keep the best runs by the extended path's score (coverage gain and turn).
+    for (int r = 0; r < nruns; ++r) {
+        Extension& e = runs[static_cast<std::size_t>(r)];
+        e.gain = coverage_gain(from, e.end, covered);
+        e.score = path_score(path.covered + e.gain, path.sum_turn2 + e.turn * e.turn, path.steps + 1);
+    }
+    std::sort(runs.begin(), runs.begin() + nruns, [](const Extension& a, const Extension& b) {
+        return a.score != b.score ? a.score > b.score : a.order < b.order;
+    });
+    const double separation = p_.branch_separation_deg * kDeg;
+    for (int r = 0; r < nruns && n < std::min(capacity, p_.branches_per_path); ++r) {
+        const Extension& e = runs[static_cast<std::size_t>(r)];
+        bool close = false;
+        for (int j = 0; j < n; ++j) close = close || std::abs(wrap_angle(out[j].heading - e.heading)) < separation;
+        if (!close) out[n++] = e;
+    }
+    return n;
+}
+
+/// Beam search from `start`. Writes the best path's points (start first) to
+/// `chain` and returns how many; `first_heading` is its first step's
+/// direction. `seeded`: begin with the explored squares and covered boxes
+/// of the other half (w_.seed_*).
+int TraceRun::trace_half(const Eigen::Vector2d& start, double heading, bool full_circle, bool seeded,
+                         std::vector<Eigen::Vector2d>& chain, double& first_heading) noexcept {
+    const std::size_t cells = static_cast<std::size_t>(cells_x_ * cells_y_);
+    const std::size_t words = (static_cast<std::size_t>(boxes_x_ * boxes_y_) + 63) / 64;
+    int gen = 0;
+    int node_count = 0;
+    w_.nodes[0] = PathNode{start, -1};
+    node_count = 1;
+    std::array<BeamPath, kMaxBeamWidth> beam{};
+    std::array<BeamPath, kMaxBeamWidth> next{};
+    int beam_n = 1;
+    beam[0].tip = 0;
+    beam[0].heading = heading;
+    if (seeded) {
+        std::memcpy(w_.explored[0][0].data(), w_.seed_explored.data(), cells);
+        std::memcpy(w_.covered[0][0].data(), w_.seed_covered.data(), words * sizeof(std::uint64_t));
+    } else {
+        std::memset(w_.explored[0][0].data(), kUnexplored, cells);
+        std::memset(w_.covered[0][0].data(), 0, words * sizeof(std::uint64_t));
+        const int b = box_of(start);
+        w_.covered[0][0][static_cast<std::size_t>(b >> 6)] |= std::uint64_t{1} << (b & 63);
+        beam[0].covered = w_.box_count[static_cast<std::size_t>(b)];
+    }
+    BeamPath best = beam[0];
+    best.score = -std::numeric_limits<double>::infinity();
+    int best_slot_gen = 0, best_slot = 0;
+    std::array<int, kMaxBeamWidth> slot_of{}; // grid slot of each beam path
+    slot_of[0] = 0;
+    // Snapshot of the best finished path's grids (for seeding the other half).
+    const auto keep_if_best = [&](const BeamPath& p, int g, int slot) {
+        const double s = path_score(p.covered, p.sum_turn2, p.steps);
+        if (s > best.score || (best.tip < 0)) {
+            best = p;
+            best.score = s;
+            best_slot_gen = g;
+            best_slot = slot;
+            if (!seeded || true) {
+                std::memcpy(w_.seed_explored.data(), w_.explored[g][slot].data(), cells);
+                std::memcpy(w_.seed_covered.data(), w_.covered[g][slot].data(), words * sizeof(std::uint64_t));
+            }
+        }
+    };
+    (void)best_slot_gen;
+    (void)best_slot;
+    std::array<Extension, kMaxBeamWidth> ext{};
+    int depth = 0;
+    for (; depth < p_.max_steps_per_half && beam_n > 0; ++depth) {
+        int ne = 0;
+        for (int b = 0; b < beam_n; ++b) {
+            const BeamPath& path = beam[static_cast<std::size_t>(b)];
+            const std::uint8_t* explored = w_.explored[gen][static_cast<std::size_t>(slot_of[static_cast<std::size_t>(b)])].data();
+            const std::uint64_t* covered = w_.covered[gen][static_cast<std::size_t>(slot_of[static_cast<std::size_t>(b)])].data();
+            const bool circle = full_circle && path.steps == 0;
+            const int k = fan_extensions(path, explored, covered, circle, ext.data(), kMaxBeamWidth);
+            if (k == 0) {
+                keep_if_best(path, gen, slot_of[static_cast<std::size_t>(b)]);
+                continue;
+            }
+            for (int i = 0; i < k && ne < static_cast<int>(w_.extensions.size()); ++i) {
+                Extension e = ext[static_cast<std::size_t>(i)];
+                e.parent = b;
+                e.order = b * kMaxBeamWidth + i;
+                w_.extensions[static_cast<std::size_t>(ne++)] = e;
+            }
+        }
+        if (ne == 0) {
+            beam_n = 0;
+            break;
+        }
+        std::sort(w_.extensions.begin(), w_.extensions.begin() + ne, [](const Extension& a, const Extension& b) {
+            return a.score != b.score ? a.score > b.score : a.order < b.order;
+        });
+        // Survivors: the best, skipping any that ends next to a better one.
+        const double prune = p_.end_prune_px * scale_;
+        int nn = 0;
+        const int ngen = 1 - gen;
+        std::array<int, kMaxBeamWidth> next_slot{};
+        for (int i = 0; i < ne && nn < p_.beam_width; ++i) {
+            const Extension& e = w_.extensions[static_cast<std::size_t>(i)];
+            bool near = false;
+            for (int j = 0; j < nn; ++j)
+                near = near || (w_.nodes[static_cast<std::size_t>(next[static_cast<std::size_t>(j)].tip)].p - e.end).norm() < prune;
+            if (near) continue;
+            const BeamPath& parent = beam[static_cast<std::size_t>(e.parent)];
+            const int pslot = slot_of[static_cast<std::size_t>(e.parent)];
+            std::memcpy(w_.explored[ngen][static_cast<std::size_t>(nn)].data(), w_.explored[gen][static_cast<std::size_t>(pslot)].data(), cells);
+            std::memcpy(w_.covered[ngen][static_cast<std::size_t>(nn)].data(), w_.covered[gen][static_cast<std::size_t>(pslot)].data(),
+                        words * sizeof(std::uint64_t));
+            const Eigen::Vector2d from = w_.nodes[static_cast<std::size_t>(parent.tip)].p;
+            mark_step(from, e.end, e.heading, w_.explored[ngen][static_cast<std::size_t>(nn)].data(),
+                      w_.covered[ngen][static_cast<std::size_t>(nn)].data());
+            w_.nodes[static_cast<std::size_t>(node_count)] = PathNode{e.end, parent.tip};
+            BeamPath np;
+            np.tip = node_count++;
+            np.heading = e.heading;
+            np.sum_turn2 = parent.sum_turn2 + e.turn * e.turn;
+            np.steps = parent.steps + 1;
+            np.covered = parent.covered + e.gain;
+            np.score = e.score;
+            next[static_cast<std::size_t>(nn)] = np;
+            next_slot[static_cast<std::size_t>(nn)] = nn;
+            ++nn;
+        }
+        beam = next;
+        slot_of = next_slot;
+        beam_n = nn;
+        gen = ngen;
+    }
+    if (beam_n > 0) {
+        if (depth >= p_.max_steps_per_half) stats_.caps_hit |= cap_steps;
+        for (int b = 0; b < beam_n; ++b) keep_if_best(beam[static_cast<std::size_t>(b)], gen, slot_of[static_cast<std::size_t>(b)]);
+    }
+    // Unwind the best path (tip to root), then reverse to start-first.
+    int n = 0;
+    for (int i = best.tip; i >= 0 && n < static_cast<int>(chain.size()); i = w_.nodes[static_cast<std::size_t>(i)].parent)
+        chain[static_cast<std::size_t>(n++)] = w_.nodes[static_cast<std::size_t>(i)].p;
+    std::reverse(chain.begin(), chain.begin() + n);
+    first_heading = heading;
+    if (n >= 2) {
+        const Eigen::Vector2d d = chain[1] - chain[0];
+        first_heading = std::atan2(d.y(), d.x());
+    }
+    stats_.steps += std::max(0, n - 1);
+    return n;
+}
+
+void TraceRun::erase_pixel(int index) noexcept {
+    const MaskPixel q = w_.pixels[static_cast<std::size_t>(index)];
+    std::uint8_t& a = w_.alive[at(q.x, q.y)];
+    if (!a) return;
+    a = 0;
+    --remaining_;
+    --w_.box_count[static_cast<std::size_t>(box_of(Eigen::Vector2d(q.x, q.y)))];
+    for (int yy = std::max(0, q.y - support_r_); yy <= std::min(height_ - 1, q.y + support_r_); ++yy)
+        for (int xx = std::max(0, q.x - support_r_); xx <= std::min(width_ - 1, q.x + support_r_); ++xx)
+            --w_.support[at(xx, yy)];
+}
+
+void TraceRun::erase_disc(const Eigen::Vector2d& c, double r) noexcept {
+    const int x0 = std::max(0, static_cast<int>(std::floor(c.x() - r))), x1 = std::min(width_ - 1, static_cast<int>(std::ceil(c.x() + r)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(c.y() - r))), y1 = std::min(height_ - 1, static_cast<int>(std::ceil(c.y() + r)));
+    for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
+            if ((Eigen::Vector2d(x, y) - c).squaredNorm() > r * r) continue;
+            const std::int32_t i = w_.label[at(x, y)];
+            if (i >= 0) erase_pixel(i);
+        }
+}
+
+/// Erases the mask within erase_r_ of the polyline.
+void TraceRun::erase_along(const Eigen::Vector2d* pts, int n) noexcept {
+    const double r = erase_r_;
+    if (n == 1) erase_disc(pts[0], r);
+    for (int k = 0; k + 1 < n; ++k) {
+        const Eigen::Vector2d a = pts[k], b = pts[k + 1];
+        const Eigen::Vector2d ab = b - a;
+        const double len2 = std::max(ab.squaredNorm(), 1e-12);
+        const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - r)));
+        const int x1 = std::min(width_ - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + r)));
+        const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - r)));
+        const int y1 = std::min(height_ - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + r)));
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x) {
+                const Eigen::Vector2d q(x, y);
+                const double t = std::clamp((q - a).dot(ab) / len2, 0.0, 1.0);
+                if ((a + ab * t - q).squaredNorm() > r * r) continue;
+                const std::int32_t i = w_.label[at(x, y)];
+                if (i >= 0) erase_pixel(i);
+            }
+    }
+}
+
+// -- Algorithm 1, lines 4-10: segments -------------------------------------------------
+
+void TraceRun::trace_segments() noexcept {
+    const double min_remaining = p_.min_remaining_px * scale_ * std::max(1.0, stats_.thread_width_px);
+    int cursor = 0; // into w_.order: most confident first
+    const int seg_cap = static_cast<int>(w_.segment_points.size());
+    while (remaining_ > 0 && static_cast<double>(remaining_) >= min_remaining) {
+        if (segment_count_ == p_.max_segments) {
+            stats_.caps_hit |= cap_segments;
+            break;
+        }
+        if (out_of_probes_ || stats_.probes >= p_.max_step_probes) {
+            stats_.caps_hit |= cap_probes;
+            break;
+        }
+        while (cursor < kept_count_) {
+            const MaskPixel q = w_.pixels[static_cast<std::size_t>(w_.order[static_cast<std::size_t>(cursor)])];
+            if (w_.alive[at(q.x, q.y)]) break;
+            ++cursor;
+        }
+        if (cursor == kept_count_) break;
+        const MaskPixel s = w_.pixels[static_cast<std::size_t>(w_.order[static_cast<std::size_t>(cursor)])];
+        const Eigen::Vector2d start(s.x, s.y);
+        total_at_segment_ = remaining_;
+        double h1 = 0.0, h2 = 0.0;
+        const int na = trace_half(start, 0.0, true, false, w_.half_a, h1);
+        int nb = 1;
+        if (na >= 2) nb = trace_half(start, wrap_angle(h1 + kPi), false, true, w_.half_b, h2);
+        else w_.half_b[0] = start;
+        // Segment = reversed second half + first half (the start once).
+        const int count = na + nb - 1;
+        if (na >= 2 && segment_points_used_ + count <= seg_cap) {
+            Segment& seg = w_.segments[static_cast<std::size_t>(segment_count_++)];
+            seg.begin = segment_points_used_;
+            seg.count = count;
+            int k = seg.begin;
+            for (int i = nb - 1; i >= 1; --i) w_.segment_points[static_cast<std::size_t>(k++)] = w_.half_b[static_cast<std::size_t>(i)];
+            for (int i = 0; i < na; ++i) w_.segment_points[static_cast<std::size_t>(k++)] = w_.half_a[static_cast<std::size_t>(i)];
+            seg.length = 0.0;
+            for (int i = seg.begin + 1; i < seg.begin + count; ++i)
+                seg.length += (w_.segment_points[static_cast<std::size_t>(i)] - w_.segment_points[static_cast<std::size_t>(i - 1)]).norm();
+            segment_points_used_ += count;
+            erase_along(&w_.segment_points[static_cast<std::size_t>(seg.begin)], count);
+        }
+        // Progress is guaranteed: the start pixel goes in any case.
+        erase_disc(start, erase_r_);
+    }
+    stats_.segments = segment_count_;
+}
+
+// -- Algorithm 1, lines 11-15: merging, then the output trace ------------------------
+
+Eigen::Vector2d TraceRun::end_direction(const Eigen::Vector2d* pts, int n, bool at_back) const noexcept {
+    // Outward direction at one end, over end_direction_px of the path.
+    const double want = p_.end_direction_px * scale_;
+    const Eigen::Vector2d tip = at_back ? pts[n - 1] : pts[0];
+    Eigen::Vector2d ref = tip;
+    double acc = 0.0;
+    for (int k = 1; k < n; ++k) {
+        const Eigen::Vector2d q = at_back ? pts[n - 1 - k] : pts[k];
+        acc += (q - ref).norm();
+        ref = q;
+        if (acc >= want) break;
+    }
+    const Eigen::Vector2d d = tip - ref;
+    const double len = d.norm();
+    return len > 1e-9 ? Eigen::Vector2d(d / len) : Eigen::Vector2d(1.0, 0.0);
+}
+
+/// Walks on from a chain end along the mask (the original threshold, before
+/// erasing), one pixel at a time, re-centring on the ridge; stops where the
+/// mask ends. Returns the points written.
+int TraceRun::extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen::Vector2d* out, int capacity) const noexcept {
+    // On the mask where the bilinear probability reaches the threshold: a
+    // pixel-neighbourhood test would walk up to a pixel past the real end.
+    const double thr = p_.probability_threshold;
+    const auto on_mask = [&](const Eigen::Vector2d& q) {
+        const int x0 = static_cast<int>(std::floor(q.x())), y0 = static_cast<int>(std::floor(q.y()));
+        if (x0 < 0 || y0 < 0 || x0 + 1 >= width_ || y0 + 1 >= height_) return false;
+        const double fx = q.x() - x0, fy = q.y() - y0;
+        const double v = (1.0 - fy) * ((1.0 - fx) * prob_at(x0, y0) + fx * prob_at(x0 + 1, y0)) +
+                         fy * ((1.0 - fx) * prob_at(x0, y0 + 1) + fx * prob_at(x0 + 1, y0 + 1));
+        return v >= thr;
+    };
+    const int limit = std::min(capacity, static_cast<int>(std::ceil(2.0 * steps_px_[step_count_ - 1])));
+    Eigen::Vector2d p = from;
+    int n = 0;
+    for (int k = 0; k < std::min(limit, kMaxEndExtensionSteps); ++k) {
+        Eigen::Vector2d q = p + dir;
+        if (!on_mask(q)) break;
+        q = centre_across(q, dir, centre_r_, false);
+        const Eigen::Vector2d d = q - p;
+        if (d.norm() < 1e-6) break;
+        // Follow the ridge, but never turn by more than ~30 degrees a pixel.
+        Eigen::Vector2d nd = d.normalized();
+        if (nd.dot(dir) < 0.85) break;
+        dir = (0.7 * dir + 0.3 * nd).normalized();
+        out[n++] = q;
+        p = q;
+    }
+    return n;
+}
+
+Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcept {
+    const int ns = segment_count_;
+    if (ns == 0) return fail(Errc::not_converged, "no thread segment could be traced");
+    const Eigen::Vector2d* base = w_.segment_points.data();
+    const auto seg_pts = [&](int s) { return base + w_.segments[static_cast<std::size_t>(s)].begin; };
+    // Chains: chain c holds links [chain_begin[c], chain_begin[c+1]) in order.
+    // Kept as small arrays and rebuilt on every merge (at most 32 x 32).
+    std::array<std::array<ChainLink, kMaxSegments>, kMaxSegments> chains{};
+    std::array<int, kMaxSegments> chain_len{};
+    int nc = ns;
+    for (int s = 0; s < ns; ++s) {
+        chains[static_cast<std::size_t>(s)][0] = ChainLink{s, false};
+        chain_len[static_cast<std::size_t>(s)] = 1;
+    }
+    const auto chain_end = [&](int c, bool back, Eigen::Vector2d& pt, Eigen::Vector2d& dir) {
+        const auto& ch = chains[static_cast<std::size_t>(c)];
+        const ChainLink l = back ? ch[static_cast<std::size_t>(chain_len[static_cast<std::size_t>(c)] - 1)] : ch[0];
+        const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
+        // The segment's own end that is the chain's end.
+        const bool seg_back = back != l.reversed;
+        pt = seg_back ? seg_pts(l.segment)[sg.count - 1] : seg_pts(l.segment)[0];
+        dir = end_direction(seg_pts(l.segment), sg.count, seg_back);
+    };
+    const double step0 = steps_px_[0];
+    const double max_gap = p_.max_gap_px * scale_;
+    const double max_turn = p_.max_merge_turn_deg * kDeg;
+    while (nc > 1) {
+        double best = std::numeric_limits<double>::infinity();
+        int bi = -1, bj = -1;
+        bool bi_back = false, bj_back = false;
+        for (int i = 0; i < nc; ++i)
+            for (int j = i + 1; j < nc; ++j)
+                for (int e = 0; e < 4; ++e) {
+                    const bool ib = (e & 1) != 0, jb = (e & 2) != 0;
+                    Eigen::Vector2d pa, da, pb, db;
+                    chain_end(i, ib, pa, da);
+                    chain_end(j, jb, pb, db);
+                    const Eigen::Vector2d g = pb - pa;
+                    const double d = g.norm();
+                    if (d > max_gap) continue;
+                    const double bend = angle_between(da, -db);
+                    double ta = 0.0, tb = 0.0;
+                    if (d > 1e-9) {
+                        const Eigen::Vector2d gu = g / d;
+                        ta = angle_between(da, gu);
+                        tb = angle_between(gu, -db);
+                    }
+                    // Over a short gap the gap's own direction is noise, and
+                    // a sharp corner of the thread (the wound makes one; a small
+                    // loop the steps cut across is another) shows as a large
+                    // bend between the ends: below three step lengths the bend
+                    // allowed grows towards 178 degrees. The cost still
+                    // prefers the straightest join.
+                    const double wgap = std::min(1.0, d / step0);
+                    const double near = std::max(0.0, 1.0 - d / (3.0 * step0));
+                    const double bend_allowed = max_turn + near * (std::max(max_turn, 178.0 * kDeg) - max_turn);
+                    if (bend > bend_allowed || wgap * std::max(ta, tb) > bend_allowed) continue;
+                    // The gap dominates: two ends that nearly touch belong
+                    // together even round a sharp corner (the wound makes
+                    // one), far ends only when the directions agree.
+                    const double turn2 = bend * bend + wgap * (ta * ta + tb * tb);
+                    const double cost = (d / step0 + 0.25) * (1.0 + p_.merge_turn_weight * turn2);
+                    if (cost < best) {
+                        best = cost;
+                        bi = i;
+                        bj = j;
+                        bi_back = ib;
+                        bj_back = jb;
+                    }
+                }
+        if (bi < 0) break;
+        // New chain: chain i oriented so its joined end is at the back, then
+        // chain j oriented so its joined end is at the front.
+        std::array<ChainLink, kMaxSegments> merged{};
+        int m = 0;
+        const int li = chain_len[static_cast<std::size_t>(bi)], lj = chain_len[static_cast<std::size_t>(bj)];
+        for (int k = 0; k < li; ++k) {
+            ChainLink l = chains[static_cast<std::size_t>(bi)][static_cast<std::size_t>(bi_back ? k : li - 1 - k)];
+            if (!bi_back) l.reversed = !l.reversed;
+            merged[static_cast<std::size_t>(m++)] = l;
+        }
+        for (int k = 0; k < lj; ++k) {
+            ChainLink l = chains[static_cast<std::size_t>(bj)][static_cast<std::size_t>(bj_back ? lj - 1 - k : k)];
+            if (bj_back) l.reversed = !l.reversed;
+            merged[static_cast<std::size_t>(m++)] = l;
+        }
+        chains[static_cast<std::size_t>(bi)] = merged;
+        chain_len[static_cast<std::size_t>(bi)] = m;
+        chains[static_cast<std::size_t>(bj)] = chains[static_cast<std::size_t>(nc - 1)];
+        chain_len[static_cast<std::size_t>(bj)] = chain_len[static_cast<std::size_t>(nc - 1)];
+        --nc;
+        ++stats_.merges;
+    }
+    // The thread is the chain with the most traced length.
+    int keep = 0;
+    double keep_len = -1.0;
+    for (int c = 0; c < nc; ++c) {
+        double len = 0.0;
+        for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k)
+            len += w_.segments[static_cast<std::size_t>(chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)].segment)].length;
+        if (len > keep_len) {
+            keep_len = len;
+            keep = c;
+        }
+    }
+    stats_.dropped_segments = ns - chain_len[static_cast<std::size_t>(keep)];
+#ifdef SUTUREBOX_TRACER_DEBUG
+    // Developer aid (cmake -DSUTUREBOX_TRACER_DEBUG=ON): the segments and chains on stderr.
+    {
+        for (int sg = 0; sg < ns; ++sg) {
+            const Segment& g = w_.segments[static_cast<std::size_t>(sg)];
+            const Eigen::Vector2d a = seg_pts(sg)[0], b = seg_pts(sg)[g.count - 1];
+            std::fprintf(stderr, "seg %d: %d pts len %.1f (%.1f,%.1f)-(%.1f,%.1f):", sg, g.count, g.length, a.x(), a.y(), b.x(), b.y());
+            for (int k = 0; k < g.count; ++k) std::fprintf(stderr, " %.1f,%.1f", seg_pts(sg)[k].x(), seg_pts(sg)[k].y());
+            std::fprintf(stderr, "\n");
+        }
+        std::fprintf(stderr, "chains %d keep %d len %d\n", nc, keep, chain_len[static_cast<std::size_t>(keep)]);
+    }
+#endif
+    // Chain vertices, with the two ends extended along the mask.
+    const int vcap = static_cast<int>(w_.chain_points.size());
+    int nv = 0;
+    Eigen::Vector2d* v = w_.chain_points.data();
+    // Reserve room at the front for the head extension: write it after.
+    std::array<Eigen::Vector2d, kMaxEndExtensionSteps> head{};
+    {
+        const auto& ch = chains[static_cast<std::size_t>(keep)];
+        for (int k = 0; k < chain_len[static_cast<std::size_t>(keep)]; ++k) {
+            const ChainLink l = ch[static_cast<std::size_t>(k)];
+            const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
+            const Eigen::Vector2d* sp = seg_pts(l.segment);
+            for (int i = 0; i < sg.count && nv < vcap; ++i) {
+                const Eigen::Vector2d q = l.reversed ? sp[sg.count - 1 - i] : sp[i];
+                if (nv > 0 && (q - v[nv - 1]).norm() < 1e-9) continue;
+                if (nv > 0 && k > 0 && i == 0) stats_.gap_px += (q - v[nv - 1]).norm();
+                v[nv++] = q;
+            }
+        }
+    }
+    int nh = 0;
+    if (nv >= 2) {
+        const Eigen::Vector2d dh = end_direction(v, nv, false);
+        nh = extend_end(v[0], dh, head.data(), kMaxEndExtensionSteps);
+        const Eigen::Vector2d dt = end_direction(v, nv, true);
+        nv += extend_end(v[nv - 1], dt, v + nv, std::min(kMaxEndExtensionSteps, vcap - nv));
+    }
+    // Densify at output_spacing_px and centre each point on the ridge.
+    Eigen::Vector2d* o = w_.out.data();
+    int no = 0;
+    const double spacing = p_.output_spacing_px;
+    const auto emit = [&](const Eigen::Vector2d& q, const Eigen::Vector2d& dir) {
+        if (no == kMaxTracePoints) {
+            stats_.caps_hit |= cap_trace_points;
+            return;
+        }
+        o[no++] = centre_across(q, dir, centre_r_, false);
+    };
+    // The head extension, outermost first.
+    for (int i = nh - 1; i >= 0 && no < kMaxTracePoints; --i) o[no++] = head[static_cast<std::size_t>(i)];
+    double carry = 0.0;
+    for (int k = 0; k + 1 < nv; ++k) {
+        const Eigen::Vector2d a = v[k], b = v[k + 1];
+        const double len = (b - a).norm();
+        if (len < 1e-9) continue;
+        const Eigen::Vector2d dir = (b - a) / len;
+        double s = carry;
+        for (; s < len; s += spacing) emit(a + dir * s, dir);
+        carry = s - len;
+    }
+    if (nv >= 1 && no < kMaxTracePoints) o[no++] = v[nv - 1];
+    // Drop consecutive duplicates the centring may have made.
+    int kept = 0;
+    for (int i = 0; i < no; ++i) {
+        if (kept > 0 && (o[i] - o[kept - 1]).squaredNorm() < 1e-6) continue;
+        o[kept++] = o[i];
+    }
+    no = kept;
+    double length = 0.0;
+    for (int i = 1; i < no; ++i) length += (o[i] - o[i - 1]).norm();
+    stats_.length_px = length;
+    if (no < 2) return fail(Errc::not_converged, "the traced thread is shorter than two points");
+    out = std::span<const Eigen::Vector2d>(o, static_cast<std::size_t>(no));
+    return {};
+}
+
+void TraceRun::clear() noexcept {
+    // Only the pixels this run touched: the cost is bounded by the mask, not the image.
+    for (int i = 0; i < pixel_count_; ++i) {
+        const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+        w_.label[at(q.x, q.y)] = -1;
+        w_.alive[at(q.x, q.y)] = 0;
+        for (int yy = std::max(0, q.y - support_r_); yy <= std::min(height_ - 1, q.y + support_r_); ++yy)
+            for (int xx = std::max(0, q.x - support_r_); xx <= std::min(width_ - 1, q.x + support_r_); ++xx)
+                w_.support[at(xx, yy)] = 0;
+    }
+}
+
+} // namespace
+
+Result<Trace> ThreadTracer::trace(ImageView probability) noexcept {
+    if (probability.empty() || probability.format != PixelFormat::gray8)
+        return fail(Errc::invalid_argument, "tracer input must be a gray8 probability map");
+    if (probability.width > ws_->cap_width || probability.height > ws_->cap_height)
+        return fail(Errc::invalid_argument, "probability map is larger than the tracer was created for");
+    // The buffers are indexed with the image's own width.
+    if (static_cast<std::size_t>(probability.width) * probability.height > ws_->alive.size())
+        return fail(Errc::invalid_argument, "probability map is larger than the tracer was created for");
+    Trace result;
+    TraceRun run(params_, *ws_, probability, result.stats);
+    Status s = run.threshold_and_prune();
+    if (s) {
+        run.trace_segments();
+        s = run.merge_and_output(result.points);
+    }
+    run.clear();
+    if (!s) return fail(s.error().code, s.error().reason);
+    return result;
+}
+
+} // namespace sb::trace

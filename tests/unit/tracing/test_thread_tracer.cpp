@@ -1,0 +1,303 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <random>
+#include <vector>
+
+#include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/tracing/thread_tracer.hpp"
+
+using sb::trace::ThreadTracer;
+using sb::trace::TracerParams;
+
+namespace {
+
+using Curve = std::function<Eigen::Vector2d(double)>;
+
+std::vector<Eigen::Vector2d> sample_curve(const Curve& c, int n, double t0 = 0.0, double t1 = 1.0) {
+    std::vector<Eigen::Vector2d> pts;
+    for (int k = 0; k < n; ++k) pts.push_back(c(t0 + (t1 - t0) * k / (n - 1)));
+    return pts;
+}
+
+/// Draws a thread of `width` px along the polyline into `img` as a
+/// probability ridge: 255 on the centre line falling linearly to 0 at
+/// width / 2 + 1 px, like the detector's output on a thin thread.
+void draw(sb::ImageBuffer& img, const std::vector<Eigen::Vector2d>& line, double width, int peak = 255) {
+    const double r = 0.5 * width + 1.0;
+    for (std::size_t k = 0; k + 1 < line.size(); ++k) {
+        const Eigen::Vector2d a = line[k], b = line[k + 1], ab = b - a;
+        const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - r)));
+        const int x1 = std::min(img.width() - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + r)));
+        const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - r)));
+        const int y1 = std::min(img.height() - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + r)));
+        for (int y = y0; y <= y1; ++y)
+            for (int x = x0; x <= x1; ++x) {
+                const Eigen::Vector2d q(x, y);
+                const double t = std::clamp((q - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+                const double d = (a + ab * t - q).norm();
+                const double v = d <= 0.5 * width ? 1.0 : std::max(0.0, 1.0 - (d - 0.5 * width));
+                auto& px = img.data()[static_cast<std::size_t>(y) * img.stride() + x];
+                px = std::max<int>(px, static_cast<int>(std::lround(peak * v)));
+            }
+    }
+}
+
+double distance_to(const std::vector<Eigen::Vector2d>& line, const Eigen::Vector2d& q, double* param = nullptr) {
+    double best = 1e300;
+    for (std::size_t k = 0; k + 1 < line.size(); ++k) {
+        const Eigen::Vector2d a = line[k], ab = line[k + 1] - a;
+        const double t = std::clamp((q - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+        const double d = (a + ab * t - q).norm();
+        if (d < best) {
+            best = d;
+            if (param) *param = (static_cast<double>(k) + t) / static_cast<double>(line.size() - 1);
+        }
+    }
+    return best;
+}
+
+// The drawn ridge reaches the threshold up to 1.2 px beyond the centre
+// line's end points (half the width plus the fall-off), and so does the
+// trace: the largest error allowed anywhere.
+constexpr double kEndSlackPx = 1.3;
+
+struct TraceCheck {
+    double mean_error = 0.0;     // trace points to the true centre line
+    double max_error = 0.0;
+    double coverage = 0.0;       // true centre-line samples within 2 px of the trace
+    int order_violations = 0;    // steps backwards along the true parameter (beyond 0.02)
+};
+
+TraceCheck check(const std::vector<Eigen::Vector2d>& truth, std::span<const Eigen::Vector2d> trace) {
+    TraceCheck c;
+    std::vector<Eigen::Vector2d> tr(trace.begin(), trace.end());
+    // Order: each trace point's parameter is that of the truth points within
+    // 1.5 px nearest in parameter to the previous one, so at a crossing the
+    // strand the trace is on is taken, not the other.
+    const double n = static_cast<double>(truth.size() - 1);
+    double last = -1.0;
+    int forward = 0, backward = 0;
+    for (const auto& q : tr) {
+        const double d = distance_to(truth, q);
+        c.mean_error += d;
+        c.max_error = std::max(c.max_error, d);
+        double t = -1.0;
+        for (std::size_t k = 0; k < truth.size(); ++k) {
+            if ((truth[k] - q).norm() > 1.5) continue;
+            const double tk = static_cast<double>(k) / n;
+            if (t < 0.0 || (last >= 0.0 && std::abs(tk - last) < std::abs(t - last))) t = tk;
+        }
+        if (t < 0.0) continue;
+        if (last >= 0.0) {
+            if (t > last + 0.02) ++forward;
+            if (t < last - 0.02) ++backward;
+        }
+        if (last < 0.0 || std::abs(t - last) > 0.02) last = t;
+    }
+    c.mean_error /= static_cast<double>(tr.size());
+    c.order_violations = std::min(forward, backward);
+    int covered = 0;
+    for (const auto& q : truth) covered += distance_to(tr, q) <= 2.0 ? 1 : 0;
+    c.coverage = static_cast<double>(covered) / static_cast<double>(truth.size());
+    return c;
+}
+
+std::unique_ptr<ThreadTracer> make_tracer(int w = 1280, int h = 720, TracerParams p = {}) {
+    auto t = ThreadTracer::create(p, w, h);
+    REQUIRE(t);
+    return std::move(*t);
+}
+
+} // namespace
+
+TEST_CASE("a straight thin thread is traced end to end with sub-pixel accuracy") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    const auto truth = sample_curve([](double t) { return Eigen::Vector2d(300.0 + 500.0 * t, 200.0 + 180.3 * t); }, 200);
+    draw(img, truth, 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck c = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " mean " << c.mean_error << " max " << c.max_error);
+    CHECK(c.mean_error < 0.15);
+    CHECK(c.max_error < kEndSlackPx);
+    CHECK(c.coverage > 0.99);
+    CHECK(c.order_violations == 0);
+    CHECK(r->stats.dropped_segments == 0);
+    CHECK(r->stats.caps_hit == 0);
+    // Both ends reached (within 2 px), whichever way the trace runs.
+    const Eigen::Vector2d a = r->points.front(), b = r->points.back();
+    CHECK(std::min((a - truth.front()).norm() + (b - truth.back()).norm(),
+                   (a - truth.back()).norm() + (b - truth.front()).norm()) < 4.0);
+}
+
+TEST_CASE("a curved thread with gaps in the detection becomes one ordered path") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    const Curve c = [](double t) { return Eigen::Vector2d(200.0 + 700.0 * t, 360.0 + 120.0 * std::sin(2.0 * M_PI * t)); };
+    const auto truth = sample_curve(c, 400);
+    // Three gaps of 8-20 px.
+    for (const auto& [t0, t1] : {std::pair{0.0, 0.2}, {0.215, 0.5}, {0.52, 0.8}, {0.81, 1.0}})
+        draw(img, sample_curve(c, 200, t0, t1), 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " mean " << k.mean_error << " max "
+                     << k.max_error << " coverage " << k.coverage);
+    CHECK(r->stats.dropped_segments == 0);
+    CHECK(k.coverage > 0.98);
+    CHECK(k.mean_error < 0.3);
+    CHECK(k.max_error < 2.0);
+    CHECK(k.order_violations == 0);
+}
+
+TEST_CASE("at a self-crossing the trace goes straight through") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    // A loop (a trochoid: one turn of radius 110 px drifting right; its
+    // tightest bend has a radius of about 50 px); it crosses itself once.
+    const Curve c = [](double t) {
+        const double a = -0.6 * M_PI + 2.2 * M_PI * t;
+        return Eigen::Vector2d(640.0 + 250.0 * (t - 0.5) + 110.0 * std::cos(a), 380.0 + 110.0 * std::sin(a));
+    };
+    const auto truth = sample_curve(c, 800);
+    draw(img, truth, 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " mean " << k.mean_error << " max " << k.max_error << " coverage " << k.coverage);
+    CHECK(k.coverage > 0.97);
+    CHECK(k.order_violations == 0);
+    CHECK(k.mean_error < 0.5);
+}
+
+TEST_CASE("false detections away from the thread and speckle are dropped") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    const auto truth = sample_curve([](double t) { return Eigen::Vector2d(300.0 + 600.0 * t, 500.0 - 200.0 * t * t); }, 300);
+    draw(img, truth, 1.0);
+    // A short stroke at right angles, far from the ends, and speckle.
+    draw(img, sample_curve([](double t) { return Eigen::Vector2d(200.0, 100.0 + 60.0 * t); }, 20), 1.0);
+    std::mt19937 rng(3);
+    for (int k = 0; k < 300; ++k) {
+        const int x = static_cast<int>(rng() % 1280), y = static_cast<int>(rng() % 720);
+        img.data()[static_cast<std::size_t>(y) * img.stride() + x] = 200;
+    }
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " dropped " << r->stats.dropped_segments << " removed "
+                     << r->stats.removed_small_pixels << " max " << k.max_error);
+    CHECK(r->stats.removed_small_pixels >= 250);
+    CHECK(r->stats.dropped_segments >= 1);
+    CHECK(k.max_error < kEndSlackPx);
+    CHECK(k.coverage > 0.98);
+}
+
+TEST_CASE("a wide thread in a small endoscope image is centred") {
+    sb::ImageBuffer img(640, 480, sb::PixelFormat::gray8);
+    const auto truth = sample_curve([](double t) { return Eigen::Vector2d(80.0 + 450.0 * t, 240.0 + 100.0 * std::sin(3.0 * t)); }, 300);
+    draw(img, truth, 4.0);
+    auto tracer = make_tracer(1280, 720);
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("width " << r->stats.thread_width_px << " segments " << r->stats.segments << " mean " << k.mean_error
+                  << " max " << k.max_error);
+    CHECK(r->stats.thread_width_px > 2.5);
+    CHECK(r->stats.thread_width_px < 7.0);
+    CHECK(k.mean_error < 0.3);
+    CHECK(k.coverage > 0.98);
+    CHECK(r->stats.segments <= 3);
+}
+
+TEST_CASE("the tracer reports bad input and empty maps as errors") {
+    auto tracer = make_tracer(640, 480);
+    sb::ImageBuffer big(1280, 720, sb::PixelFormat::gray8);
+    CHECK(tracer->trace(big.view()).error().code == sb::Errc::invalid_argument);
+    sb::ImageBuffer rgb(64, 48, sb::PixelFormat::rgb8);
+    CHECK(tracer->trace(rgb.view()).error().code == sb::Errc::invalid_argument);
+    sb::ImageBuffer empty(640, 480, sb::PixelFormat::gray8);
+    CHECK(tracer->trace(empty.view()).error().code == sb::Errc::not_converged);
+    sb::ImageBuffer full(640, 480, sb::PixelFormat::gray8);
+    std::fill(full.data(), full.data() + full.size_bytes(), 255);
+    CHECK(tracer->trace(full.view()).error().code == sb::Errc::capacity_exceeded);
+    // The tracer still works after an error (its buffers were cleared).
+    const auto truth = sample_curve([](double t) { return Eigen::Vector2d(100.0 + 400.0 * t, 100.0 + 200.0 * t); }, 100);
+    draw(empty, truth, 1.0);
+    auto r = tracer->trace(empty.view());
+    REQUIRE(r);
+    CHECK(check(truth, r->points).coverage > 0.98);
+}
+
+TEST_CASE("bad tracer parameters are refused with the field's name") {
+    TracerParams p;
+    p.step_lengths_px[1] = 5.0; // not increasing
+    auto r = ThreadTracer::create(p, 640, 480);
+    REQUIRE_FALSE(r);
+    CHECK(std::string(r.error().reason).find("step_lengths_px") != std::string::npos);
+    TracerParams q;
+    q.beam_width = 0;
+    CHECK_FALSE(ThreadTracer::create(q, 640, 480));
+    CHECK_FALSE(ThreadTracer::create(TracerParams{}, 8, 8));
+}
+
+TEST_CASE("tracing is deterministic and does not touch the heap") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    const Curve c = [](double t) { return Eigen::Vector2d(200.0 + 800.0 * t, 360.0 + 150.0 * std::sin(5.0 * t)); };
+    draw(img, sample_curve(c, 400), 1.0);
+    std::mt19937 rng(11);
+    for (int k = 0; k < 2000; ++k) {
+        const int x = static_cast<int>(rng() % 1280), y = static_cast<int>(rng() % 720);
+        img.data()[static_cast<std::size_t>(y) * img.stride() + x] = static_cast<std::uint8_t>(rng() % 256);
+    }
+    auto tracer = make_tracer();
+    auto first = tracer->trace(img.view());
+    REQUIRE(first);
+    const std::vector<Eigen::Vector2d> a(first->points.begin(), first->points.end());
+    sb::diag::AllocCounterScope scope;
+    for (int round = 0; round < 5; ++round) {
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        REQUIRE(r->points.size() == a.size());
+        for (std::size_t i = 0; i < a.size(); ++i) REQUIRE(std::memcmp(&a[i], &r->points[i], sizeof(Eigen::Vector2d)) == 0);
+    }
+    CHECK(scope.thread_allocations() == 0);
+}
+
+TEST_CASE("the probe budget bounds the work on a pathological map") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    std::mt19937 rng(5);
+    // A dense tangle of random strokes: every loop of the tracer has work.
+    for (int k = 0; k < 300; ++k) {
+        const Eigen::Vector2d a(rng() % 1280, rng() % 720), b(rng() % 1280, rng() % 720);
+        draw(img, {a, a + (b - a) * 0.15}, 1.0);
+    }
+    TracerParams p;
+    p.max_step_probes = 50000;
+    auto tracer = make_tracer(1280, 720, p);
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    // At most one fan's worth of probes past the budget.
+    CHECK(r->stats.probes <= p.max_step_probes + 4 * 10 * 1);
+    CHECK(r->stats.caps_hit != 0);
+}
+
+TEST_CASE("debug dump", "[.debug]") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    const auto truth = sample_curve([](double t) { return Eigen::Vector2d(300.0 + 500.0 * t, 200.0 + 180.3 * t); }, 200);
+    draw(img, truth, 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    int i = 0;
+    for (const auto& q : r->points) {
+        const double d = distance_to(truth, q);
+        if (d > 0.3 || i < 3 || i + 3 > (int)r->points.size()) printf("%d %.2f %.2f err %.2f\n", i, q.x(), q.y(), d);
+        ++i;
+    }
+}
