@@ -55,7 +55,7 @@ merge:
   # Segments are joined by lowest cost = (gap / first step length + 1/4) x
   # (1 + turn_weight x (bend^2 + turn at each end^2)), radians; never
   # across more than max_gap_px, nor bending more than max_turn_deg (up to
-  # 178 degrees where the ends are within three step lengths: a sharp corner).
+  # 180 degrees where the ends nearly touch: a sharp corner, a hairpin).
   max_gap_px: 160
   max_turn_deg: 60
   turn_weight: 1

@@ -260,6 +260,7 @@ private:
     void erase_disc(const Eigen::Vector2d& c, double r) noexcept;
     Eigen::Vector2d end_direction(const Eigen::Vector2d* pts, int n, bool at_back) const noexcept;
     int extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen::Vector2d* out, int capacity) const noexcept;
+    int splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain) noexcept;
 
     const TracerParams& p_;
     ThreadTracer::Workspace& w_;
@@ -907,6 +908,77 @@ int TraceRun::extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen
     return n;
 }
 
+/// A small loop of the thread: where the thread crosses itself and curls
+/// round tighter than the steps can follow, the tracer goes straight across
+/// the crossing and traces the loop as a segment of its own, whose two ends
+/// lie next to the chain where it crosses. Such a segment is spliced into
+/// the chain there, in the orientation that continues the chain's
+/// directions on both sides (a crossing is passed straight). Returns the
+/// new vertex count.
+int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain) noexcept {
+    const double step0 = steps_px_[0];
+    const double attach = 1.5 * step0 + erase_r_;
+    const auto nearest = [&](const Eigen::Vector2d& q, double& dist) {
+        double best = std::numeric_limits<double>::infinity(), pos = 0.0;
+        for (int k = 0; k + 1 < nv; ++k) {
+            const Eigen::Vector2d ab = v[k + 1] - v[k];
+            const double t = std::clamp((q - v[k]).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+            const double d = (v[k] + ab * t - q).norm();
+            if (d < best) {
+                best = d;
+                pos = k + t;
+            }
+        }
+        dist = best;
+        return pos;
+    };
+    const auto chain_dir = [&](int from, int to) {
+        const Eigen::Vector2d d = v[std::clamp(to, 0, nv - 1)] - v[std::clamp(from, 0, nv - 1)];
+        const double n = d.norm();
+        return n > 1e-9 ? Eigen::Vector2d(d / n) : Eigen::Vector2d(1.0, 0.0);
+    };
+    for (int sgi = 0; sgi < segment_count_; ++sgi) {
+        if (in_chain[static_cast<std::size_t>(sgi)] || nv < 3) continue;
+        const Segment& sg = w_.segments[static_cast<std::size_t>(sgi)];
+        const Eigen::Vector2d* sp = w_.segment_points.data() + sg.begin;
+        if (sg.count < 3 || sg.length < 3.0 * step0) continue;
+        const Eigen::Vector2d e0 = sp[0], e1 = sp[sg.count - 1];
+        if ((e0 - e1).norm() > 0.5 * sg.length) continue; // not a loop
+        double d0 = 0.0, d1 = 0.0;
+        const double p0 = nearest(e0, d0), p1 = nearest(e1, d1);
+        if (d0 > attach || d1 > attach) continue;
+        const int k0 = static_cast<int>(std::floor(std::min(p0, p1)));
+        const int k1 = static_cast<int>(std::ceil(std::max(p0, p1)));
+        // Both ends at one crossing: at most a few steps of chain between them.
+        double between = 0.0;
+        for (int k = k0; k < k1 && k + 1 < nv; ++k) between += (v[k + 1] - v[k]).norm();
+        if (between > 3.0 * step0 + 2.0 * attach) continue;
+        if (nv + sg.count > vcap) break;
+        // Orientation: into the loop continuing the chain's direction before
+        // the crossing, out of it continuing the direction after it.
+        const Eigen::Vector2d d_in = chain_dir(k0 - 2, k0), d_out = chain_dir(k1, k1 + 2);
+        const Eigen::Vector2d s_first = (sp[std::min(2, sg.count - 1)] - e0).normalized();
+        const Eigen::Vector2d s_last = (e1 - sp[std::max(0, sg.count - 3)]).normalized();
+        const double forward = angle_between(d_in, s_first) + angle_between(s_last, d_out);
+        const double backward = angle_between(d_in, -s_last) + angle_between(-s_first, d_out);
+        const bool reversed = backward < forward;
+        // v[0..k0] + loop + v[k1..nv): the chain's shortcut across the
+        // crossing (vertices strictly between) goes.
+        const int keep_head = k0 + 1, tail_from = std::max(k1, keep_head);
+        const int tail = nv - tail_from;
+        const int shift = keep_head + sg.count - tail_from;
+        if (shift > 0)
+            for (int i = tail - 1; i >= 0; --i) v[tail_from + shift + i] = v[tail_from + i];
+        else
+            for (int i = 0; i < tail; ++i) v[tail_from + shift + i] = v[tail_from + i];
+        for (int i = 0; i < sg.count; ++i) v[keep_head + i] = reversed ? sp[sg.count - 1 - i] : sp[i];
+        nv = keep_head + sg.count + tail;
+        ++stats_.merges;
+        --stats_.dropped_segments;
+    }
+    return nv;
+}
+
 Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcept {
     const int ns = segment_count_;
     if (ns == 0) return fail(Errc::not_converged, "no thread segment could be traced");
@@ -933,6 +1005,9 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     const double step0 = steps_px_[0];
     const double max_gap = p_.max_gap_px * scale_;
     const double max_turn = p_.max_merge_turn_deg * kDeg;
+    // "Near" ends: a few steps apart, more for a wide thread (its erase
+    // corridor leaves a wider gap at a corner).
+    const double near_px = 3.0 * step0 + 2.0 * erase_r_;
     while (nc > 1) {
         double best = std::numeric_limits<double>::infinity();
         int bi = -1, bj = -1;
@@ -957,12 +1032,12 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // Over a short gap the gap's own direction is noise, and
                     // a sharp corner of the thread (the wound makes one; a small
                     // loop the steps cut across is another) shows as a large
-                    // bend between the ends: below three step lengths the bend
-                    // allowed grows towards 178 degrees. The cost still
+                    // bend between the ends: within near_px of each other the bend
+                    // allowed grows to 180 degrees (a hairpin) at half that. The cost still
                     // prefers the straightest join.
                     const double wgap = std::min(1.0, d / step0);
-                    const double near = std::max(0.0, 1.0 - d / (3.0 * step0));
-                    const double bend_allowed = max_turn + near * (std::max(max_turn, 178.0 * kDeg) - max_turn);
+                    const double near = std::max(0.0, 1.0 - d / near_px);
+                    const double bend_allowed = max_turn + std::min(1.0, 2.0 * near) * (std::max(max_turn, kPi) - max_turn);
                     if (bend > bend_allowed || wgap * std::max(ta, tb) > bend_allowed) continue;
                     // The gap dominates: two ends that nearly touch belong
                     // together even round a sharp corner (the wound makes
@@ -1045,6 +1120,13 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 v[nv++] = q;
             }
         }
+    }
+    {
+        std::array<bool, kMaxSegments> in_chain{};
+        const auto& ch = chains[static_cast<std::size_t>(keep)];
+        for (int k = 0; k < chain_len[static_cast<std::size_t>(keep)]; ++k)
+            in_chain[static_cast<std::size_t>(ch[static_cast<std::size_t>(k)].segment)] = true;
+        nv = splice_loops(v, nv, vcap, in_chain);
     }
     int nh = 0;
     if (nv >= 2) {

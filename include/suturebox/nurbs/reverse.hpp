@@ -4,6 +4,7 @@
 // reverse order, knots mirrored). Used to put a thread model's head end at
 // t = 0. No allocation: fixed-size arrays of the curve's capacity.
 #include <array>
+#include <span>
 
 #include "suturebox/core/result.hpp"
 

@@ -1,1 +1,1 @@
-sb_add_test(test_reconstruction SOURCES test_stereo_matching.cpp test_thread_reconstructor.cpp LIBS sb::reconstruction)
+sb_add_test(test_reconstruction SOURCES test_stereo_matching.cpp test_thread_reconstructor.cpp test_stereo_tracing.cpp LIBS sb::reconstruction)

@@ -1,1 +1,1 @@
-sb_add_test(test_tracing SOURCES test_thread_tracer.cpp LIBS sb::tracing sb::alloc_counter)
+sb_add_test(test_tracing SOURCES test_thread_tracer.cpp LIBS sb::tracing)
