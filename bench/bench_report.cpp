@@ -20,6 +20,12 @@ const std::vector<Target>& foundation_targets() {
         // <= 250 ms, and the tracking mode's tile budget on a stereo pair <= 40 ms.
         {"detector_full_1280x720", 250000.0, -1.0},
         {"detector_along_stereo_1280x720", 40000.0, -1.0},
+        // Issue 5: the tracer <= 5 ms per image in the worst case at
+        // 1280x720, the whole 3D tracing of a stereo pair (excluding the
+        // network) <= 10 ms: bounds on the max, not the median.
+        {"tracer_worst_case_1280x720", -1.0, 5000.0},
+        {"tracer_sim_frame_1280x720", -1.0, 5000.0},
+        {"stereo_tracing_pair_1280x720", -1.0, 10000.0},
     };
     return targets;
 }

@@ -1,7 +1,8 @@
 // `suturebox bench [--ci]`: times the kernels of the control cycle (NURBS
 // fit/evaluation/projection, triangulation, frame reading and rectification
-// at 1280x720) and of the simulated rig (stereo render, physics real-time
-// factor), and prints JSON with
+// at 1280x720, the thread tracer's worst case and a simulated frame, the 3D
+// tracing of a stereo pair) and of the simulated rig (stereo render, physics
+// real-time factor), and prints JSON with
 // median and max times and heap allocations, beside the targets. Speed is
 // reported here, never asserted in unit tests.
 #include <cstdio>
@@ -16,6 +17,7 @@
 #include "nurbs_bench.hpp"
 #include "sim_physics_bench.hpp"
 #include "sim_render_bench.hpp"
+#include "tracing_bench.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 
 namespace sb::app {
@@ -25,9 +27,9 @@ int run_bench(const Args& in) {
     if (take_flag(args, "--help")) {
         std::printf("usage: suturebox bench [--ci]\n"
                     "  Prints JSON timings of the cycle's kernels (NURBS, triangulation, frame\n"
-                    "  I/O and rectification); exit 1 when a case allocates on the heap or a\n"
-                    "  timing target is missed. --ci fails only on allocations (shared CI\n"
-                    "  machines time noisily).\n");
+                    "  I/O and rectification, the thread tracer and the 3D tracing of a pair);\n"
+                    "  exit 1 when a case allocates on the heap or a timing target is missed.\n"
+                    "  --ci fails only on allocations (shared CI machines time noisily).\n");
         return kExitOk;
     }
     const bool ci = take_flag(args, "--ci");
@@ -43,7 +45,7 @@ int run_bench(const Args& in) {
     for (auto&& more : {bench::run_geometry_benchmarks(),
                         bench::run_io_benchmarks(std::filesystem::temp_directory_path().string()),
                         bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks(),
-                        bench::run_detector_benchmarks()})
+                        bench::run_detector_benchmarks(), bench::run_tracing_benchmarks()})
         results.insert(results.end(), more.begin(), more.end());
     const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());
     // Allocations are deterministic and fail both modes; timing on a shared
