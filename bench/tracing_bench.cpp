@@ -3,7 +3,7 @@
 // ThreadTracer::trace(), or one StereoThreadTracing::trace() on a pair.
 //
 //  - tracer_worst_case_1280x720: kWorstMaps seeded maps, each a tangle of
-//    120-500 short random anti-aliased strokes crossing each other over the
+//    40-120 short random anti-aliased strokes crossing each other over the
 //    middle of the image, blobs just above the component area, single-pixel
 //    speckle and sub-threshold noise everywhere; the densest has as many
 //    mask pixels as the default max_mask_pixels allows with 10% margin. The
@@ -41,7 +41,7 @@ constexpr int kW = 1280, kH = 720;
 constexpr int kWorstMaps = 6;
 /// Strokes of each worst-case map: the sparser ones drive the segment cap,
 /// the denser ones the probe budget.
-constexpr int kWorstStrokes[kWorstMaps] = {120, 220, 320, 320, 420, 500};
+constexpr int kWorstStrokes[kWorstMaps] = {40, 60, 80, 100, 110, 120};
 constexpr int kSimFrames = 4;  ///< tiers frames 0-3: tiers 1, 2, 3, 4
 constexpr std::size_t kPairFrame = 3; ///< the stereo case's pair: tier 4, the hardest tier
 

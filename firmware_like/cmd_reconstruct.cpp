@@ -3,6 +3,7 @@
 //
 //   reconstruct SEQ --out RESULT.yml [--detections recorded|network|threshold]
 //               [--config RIG.yml] [--tracer TRACER.yml] [--detector DETECTOR.yml]
+//               [--traces DIR]
 //
 // For each frame: the thread probability maps (the recorded det_left /
 // det_right, or a detector run on the frame's rectified images) go through
@@ -10,6 +11,8 @@
 // and the accepted models are written to RESULT.yml in the shared result
 // format (head end first, M samples of the curve plus the NURBS itself).
 // Frames without a model are written with ok: 0 and their reason printed.
+// --traces DIR also writes each frame's ordered 2D traces, one "u v" pixel
+// pair per line (DIR/<index>_L.txt, DIR/<index>_R.txt), for inspection.
 // The same sequence and configuration give the same file bit for bit.
 #include <cstdio>
 #include <filesystem>
@@ -40,10 +43,12 @@ int usage() {
     std::fprintf(stderr,
                  "usage: suturebox reconstruct SEQ --out RESULT.yml [--detections recorded|network|threshold]\n"
                  "                             [--config RIG.yml] [--tracer TRACER.yml] [--detector DETECTOR.yml]\n"
+                 "                             [--traces DIR]\n"
                  "  Reconstructs the thread of every frame on its own (2D tracer + 3D NURBS, no tracking)\n"
                  "  and writes the result format. --detections: recorded (det_left/det_right of SEQ, the\n"
                  "  default when the sequence has them), network (the U-Net, default otherwise) or\n"
-                 "  threshold (the HSV baseline). Defaults: %s, %s, %s.\n",
+                 "  threshold (the HSV baseline). --traces: also write the ordered 2D traces of every frame\n"
+                 "  as text (DIR/<index>_L.txt, _R.txt: one \"u v\" per line). Defaults: %s, %s, %s.\n",
                  kDefaultRig, kDefaultTracer, kDefaultDetector);
     return kExitBadInput;
 }
@@ -74,6 +79,7 @@ int run_reconstruct(const Args& args_in) {
     const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRig);
     const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracer);
     const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetector);
+    const auto traces_dir = take_option(args, "--traces", bad);
     if (bad || args.size() != 1 || !out_path) return usage();
     if (detections_opt && *detections_opt != "recorded" && *detections_opt != "network" && *detections_opt != "threshold") {
         std::fprintf(stderr, "suturebox reconstruct: --detections must be recorded, network or threshold\n");
@@ -142,6 +148,14 @@ int run_reconstruct(const Args& args_in) {
         std::fprintf(stderr, "suturebox reconstruct: %s\n", tracing.error().reason);
         return kExitBadInput;
     }
+    if (traces_dir) {
+        std::error_code ec;
+        std::filesystem::create_directories(*traces_dir, ec);
+        if (ec) {
+            std::fprintf(stderr, "suturebox reconstruct: cannot create %s: %s\n", traces_dir->c_str(), ec.message().c_str());
+            return kExitBadInput;
+        }
+    }
     SequenceFrameBuffers buffers = seq.make_buffers();
     auto model = std::make_unique<recon::ThreadModel>();
     ImageBuffer det_right_buffer;
@@ -150,8 +164,8 @@ int run_reconstruct(const Args& args_in) {
     // ---- the frames ----
     std::printf("reconstruct: %s (%zu frames, detections: %s)\n", seq.sequence_file().c_str(), seq.frame_count(),
                 detections.c_str());
-    std::printf("%6s  %-4s  %4s  %9s %8s  %7s  %8s  %s\n", "frame", "tier", "ok", "segs-drop", "gaps px", "matches",
-                "reproj", "note");
+    std::printf("%6s  %-4s  %4s  %9s %8s %9s  %7s  %8s  %s\n", "frame", "tier", "ok", "segs-drop", "gaps px",
+                "probes k", "matches", "reproj", "note");
     ResultFile result;
     result.units = seq.description().units;
     int accepted = 0;
@@ -180,10 +194,26 @@ int run_reconstruct(const Args& args_in) {
             right_p = det_right_buffer.view();
         }
         const recon::StereoTracingReport rep = (*tracing)->trace(left_p, right_p, *model);
+        if (traces_dir) {
+            for (int c = 0; c < 2; ++c) {
+                char name[32];
+                std::snprintf(name, sizeof name, "%06d_%c.txt", f.index, c == 0 ? 'L' : 'R');
+                const std::string path = (std::filesystem::path(*traces_dir) / name).string();
+                std::FILE* out = std::fopen(path.c_str(), "w");
+                if (!out) {
+                    std::fprintf(stderr, "suturebox reconstruct: cannot write %s\n", path.c_str());
+                    return kExitBadInput;
+                }
+                for (const Eigen::Vector2d& q : c == 0 ? (*tracing)->left_trace() : (*tracing)->right_trace())
+                    std::fprintf(out, "%.3f %.3f\n", q.x(), q.y());
+                std::fclose(out);
+            }
+        }
         ResultFrame rf;
         rf.index = f.index;
         const bool ok = rep.failed_stage[0] == '\0' && rep.model.accepted;
-        char segs[32], gaps[32], reproj[32], matches[32];
+        char segs[32], gaps[32], reproj[32], matches[32], probes[48];
+        std::snprintf(probes, sizeof probes, "%lld/%lld", rep.left.probes / 1000, rep.right.probes / 1000);
         std::snprintf(segs, sizeof segs, "%d-%d/%d-%d", rep.left.segments, rep.left.dropped_segments, rep.right.segments,
                       rep.right.dropped_segments);
         std::snprintf(gaps, sizeof gaps, "%.0f/%.0f", rep.left.gap_px, rep.right.gap_px);
@@ -193,8 +223,8 @@ int run_reconstruct(const Args& args_in) {
         if (rep.failed_stage[0] != '\0') note = std::string(rep.failed_stage) + ": " + rep.error.reason;
         else if (!rep.model.accepted) note = std::string("rejected: ") + rep.model.rejection;
         if ((rep.left.caps_hit | rep.right.caps_hit) != 0) note += (note.empty() ? "" : "; ") + std::string("tracer cap hit");
-        std::printf("%6d  %-4s  %4s  %9s %8s  %7s  %8s  %s\n", f.index, f.tier > 0 ? std::to_string(f.tier).c_str() : "-",
-                    ok ? "yes" : "no", segs, gaps, matches, reproj, note.c_str());
+        std::printf("%6d  %-4s  %4s  %9s %8s %9s  %7s  %8s  %s\n", f.index, f.tier > 0 ? std::to_string(f.tier).c_str() : "-",
+                    ok ? "yes" : "no", segs, gaps, probes, matches, reproj, note.c_str());
         if (!ok) {
             result.frames.push_back(rf);
             continue;

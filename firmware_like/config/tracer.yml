@@ -16,15 +16,17 @@ mask:
   # Tracing stops when less mask than this remains.
   min_remaining_px: 12
   # More detected pixels than this is a broken detection: the frame fails.
-  max_mask_pixels: 60000
+  max_mask_pixels: 20000
 scale:
   reference_width_px: 1032
 local:
-  # Step lengths tried, smallest valid first (0 disables a slot).
-  step_length_1_px: 12
-  step_length_2_px: 18
-  step_length_3_px: 24
-  step_length_4_px: 32
+  # Step lengths tried, smallest valid first (0 disables a slot). Half the
+  # authors' 12/18/24/32 px: the simulated thread curls in loops of 10-20 px
+  # that longer steps cut across (docs/reconstruction.md).
+  step_length_1_px: 6
+  step_length_2_px: 9
+  step_length_3_px: 12
+  step_length_4_px: 18
   # Directions: +-fan_half_angle_deg around the heading in fan_step_deg
   # steps; all round in first_step_deg steps for a segment's first step.
   fan_half_angle_deg: 90
@@ -36,11 +38,12 @@ local:
   max_off_mask_fraction: 0.3
   # A sample is on the mask within this many pixels of a mask pixel.
   support_radius_px: 1
-  # A path may not re-enter its explored squares, except straight across.
-  explored_cell_px: 20
+  # A path may not re-enter its explored squares, except straight across
+  # (the authors' squares are 20 px; halved with the steps).
+  explored_cell_px: 10
   crossing_max_turn_deg: 20
   crossing_min_angle_deg: 30
-  # Score: coverage of the mask (in boxes of this side) minus
+  # Score: coverage of the mask (in boxes of this side, the authors') minus
   # turn_weight x mean squared change of direction (radians).
   coverage_box_px: 10
   turn_weight: 5
@@ -68,5 +71,5 @@ output:
 caps:
   # Hard bounds on the work of one image (bench: tracer worst case).
   max_segments: 16
-  max_steps_per_half: 96
-  max_step_probes: 400000
+  max_steps_per_half: 192
+  max_step_probes: 160000

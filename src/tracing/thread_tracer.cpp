@@ -146,15 +146,21 @@ struct ThreadTracer::Workspace {
     // -- coarse grids ------------------------------------------------------------
     int cells_cap = 0, boxes_cap = 0;
     std::vector<std::int32_t> box_count; // alive mask pixels per coverage box
-    // Per beam slot (two generations): explored headings and covered boxes.
-    std::vector<std::uint8_t> explored[2][kMaxBeamWidth];
+    // Per beam slot (two generations): explored squares and covered boxes,
+    // as bit sets (a slot is copied whenever a path branches). The heading
+    // a square was first crossed with is shared by the paths of a segment.
+    std::vector<std::uint64_t> explored[2][kMaxBeamWidth];
     std::vector<std::uint64_t> covered[2][kMaxBeamWidth];
-    std::vector<std::uint8_t> seed_explored; // the first half's explored squares, for the second half
+    std::vector<std::uint64_t> seed_explored; // the first half's explored squares, for the second half
+    std::vector<std::uint8_t> cell_heading;   // degrees 0..179 mod 180, kUnexplored
     std::vector<std::uint64_t> seed_covered;
     // -- search ------------------------------------------------------------------
     std::vector<PathNode> nodes;
     std::vector<Extension> extensions;
     std::array<double, kMaxFanAngles> fan_offsets{};
+    std::array<double, kMaxFanAngles> fan_cos{};
+    std::array<double, kMaxFanAngles> fan_sin{};
+    std::array<std::uint8_t, kMaxFanAngles> fan_tabled{};
     std::array<std::uint8_t, kMaxFanAngles> fan_valid{};
     std::array<Eigen::Vector2d, kMaxFanAngles> fan_end{};
     // -- segments and output -------------------------------------------------------
@@ -193,11 +199,13 @@ ThreadTracer::ThreadTracer(const TracerParams& params, int max_width, int max_he
     w.boxes_cap = cells(params.coverage_box_px);
     w.box_count.assign(static_cast<std::size_t>(w.boxes_cap), 0);
     const std::size_t words = (static_cast<std::size_t>(w.boxes_cap) + 63) / 64;
+    const std::size_t cell_words = (static_cast<std::size_t>(w.cells_cap) + 63) / 64;
     for (auto& gen : w.explored)
-        for (auto& g : gen) g.assign(static_cast<std::size_t>(w.cells_cap), kUnexplored);
+        for (auto& g : gen) g.assign(cell_words, 0);
+    w.cell_heading.assign(static_cast<std::size_t>(w.cells_cap), kUnexplored);
     for (auto& gen : w.covered)
         for (auto& g : gen) g.assign(words, 0);
-    w.seed_explored.assign(static_cast<std::size_t>(w.cells_cap), kUnexplored);
+    w.seed_explored.assign(cell_words, 0);
     w.seed_covered.assign(words, 0);
     w.nodes.resize(static_cast<std::size_t>(kMaxBeamWidth) * (kMaxStepsPerHalf + 2));
     w.extensions.resize(static_cast<std::size_t>(kMaxBeamWidth) * kMaxBeamWidth);
@@ -238,19 +246,22 @@ private:
     bool inside(int x, int y) const noexcept { return x >= 0 && y >= 0 && x < width_ && y < height_; }
     int cell_of(const Eigen::Vector2d& p) const noexcept;
     int box_of(const Eigen::Vector2d& p) const noexcept;
+    // The innermost test of the tracer (every probe): rounding by truncation
+    // of x + 0.5, valid because anything below -0.5 is outside anyway.
     bool supported(double x, double y) const noexcept {
-        const int xi = static_cast<int>(std::lround(x)), yi = static_cast<int>(std::lround(y));
-        return inside(xi, yi) && w_.support[at(xi, yi)] > 0;
+        const double xs = x + 0.5, ys = y + 0.5;
+        if (!(xs >= 0.0 && ys >= 0.0 && xs < width_ && ys < height_)) return false;
+        return w_.support[at(static_cast<int>(xs), static_cast<int>(ys))] > 0;
     }
     std::uint8_t prob_at(int x, int y) const noexcept { return prob_.row(y)[x]; }
 
     bool step_valid(const Eigen::Vector2d& from, const Eigen::Vector2d& dir, double length) noexcept;
     Eigen::Vector2d centre_across(const Eigen::Vector2d& p, const Eigen::Vector2d& dir, double radius,
                                   bool alive_only) const noexcept;
-    int fan_extensions(const BeamPath& path, const std::uint8_t* explored, const std::uint64_t* covered, bool full_circle,
+    int fan_extensions(const BeamPath& path, const std::uint64_t* explored, const std::uint64_t* covered, bool full_circle,
                        Extension* out, int capacity) noexcept;
     long long coverage_gain(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const std::uint64_t* covered) const noexcept;
-    void mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double heading, std::uint8_t* explored,
+    void mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double heading, std::uint64_t* explored,
                    std::uint64_t* covered) const noexcept;
     double path_score(long long covered, double sum_turn2, int steps) const noexcept;
     int trace_half(const Eigen::Vector2d& start, double heading, bool full_circle, bool seeded,
@@ -260,7 +271,8 @@ private:
     void erase_disc(const Eigen::Vector2d& c, double r) noexcept;
     Eigen::Vector2d end_direction(const Eigen::Vector2d* pts, int n, bool at_back) const noexcept;
     int extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen::Vector2d* out, int capacity) const noexcept;
-    int splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain) noexcept;
+    int splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain,
+                     int segment_total) noexcept;
 
     const TracerParams& p_;
     ThreadTracer::Workspace& w_;
@@ -271,6 +283,7 @@ private:
     double steps_px_[kMaxStepLengths] = {};
     int step_count_ = 0;
     double cell_px_ = 1.0, box_px_ = 1.0;
+    double inv_cell_ = 1.0, inv_box_ = 1.0;
     int cells_x_ = 0, cells_y_ = 0, boxes_x_ = 0, boxes_y_ = 0;
     int support_r_ = 1;
     double erase_r_ = 3.0, centre_r_ = 2.0;
@@ -295,20 +308,23 @@ TraceRun::TraceRun(const TracerParams& p, ThreadTracer::Workspace& w, ImageView 
     cells_y_ = static_cast<int>(std::ceil(height_ / cell_px_)) + 1;
     boxes_x_ = static_cast<int>(std::ceil(width_ / box_px_)) + 1;
     boxes_y_ = static_cast<int>(std::ceil(height_ / box_px_)) + 1;
+    inv_cell_ = 1.0 / cell_px_;
+    inv_box_ = 1.0 / box_px_;
     support_r_ = static_cast<int>(std::lround(p.support_radius_px));
     erase_r_ = std::max(0.5, p.erase_radius_px * scale_);
     centre_r_ = p.centre_window_px;
 }
 
 int TraceRun::cell_of(const Eigen::Vector2d& p) const noexcept {
-    const int cx = std::clamp(static_cast<int>(std::floor(p.x() / cell_px_)), 0, cells_x_ - 1);
-    const int cy = std::clamp(static_cast<int>(std::floor(p.y() / cell_px_)), 0, cells_y_ - 1);
+    // Truncation, not floor: negative coordinates clamp to 0 either way.
+    const int cx = std::clamp(static_cast<int>(p.x() * inv_cell_), 0, cells_x_ - 1);
+    const int cy = std::clamp(static_cast<int>(p.y() * inv_cell_), 0, cells_y_ - 1);
     return cy * cells_x_ + cx;
 }
 
 int TraceRun::box_of(const Eigen::Vector2d& p) const noexcept {
-    const int bx = std::clamp(static_cast<int>(std::floor(p.x() / box_px_)), 0, boxes_x_ - 1);
-    const int by = std::clamp(static_cast<int>(std::floor(p.y() / box_px_)), 0, boxes_y_ - 1);
+    const int bx = std::clamp(static_cast<int>(p.x() * inv_box_), 0, boxes_x_ - 1);
+    const int by = std::clamp(static_cast<int>(p.y() * inv_box_), 0, boxes_y_ - 1);
     return by * boxes_x_ + bx;
 }
 
@@ -323,6 +339,16 @@ Status TraceRun::threshold_and_prune() noexcept {
     for (int y = 0; y < height_; ++y) {
         const std::uint8_t* row = prob_.row(y);
         for (int x = 0; x < width_; ++x) {
+            // Most of a map is background: skip blocks of 32 below the
+            // threshold with one vectorisable test.
+            if ((x & 31) == 0 && x + 32 <= width_) {
+                std::uint8_t hi = 0;
+                for (int k = 0; k < 32; ++k) hi = std::max(hi, row[x + k]);
+                if (hi < thr) {
+                    x += 31;
+                    continue;
+                }
+            }
             if (row[x] < thr) continue;
             if (n == cap) {
                 pixel_count_ = n;
@@ -413,11 +439,22 @@ void TraceRun::measure_width() noexcept {
     const std::uint8_t thr = static_cast<std::uint8_t>(p_.probability_threshold);
     std::array<int, kWidthProbes> runs{};
     int m = 0;
-    // The strongest pixels: scan values from 255 down (bounded: 256 x n).
-    for (int v = 255; v >= thr && m < kWidthProbes; --v) {
+    // The strongest pixels: the value above which at least kWidthProbes
+    // pixels lie (a histogram), then one pass in scan order.
+    std::array<int, 256> hist{};
+    for (int i = 0; i < pixel_count_; ++i) {
+        const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
+        ++hist[prob_at(q.x, q.y)];
+    }
+    int cut = 255;
+    for (int acc = 0; cut > thr; --cut) {
+        acc += hist[static_cast<std::size_t>(cut)];
+        if (acc >= kWidthProbes) break;
+    }
+    {
         for (int i = 0; i < pixel_count_ && m < kWidthProbes; ++i) {
             const MaskPixel q = w_.pixels[static_cast<std::size_t>(i)];
-            if (prob_at(q.x, q.y) != v) continue;
+            if (prob_at(q.x, q.y) < cut) continue;
             const auto run = [&](int dx, int dy) {
                 int len = 1;
                 for (int s = 1; s < kMaxRun; ++s) {
@@ -434,7 +471,6 @@ void TraceRun::measure_width() noexcept {
             };
             runs[static_cast<std::size_t>(m++)] = std::min(run(1, 0), run(0, 1));
         }
-        if (v == 0) break;
     }
     if (m == 0) {
         stats_.thread_width_px = 0.0;
@@ -446,21 +482,40 @@ void TraceRun::measure_width() noexcept {
     stats_.thread_width_px = width;
     erase_r_ = std::max(erase_r_, 0.5 * width + 1.5);
     centre_r_ = std::max(centre_r_, 0.5 * width + 1.0);
+    // A thread wider than two pixels: steps and squares grow with it (a
+    // square smaller than the thread is crossed sideways by the centring
+    // and blocks the path). Larger squares need fewer cells than create()
+    // sized, so the capacity check stands.
+    const double grow = std::max(1.0, width / 2.0);
+    if (grow > 1.0) {
+        for (int l = 0; l < step_count_; ++l) steps_px_[l] *= grow;
+        cell_px_ *= grow;
+        box_px_ *= grow;
+        cells_x_ = static_cast<int>(std::ceil(width_ / cell_px_)) + 1;
+        cells_y_ = static_cast<int>(std::ceil(height_ / cell_px_)) + 1;
+        boxes_x_ = static_cast<int>(std::ceil(width_ / box_px_)) + 1;
+        boxes_y_ = static_cast<int>(std::ceil(height_ / box_px_)) + 1;
+        inv_cell_ = 1.0 / cell_px_;
+        inv_box_ = 1.0 / box_px_;
+    }
 }
 
 // -- the local tracer -----------------------------------------------------------------
 
 bool TraceRun::step_valid(const Eigen::Vector2d& from, const Eigen::Vector2d& dir, double length) noexcept {
+    // The end must be on the mask (a step may cross a gap, not end in one):
+    // tested first, it rejects most directions of the fan with one probe.
+    ++stats_.probes;
+    if (!supported(from.x() + dir.x() * length, from.y() + dir.y() * length)) return false;
     const int s = p_.samples_per_step;
     const int allowed_off = static_cast<int>(std::floor(p_.max_off_mask_fraction * s + 1e-9));
     int off = 0;
-    for (int k = 1; k <= s; ++k) {
+    for (int k = 1; k < s; ++k) {
         const Eigen::Vector2d q = from + dir * (length * k / s);
         ++stats_.probes;
         if (!supported(q.x(), q.y()) && ++off > allowed_off) return false;
     }
-    // The end itself must be on the mask: a step may cross a gap, not end in one.
-    return supported(from.x() + dir.x() * length, from.y() + dir.y() * length);
+    return true;
 }
 
 /// Moves p across `dir` to the probability-weighted centre of the mask within
@@ -497,7 +552,7 @@ Eigen::Vector2d TraceRun::centre_across(const Eigen::Vector2d& p, const Eigen::V
 long long TraceRun::coverage_gain(const Eigen::Vector2d& a, const Eigen::Vector2d& b,
                                   const std::uint64_t* covered) const noexcept {
     // Boxes touched by the step's samples, each counted once.
-    std::array<int, 66> seen{};
+    std::array<int, 66> seen; // scratch: only [0, ns) is read
     int ns = 0;
     long long gain = 0;
     const int s = p_.samples_per_step;
@@ -513,7 +568,7 @@ long long TraceRun::coverage_gain(const Eigen::Vector2d& a, const Eigen::Vector2
     return gain;
 }
 
-void TraceRun::mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double heading, std::uint8_t* explored,
+void TraceRun::mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double heading, std::uint64_t* explored,
                          std::uint64_t* covered) const noexcept {
     const int s = p_.samples_per_step;
     double h = std::fmod(heading, kPi);
@@ -522,7 +577,8 @@ void TraceRun::mark_step(const Eigen::Vector2d& a, const Eigen::Vector2d& b, dou
     for (int k = 0; k <= s; ++k) {
         const Eigen::Vector2d p = a + (b - a) * (static_cast<double>(k) / s);
         const int c = cell_of(p);
-        if (explored[c] == kUnexplored) explored[c] = q;
+        explored[c >> 6] |= std::uint64_t{1} << (c & 63);
+        if (w_.cell_heading[static_cast<std::size_t>(c)] == kUnexplored) w_.cell_heading[static_cast<std::size_t>(c)] = q;
         const int box = box_of(p);
         covered[box >> 6] |= std::uint64_t{1} << (box & 63);
     }
@@ -537,7 +593,7 @@ double TraceRun::path_score(long long covered, double sum_turn2, int steps) cons
 /// step; contiguous runs of valid directions are one branch each (the run's
 /// middle direction follows the thread), at most branches_per_path of them,
 /// the best by the extended path's score.
-int TraceRun::fan_extensions(const BeamPath& path, const std::uint8_t* explored, const std::uint64_t* covered,
+int TraceRun::fan_extensions(const BeamPath& path, const std::uint64_t* explored, const std::uint64_t* covered,
                              bool full_circle, Extension* out, int capacity) noexcept {
     const double turn_from = path.heading;
     const Eigen::Vector2d from = w_.nodes[static_cast<std::size_t>(path.tip)].p;
@@ -548,16 +604,25 @@ int TraceRun::fan_extensions(const BeamPath& path, const std::uint8_t* explored,
     const int from_cell = cell_of(from);
     const double cross_turn = p_.crossing_max_turn_deg * kDeg;
     const double cross_angle = p_.crossing_min_angle_deg * kDeg;
+    const double ch = std::cos(path.heading), sh = std::sin(path.heading);
     for (int i = 0; i < count; ++i) {
         const double off = (-half_deg + i * step_deg) * kDeg;
-        w_.fan_offsets[static_cast<std::size_t>(i)] = off;
+        if (w_.fan_offsets[static_cast<std::size_t>(i)] != off || !w_.fan_tabled[static_cast<std::size_t>(i)]) {
+            w_.fan_offsets[static_cast<std::size_t>(i)] = off;
+            w_.fan_cos[static_cast<std::size_t>(i)] = std::cos(off);
+            w_.fan_sin[static_cast<std::size_t>(i)] = std::sin(off);
+            w_.fan_tabled[static_cast<std::size_t>(i)] = 1;
+        }
         w_.fan_valid[static_cast<std::size_t>(i)] = 0;
         if (stats_.probes >= p_.max_step_probes) {
             out_of_probes_ = true;
             continue;
         }
         const double h = path.heading + off;
-        const Eigen::Vector2d dir(std::cos(h), std::sin(h));
+        // dir = rotation of the heading by the offset (the offsets' sines
+        // and cosines are tabled once per run).
+        const double co = w_.fan_cos[static_cast<std::size_t>(i)], so = w_.fan_sin[static_cast<std::size_t>(i)];
+        const Eigen::Vector2d dir(ch * co - sh * so, sh * co + ch * so);
         for (int l = 0; l < step_count_; ++l) {
             if (!step_valid(from, dir, steps_px_[l])) continue;
             const Eigen::Vector2d end = from + dir * steps_px_[l];
@@ -566,8 +631,8 @@ int TraceRun::fan_extensions(const BeamPath& path, const std::uint8_t* explored,
             bool blocked = false;
             for (const Eigen::Vector2d& q : {Eigen::Vector2d(from + dir * (0.5 * steps_px_[l])), end}) {
                 const int c = cell_of(q);
-                if (c == from_cell || explored[c] == kUnexplored) continue;
-                const double earlier = (explored[c] + 0.5) * kDeg;
+                if (c == from_cell || !((explored[c >> 6] >> (c & 63)) & 1u)) continue;
+                const double earlier = (w_.cell_heading[static_cast<std::size_t>(c)] + 0.5) * kDeg;
                 const bool straight = full_circle ? false : std::abs(wrap_angle(h - turn_from)) <= cross_turn;
                 if (!straight || line_angle(earlier, h) < cross_angle) blocked = true;
             }
@@ -590,7 +655,7 @@ int TraceRun::fan_extensions(const BeamPath& path, const std::uint8_t* explored,
         if (first < 0) first = 0; // valid all round: a blob, not a thread; one run
     }
     int n = 0;
-    std::array<Extension, kMaxFanAngles / 2 + 2> runs{};
+    std::array<Extension, kMaxFanAngles / 2 + 2> runs; // scratch: only [0, nruns) is read
     int nruns = 0;
     for (int k = 0; k < count;) {
         const int i = (first + k) % count;
@@ -635,7 +700,7 @@ int TraceRun::fan_extensions(const BeamPath& path, const std::uint8_t* explored,
 /// of the other half (w_.seed_*).
 int TraceRun::trace_half(const Eigen::Vector2d& start, double heading, bool full_circle, bool seeded,
                          std::vector<Eigen::Vector2d>& chain, double& first_heading) noexcept {
-    const std::size_t cells = static_cast<std::size_t>(cells_x_ * cells_y_);
+    const std::size_t cells = (static_cast<std::size_t>(cells_x_ * cells_y_) + 63) / 64 * sizeof(std::uint64_t);
     const std::size_t words = (static_cast<std::size_t>(boxes_x_ * boxes_y_) + 63) / 64;
     int gen = 0;
     int node_count = 0;
@@ -650,7 +715,7 @@ int TraceRun::trace_half(const Eigen::Vector2d& start, double heading, bool full
         std::memcpy(w_.explored[0][0].data(), w_.seed_explored.data(), cells);
         std::memcpy(w_.covered[0][0].data(), w_.seed_covered.data(), words * sizeof(std::uint64_t));
     } else {
-        std::memset(w_.explored[0][0].data(), kUnexplored, cells);
+        std::memset(w_.explored[0][0].data(), 0, cells);
         std::memset(w_.covered[0][0].data(), 0, words * sizeof(std::uint64_t));
         const int b = box_of(start);
         w_.covered[0][0][static_cast<std::size_t>(b >> 6)] |= std::uint64_t{1} << (b & 63);
@@ -683,7 +748,7 @@ int TraceRun::trace_half(const Eigen::Vector2d& start, double heading, bool full
         int ne = 0;
         for (int b = 0; b < beam_n; ++b) {
             const BeamPath& path = beam[static_cast<std::size_t>(b)];
-            const std::uint8_t* explored = w_.explored[gen][static_cast<std::size_t>(slot_of[static_cast<std::size_t>(b)])].data();
+            const std::uint64_t* explored = w_.explored[gen][static_cast<std::size_t>(slot_of[static_cast<std::size_t>(b)])].data();
             const std::uint64_t* covered = w_.covered[gen][static_cast<std::size_t>(slot_of[static_cast<std::size_t>(b)])].data();
             const bool circle = full_circle && path.steps == 0;
             const int k = fan_extensions(path, explored, covered, circle, ext.data(), kMaxBeamWidth);
@@ -829,6 +894,7 @@ void TraceRun::trace_segments() noexcept {
         const MaskPixel s = w_.pixels[static_cast<std::size_t>(w_.order[static_cast<std::size_t>(cursor)])];
         const Eigen::Vector2d start(s.x, s.y);
         total_at_segment_ = remaining_;
+        std::fill(w_.cell_heading.begin(), w_.cell_heading.begin() + cells_x_ * cells_y_, kUnexplored);
         double h1 = 0.0, h2 = 0.0;
         const int na = trace_half(start, 0.0, true, false, w_.half_a, h1);
         int nb = 1;
@@ -915,7 +981,8 @@ int TraceRun::extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen
 /// the chain there, in the orientation that continues the chain's
 /// directions on both sides (a crossing is passed straight). Returns the
 /// new vertex count.
-int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain) noexcept {
+int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain,
+                           int segment_total) noexcept {
     const double step0 = steps_px_[0];
     const double attach = 1.5 * step0 + erase_r_;
     const auto nearest = [&](const Eigen::Vector2d& q, double& dist) {
@@ -937,7 +1004,7 @@ int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::arra
         const double n = d.norm();
         return n > 1e-9 ? Eigen::Vector2d(d / n) : Eigen::Vector2d(1.0, 0.0);
     };
-    for (int sgi = 0; sgi < segment_count_; ++sgi) {
+    for (int sgi = 0; sgi < segment_total; ++sgi) {
         if (in_chain[static_cast<std::size_t>(sgi)] || nv < 3) continue;
         const Segment& sg = w_.segments[static_cast<std::size_t>(sgi)];
         const Eigen::Vector2d* sp = w_.segment_points.data() + sg.begin;
@@ -1008,7 +1075,11 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // "Near" ends: a few steps apart, more for a wide thread (its erase
     // corridor leaves a wider gap at a corner).
     const double near_px = 3.0 * step0 + 2.0 * erase_r_;
-    while (nc > 1) {
+    int segment_total = ns; // grows when a T-join splits a segment
+    const double max_stub = 5.0 * step0;
+    // Every end-end merge removes a chain and every T-join splits a segment:
+    // bounded by the chain count plus the segment table's room.
+    for (int round = 0; nc > 1 && round < 2 * kMaxSegments; ++round) {
         double best = std::numeric_limits<double>::infinity();
         int bi = -1, bj = -1;
         bool bi_back = false, bj_back = false;
@@ -1052,6 +1123,131 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                         bj_back = jb;
                     }
                 }
+        // T-joins: a chain's end touching the inside of another chain (the
+        // wound, where the thread leaves the tissue next to where it went
+        // in; a strand folded back on itself). The end joins there and the
+        // chain continues along the other's longer side; the shorter side
+        // (the stub) is split off. Only ends within near_px of the other
+        // chain, and only while the segment table has room for the split.
+        double tbest = std::numeric_limits<double>::infinity();
+        int ti = -1, tj = -1, tlink = -1, tvert = -1;
+        bool ti_back = false, t_keep_back = false;
+        if (segment_total + 1 < kMaxSegments) {
+            for (int i = 0; i < nc; ++i)
+                for (int e = 0; e < 2; ++e) {
+                    const bool ib = e != 0;
+                    Eigen::Vector2d pa, da;
+                    chain_end(i, ib, pa, da);
+                    for (int j = 0; j < nc; ++j) {
+                        if (j == i) continue;
+                        const auto& ch = chains[static_cast<std::size_t>(j)];
+                        const int lj = chain_len[static_cast<std::size_t>(j)];
+                        double along = 0.0, total = 0.0;
+                        for (int k = 0; k < lj; ++k) total += w_.segments[static_cast<std::size_t>(ch[static_cast<std::size_t>(k)].segment)].length;
+                        for (int k = 0; k < lj; ++k) {
+                            const ChainLink l = ch[static_cast<std::size_t>(k)];
+                            const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
+                            const Eigen::Vector2d* sp = seg_pts(l.segment);
+                            const auto at_q = [&](int q) { return l.reversed ? sp[sg.count - 1 - q] : sp[q]; };
+                            double seg_along = along;
+                            for (int q = 1; q + 1 < sg.count; ++q) { // interior vertices of the segment
+                                const Eigen::Vector2d vq = at_q(q);
+                                seg_along += (vq - at_q(q - 1)).norm();
+                                const double d = (vq - pa).norm();
+                                if (d > near_px) continue;
+                                const double front_len = seg_along, back_len = total - seg_along;
+                                const bool keep_back = back_len >= front_len;
+                                const double stub = std::min(front_len, back_len);
+                                // A stub is short (the overlap at the wound, a fold);
+                                // a longer side is a strand crossing, not a junction.
+                                if (stub < 1e-9 || stub > max_stub) continue;
+                                // Direction along j from the vertex into the kept side.
+                                const Eigen::Vector2d nxt = keep_back ? at_q(q + 1) : at_q(q - 1);
+                                Eigen::Vector2d dj = nxt - vq;
+                                if (dj.norm() < 1e-9) continue;
+                                dj.normalize();
+                                const double bend = angle_between(da, dj);
+                                const double near = std::max(0.0, 1.0 - d / near_px);
+                                const double bend_allowed = max_turn + std::min(1.0, 2.0 * near) * (std::max(max_turn, kPi) - max_turn);
+                                if (bend > bend_allowed) continue;
+                                // Dropping the stub costs like a gap of its length.
+                                const double cost = (d / step0 + 0.25) * (1.0 + p_.merge_turn_weight * bend * bend) + stub / step0;
+                                if (cost < tbest) {
+                                    tbest = cost;
+                                    ti = i;
+                                    tj = j;
+                                    tlink = k;
+                                    tvert = q;
+                                    ti_back = ib;
+                                    t_keep_back = keep_back;
+                                }
+                            }
+                            along += sg.length;
+                        }
+                    }
+                }
+        }
+        // End-to-end joins first: a T-join only where no end is left to join.
+        if (ti >= 0 && bi < 0) {
+            // Split chain tj at (tlink, tvert): the link's segment becomes two
+            // segments sharing the vertex.
+            auto& ch = chains[static_cast<std::size_t>(tj)];
+            const int lj = chain_len[static_cast<std::size_t>(tj)];
+            const ChainLink l = ch[static_cast<std::size_t>(tlink)];
+            const Segment whole = w_.segments[static_cast<std::size_t>(l.segment)];
+            const int qs = l.reversed ? whole.count - 1 - tvert : tvert; // vertex index in storage order
+            Segment first{whole.begin, qs + 1, 0.0}, second{whole.begin + qs, whole.count - qs, 0.0};
+            for (Segment* sg : {&first, &second})
+                for (int r = 1; r < sg->count; ++r)
+                    sg->length += (base[sg->begin + r] - base[sg->begin + r - 1]).norm();
+            const int new_index = segment_total++;
+            w_.segments[static_cast<std::size_t>(l.segment)] = first;
+            w_.segments[static_cast<std::size_t>(new_index)] = second;
+            // In chain order the link reads first then second (or, reversed,
+            // second then first).
+            const ChainLink la = l.reversed ? ChainLink{new_index, true} : ChainLink{l.segment, false};
+            const ChainLink lb = l.reversed ? ChainLink{l.segment, true} : ChainLink{new_index, false};
+            std::array<ChainLink, kMaxSegments> front{}, back{};
+            int nf = 0, nb = 0;
+            for (int k = 0; k < tlink; ++k) front[static_cast<std::size_t>(nf++)] = ch[static_cast<std::size_t>(k)];
+            front[static_cast<std::size_t>(nf++)] = la;
+            back[static_cast<std::size_t>(nb++)] = lb;
+            for (int k = tlink + 1; k < lj; ++k) back[static_cast<std::size_t>(nb++)] = ch[static_cast<std::size_t>(k)];
+            // The kept side, oriented to start at the junction.
+            std::array<ChainLink, kMaxSegments> kept{};
+            int nk = 0;
+            if (t_keep_back) {
+                for (int k = 0; k < nb; ++k) kept[static_cast<std::size_t>(nk++)] = back[static_cast<std::size_t>(k)];
+            } else {
+                for (int k = nf - 1; k >= 0; --k) {
+                    ChainLink r = front[static_cast<std::size_t>(k)];
+                    r.reversed = !r.reversed;
+                    kept[static_cast<std::size_t>(nk++)] = r;
+                }
+            }
+            // Chain ti with its joined end at the back, then the kept side.
+            std::array<ChainLink, kMaxSegments> merged{};
+            int m = 0;
+            const int li = chain_len[static_cast<std::size_t>(ti)];
+            for (int k = 0; k < li && m < kMaxSegments; ++k) {
+                ChainLink r = chains[static_cast<std::size_t>(ti)][static_cast<std::size_t>(ti_back ? k : li - 1 - k)];
+                if (!ti_back) r.reversed = !r.reversed;
+                merged[static_cast<std::size_t>(m++)] = r;
+            }
+            for (int k = 0; k < nk && m < kMaxSegments; ++k) merged[static_cast<std::size_t>(m++)] = kept[static_cast<std::size_t>(k)];
+            chains[static_cast<std::size_t>(ti)] = merged;
+            chain_len[static_cast<std::size_t>(ti)] = m;
+            // The stub replaces chain tj.
+            if (t_keep_back) {
+                ch = front;
+                chain_len[static_cast<std::size_t>(tj)] = nf;
+            } else {
+                ch = back;
+                chain_len[static_cast<std::size_t>(tj)] = nb;
+            }
+            ++stats_.merges;
+            continue;
+        }
         if (bi < 0) break;
         // New chain: chain i oriented so its joined end is at the back, then
         // chain j oriented so its joined end is at the front.
@@ -1087,7 +1283,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             keep = c;
         }
     }
-    stats_.dropped_segments = ns - chain_len[static_cast<std::size_t>(keep)];
+    stats_.dropped_segments = nc - 1; // pieces left out of the thread
 #ifdef SUTUREBOX_TRACER_DEBUG
     // Developer aid (cmake -DSUTUREBOX_TRACER_DEBUG=ON): the segments and chains on stderr.
     {
@@ -1126,7 +1322,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         const auto& ch = chains[static_cast<std::size_t>(keep)];
         for (int k = 0; k < chain_len[static_cast<std::size_t>(keep)]; ++k)
             in_chain[static_cast<std::size_t>(ch[static_cast<std::size_t>(k)].segment)] = true;
-        nv = splice_loops(v, nv, vcap, in_chain);
+        nv = splice_loops(v, nv, vcap, in_chain, segment_total);
     }
     int nh = 0;
     if (nv >= 2) {

@@ -46,24 +46,26 @@ inline constexpr int kMaxSegments = 32;     ///< segments traced per image
 inline constexpr int kMaxStepsPerHalf = 256; ///< steps of one half-segment
 inline constexpr int kMaxTracePoints = 4096; ///< points of the ordered output trace
 
+/// The defaults are those of firmware_like/config/tracer.yml (the rig reads
+/// the file; these serve tests and benchmarks).
 struct TracerParams {
     // -- Algorithm 1, lines 1-2 ------------------------------------------------
     int probability_threshold = 77;   ///< 8-bit probability (0.3 * 255) at or above which a pixel is mask
     double min_component_area_px = 6; ///< components smaller than this (at the reference width, scaled by area) go
     double min_remaining_px = 12;     ///< stop tracing when fewer mask pixels remain (thresh_s, scaled like the area)
-    int max_mask_pixels = 60000;      ///< capacity of the mask pixel list; more is an error (a broken detector)
+    int max_mask_pixels = 20000;      ///< capacity of the mask pixel list; more is an error (a broken detection)
 
     // -- the local tracer --------------------------------------------------------
     double reference_width_px = 1032.0; ///< image width the pixel quantities below are given at
-    double step_lengths_px[kMaxStepLengths] = {12.0, 18.0, 24.0, 32.0}; ///< increasing; 0 ends the list
+    double step_lengths_px[kMaxStepLengths] = {6.0, 9.0, 12.0, 18.0}; ///< increasing; 0 ends the list (authors: 12, 18, 24, 32)
     double fan_half_angle_deg = 90.0;   ///< directions tried around the heading ...
     double fan_step_deg = 2.0;          ///< ... in these steps
     double first_step_deg = 4.0;        ///< all 360 degrees in these steps for the first step
     int samples_per_step = 10;          ///< points checked along a step ...
     double max_off_mask_fraction = 0.3; ///< ... of which at most this fraction may be off the mask
     double support_radius_px = 1.0;     ///< a sample is on the mask within this distance of a mask pixel (1 or 2)
-    double explored_cell_px = 20.0;     ///< side of the explored squares
-    double coverage_box_px = 10.0;      ///< side of the coverage boxes of the score
+    double explored_cell_px = 10.0;     ///< side of the explored squares (authors: 20)
+    double coverage_box_px = 10.0;      ///< side of the coverage boxes of the score (the authors')
     double turn_weight = 5.0;           ///< score = coverage - turn_weight * mean(turn^2), turn in radians
     double crossing_max_turn_deg = 20.0; ///< a path may re-enter its explored squares only this straight ...
     double crossing_min_angle_deg = 30.0; ///< ... and across the earlier heading there by at least this much
@@ -85,8 +87,8 @@ struct TracerParams {
 
     // -- caps that bound the time ----------------------------------------------------
     int max_segments = 16;          ///< <= kMaxSegments
-    int max_steps_per_half = 96;    ///< <= kMaxStepsPerHalf
-    int max_step_probes = 400000;   ///< samples checked over the whole trace
+    int max_steps_per_half = 192;   ///< <= kMaxStepsPerHalf
+    int max_step_probes = 160000;   ///< samples checked over the whole trace
 };
 
 /// Bits of TraceStats::caps_hit.
