@@ -1,6 +1,8 @@
 #include "suturebox/reconstruction/stereo_matching.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace sb::recon {
 
@@ -105,6 +107,146 @@ Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int 
     summary.orientation = TraceOrientation::reversed;
     summary.mean_row_error_px = rev_rows / rev;
     return summary;
+}
+
+namespace {
+
+/// One orientation of the alignment: a longest-common-subsequence style
+/// dynamic programme over (left i, right k), where a pair scores
+/// 1 - |dt| / 4 when conditions a and b hold and |dt| is within
+/// max_alignment_shift. Fills `back` (0: skip left,
+/// 1: skip right, 2: pair) and returns the score; `pairs` the pair count.
+template <class RightAt>
+double align_core(const SplineSample2d* left, int n_left, int n_right, RightAt right_at, const StereoMatchParams& params,
+                  std::uint8_t* back, double* score, int& pairs) noexcept {
+    double* prev = score;
+    double* cur = score + n_right + 1;
+    for (int k = 0; k <= n_right; ++k) prev[k] = 0.0;
+    for (int i = 1; i <= n_left; ++i) {
+        const SplineSample2d& l = left[i - 1];
+        cur[0] = 0.0;
+        std::uint8_t* row = back + static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right);
+        for (int k = 1; k <= n_right; ++k) {
+            double best = prev[k];
+            std::uint8_t how = 0;
+            if (cur[k - 1] > best) {
+                best = cur[k - 1];
+                how = 1;
+            }
+            const SplineSample2d r = right_at(k - 1);
+            if (std::abs(r.t - l.t) <= params.max_alignment_shift && std::abs(l.px.y() - r.px.y()) <= params.alpha_px &&
+                params.baseline_sign * (l.px.x() - r.px.x() - params.principal_offset_px) >= 0.0) {
+                const double cand = prev[k - 1] + 1.0 - 0.25 * std::abs(r.t - l.t);
+                if (cand > best) {
+                    best = cand;
+                    how = 2;
+                }
+            }
+            cur[k] = best;
+            row[k - 1] = how;
+        }
+        double* t = prev;
+        prev = cur;
+        cur = t;
+    }
+    // Count the pairs along the best path.
+    pairs = 0;
+    for (int i = n_left, k = n_right; i > 0 && k > 0;) {
+        const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
+        if (how == 2) {
+            ++pairs;
+            --i;
+            --k;
+        } else if (how == 1) {
+            --k;
+        } else {
+            --i;
+        }
+    }
+    return prev[n_right];
+}
+
+} // namespace
+
+Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_left, const SplineSample2d* right,
+                                             int n_right, const StereoMatchParams& params, std::uint8_t* back,
+                                             std::size_t back_size, double* score, std::size_t score_size,
+                                             SplineSample2d* aligned) noexcept {
+    if (n_left < 1 || n_right < 1 || !left || !right || !aligned || !back || !score)
+        return fail(Errc::invalid_argument, "empty samples or missing buffers");
+    if (back_size < static_cast<std::size_t>(n_left) * static_cast<std::size_t>(n_right) ||
+        score_size < 2 * (static_cast<std::size_t>(n_right) + 1))
+        return fail(Errc::capacity_exceeded, "alignment scratch too small");
+    if (!(params.alpha_px > 0.0) || !std::isfinite(params.alpha_px))
+        return fail(Errc::invalid_argument, "alpha must be positive and finite");
+    if (!sorted_by_t(left, n_left) || !sorted_by_t(right, n_right))
+        return fail(Errc::invalid_argument, "spline samples must be sorted by parameter");
+    const auto same_at = [right](int k) { return right[k]; };
+    const auto reversed_at = [right, n_right](int k) {
+        SplineSample2d s = right[n_right - 1 - k];
+        s.t = 1.0 - s.t;
+        return s;
+    };
+    int same_pairs = 0, rev_pairs = 0;
+    const double same_score = align_core(left, n_left, n_right, same_at, params, back, score, same_pairs);
+    const double rev_score = align_core(left, n_left, n_right, reversed_at, params, back, score, rev_pairs);
+    StereoAlignment result;
+    const bool reversed = rev_score > same_score;
+    if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, back, score, same_pairs); // back of the winner
+    result.orientation = reversed ? TraceOrientation::reversed : TraceOrientation::same;
+    result.pairs = reversed ? rev_pairs : same_pairs;
+    // Partner parameters along the path (NaN: unpaired).
+    for (int i = 0; i < n_left; ++i) {
+        aligned[i] = left[i];
+        aligned[i].t = std::numeric_limits<double>::quiet_NaN();
+    }
+    for (int i = n_left, k = n_right; i > 0 && k > 0;) {
+        const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
+        if (how == 2) {
+            const double tr = reversed ? 1.0 - right[n_right - k].t : right[k - 1].t;
+            aligned[i - 1].t = tr;
+            --i;
+            --k;
+        } else if (how == 1) {
+            --k;
+        } else {
+            --i;
+        }
+    }
+    if (result.pairs == 0) {
+        for (int i = 0; i < n_left; ++i) aligned[i].t = left[i].t;
+        return result;
+    }
+    // Several left samples may share one partner; unpaired ones between
+    // paired ones are interpolated in the left parameter; before the first
+    // and after the last, the left parameter is shifted with the nearest.
+    int first = -1, last = -1;
+    for (int i = 0; i < n_left; ++i)
+        if (!std::isnan(aligned[i].t)) {
+            if (first < 0) first = i;
+            last = i;
+        }
+    for (int i = 0; i < first; ++i) aligned[i].t = left[i].t + (aligned[first].t - left[first].t);
+    for (int i = last + 1; i < n_left; ++i) aligned[i].t = left[i].t + (aligned[last].t - left[last].t);
+    for (int i = first + 1; i < last;) {
+        if (!std::isnan(aligned[i].t)) {
+            ++i;
+            continue;
+        }
+        int j = i;
+        while (std::isnan(aligned[j].t)) ++j;
+        const int a = i - 1;
+        const double ta = left[a].t, tb = left[j].t;
+        for (int q = i; q < j; ++q) {
+            const double w = tb > ta ? (left[q].t - ta) / (tb - ta) : 0.0;
+            aligned[q].t = aligned[a].t + w * (aligned[j].t - aligned[a].t);
+        }
+        i = j;
+    }
+    // Non-decreasing by construction of a monotone path; enforce it against
+    // rounding so match_stereo_splines accepts the samples.
+    for (int i = 1; i < n_left; ++i) aligned[i].t = std::max(aligned[i].t, aligned[i - 1].t);
+    return result;
 }
 
 } // namespace sb::recon

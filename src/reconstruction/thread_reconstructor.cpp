@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "suturebox/nurbs/closest_point.hpp"
 #include "suturebox/nurbs/fit.hpp"
@@ -23,6 +24,9 @@ struct ThreadReconstructor::Workspace {
     nurbs::Projector<ThreadCurve2d> right_projector;
     std::array<SplineSample2d, kMaxSplineSamples> left_samples{};
     std::array<SplineSample2d, kMaxSplineSamples> right_samples{};
+    std::array<SplineSample2d, kMaxSplineSamples> aligned_left{};
+    std::vector<std::uint8_t> align_back;  // trace_samples^2, sized at create()
+    std::vector<double> align_score;       // 2 (trace_samples + 1)
     std::array<StereoMatch, kMaxSplineSamples> matches{};
     std::array<double, kMaxSplineSamples> raw_offsets{};
     std::array<double, kMaxSplineSamples> right_offsets{};
@@ -31,6 +35,9 @@ struct ThreadReconstructor::Workspace {
 
 ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
     : stereo_(stereo), params_(params), ws_(std::make_unique<Workspace>()) {
+    const auto m = static_cast<std::size_t>(params.trace_samples);
+    ws_->align_back.assign(m * m, 0);
+    ws_->align_score.assign(2 * (m + 1), 0.0);
     // Condition b of the matching follows the rig's actual geometry.
     params_.match.principal_offset_px = stereo.cx_left() - stereo.cx_right();
     params_.match.baseline_sign = stereo.baseline() > 0.0 ? 1.0 : -1.0;
@@ -202,7 +209,15 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         !s)
         return Unexpected<Error>{s.error()};
 
-    auto matched = match_stereo_splines(ws.left_samples.data(), m, ws.right_samples.data(), m, params_.match,
+    const SplineSample2d* left_for_matching = ws.left_samples.data();
+    if (params_.align_parameters) {
+        auto aligned = align_stereo_samples(ws.left_samples.data(), m, ws.right_samples.data(), m, params_.match,
+                                            ws.align_back.data(), ws.align_back.size(), ws.align_score.data(),
+                                            ws.align_score.size(), ws.aligned_left.data());
+        if (!aligned) return Unexpected<Error>{aligned.error()};
+        left_for_matching = ws.aligned_left.data();
+    }
+    auto matched = match_stereo_splines(left_for_matching, m, ws.right_samples.data(), m, params_.match,
                                         ws.matches.data(), m);
     if (!matched) return Unexpected<Error>{matched.error()};
 

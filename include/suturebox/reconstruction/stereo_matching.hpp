@@ -19,6 +19,7 @@
 // row error), so every match of a frame uses the same orientation.
 #include <Eigen/Core>
 #include <cstddef>
+#include <cstdint>
 
 #include "suturebox/core/result.hpp"
 
@@ -40,6 +41,10 @@ struct StereoMatchParams {
     /// ... and +1 when the right camera sits at +x of the left one (the usual
     /// rig: disparity u_l - u_r > 0), -1 for a pair mounted the other way.
     double baseline_sign = 1.0;
+    /// align_stereo_samples pairs samples only this far apart in parameter:
+    /// a bridged gap or a longer end shifts t by a few hundredths to a
+    /// tenth or two; a larger shift is another stretch of thread.
+    double max_alignment_shift = 0.2;
 };
 
 struct StereoMatch {
@@ -70,5 +75,32 @@ int match_by_spline_parameter(const SplineSample2d* left, int n_left, const Spli
 Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int n_left, const SplineSample2d* right,
                                                 int n_right, const StereoMatchParams& params, StereoMatch* out,
                                                 int capacity) noexcept;
+
+/// Result of align_stereo_samples.
+struct StereoAlignment {
+    int pairs = 0;                                    ///< samples paired by the alignment
+    TraceOrientation orientation = TraceOrientation::same;
+};
+
+/// Parameter alignment before the paper's matching (our addition, see
+/// docs/reconstruction.md). Normalized arc length is the same physical point
+/// in both views only when both traces cover the same stretch of thread the
+/// same way; a gap bridged differently or an end traced a little further in
+/// one image shifts every t, and beyond beta the paper's rule matches
+/// nothing. This finds the monotone pairing of left and right samples that
+/// pairs the most samples satisfying conditions a and b and parameters
+/// within max_alignment_shift of each other (ties: the smaller
+/// parameter differences), in both orientations, keeps the better, and
+/// writes the left samples with t replaced by the parameter of their
+/// right partner (interpolated between paired samples, shifted beyond the
+/// first and last) to `aligned`, which match_stereo_splines then takes as
+/// its left samples. Bounded: O(n_left * n_right) with scratch `back`
+/// (n_left * n_right bytes) and `score` (2 * (n_right + 1) values); no
+/// allocation. Errors as match_stereo_splines, and capacity_exceeded for
+/// short scratch.
+Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_left, const SplineSample2d* right,
+                                             int n_right, const StereoMatchParams& params, std::uint8_t* back,
+                                             std::size_t back_size, double* score, std::size_t score_size,
+                                             SplineSample2d* aligned) noexcept;
 
 } // namespace sb::recon

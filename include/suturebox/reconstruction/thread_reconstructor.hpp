@@ -44,6 +44,9 @@ struct ReconstructionParams {
     int trace_samples = 200;                   ///< samples of each 2D spline, <= kMaxSplineSamples
     double max_mean_reprojection_error_px = 2.0;
     double min_match_fraction = 0.5; ///< matches / trace_samples
+    /// Align the left samples' parameters to the right spline by rows before
+    /// matching (align_stereo_samples); false: the paper's matching alone.
+    bool align_parameters = true;
 };
 
 struct ReconstructionReport {

@@ -151,3 +151,42 @@ TEST_CASE("unsorted samples and bad tolerances are rejected as values") {
     auto r2 = sb::recon::match_stereo_splines(left.data(), 20, right.data(), 20, {}, out.data(), 20);
     REQUIRE_FALSE(r2.has_value());
 }
+
+TEST_CASE("alignment by rows re-parametrizes a left trace that runs further than the right one") {
+    // The same thread in both views; the left trace runs 15% further at its
+    // end (an end the right tracer stopped short of), so equal normalized arc
+    // length is not the same point and the paper's beta window fails.
+    const int n = 200;
+    std::vector<sb::recon::SplineSample2d> left(n), right(n), aligned(n);
+    const auto thread = [](double s) { return Eigen::Vector2d(300.0 + 400.0 * s, 200.0 + 300.0 * s); };
+    for (int i = 0; i < n; ++i) {
+        const double t = i / (n - 1.0);
+        left[static_cast<std::size_t>(i)] = {t, thread(1.15 * t)};
+        right[static_cast<std::size_t>(i)] = {t, thread(t) - Eigen::Vector2d(40.0, 0.0)};
+    }
+    sb::recon::StereoMatchParams params;
+    std::vector<sb::recon::StereoMatch> matches(n);
+    auto plain = sb::recon::match_stereo_splines(left.data(), n, right.data(), n, params, matches.data(), n);
+    REQUIRE(plain.has_value());
+    std::vector<std::uint8_t> back(n * n);
+    std::vector<double> score(2 * (n + 1));
+    auto a = sb::recon::align_stereo_samples(left.data(), n, right.data(), n, params, back.data(), back.size(), score.data(),
+                                             score.size(), aligned.data());
+    REQUIRE(a.has_value());
+    CHECK(a->orientation == sb::recon::TraceOrientation::same);
+    auto after = sb::recon::match_stereo_splines(aligned.data(), n, right.data(), n, params, matches.data(), n);
+    REQUIRE(after.has_value());
+    INFO("plain " << plain->count << " aligned " << after->count);
+    CHECK(after->count > plain->count + 20);
+    CHECK(after->count >= 0.8 * n);
+    // Every match pairs the same physical point: rows agree within alpha.
+    for (int k = 0; k < after->count; ++k) {
+        const auto& m = matches[static_cast<std::size_t>(k)];
+        CHECK(std::abs(left[static_cast<std::size_t>(m.left)].px.y() - right[static_cast<std::size_t>(m.right)].px.y()) <= params.alpha_px);
+    }
+    // Short scratch is refused.
+    CHECK(sb::recon::align_stereo_samples(left.data(), n, right.data(), n, params, back.data(), 10, score.data(),
+                                          score.size(), aligned.data())
+              .error()
+              .code == sb::Errc::capacity_exceeded);
+}
