@@ -11,7 +11,7 @@ function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
-foreach(cmd calib check-seq demo sim label detect eval bench version)
+foreach(cmd calib check-seq demo sim label detect reconstruct eval bench version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
 endforeach()
@@ -149,3 +149,66 @@ add_test(NAME cli:eval_reconstruction_deterministic_json
 set_tests_properties(cli:eval_reconstruction_deterministic_json PROPERTIES FIXTURES_REQUIRED "eval_rec_a;eval_rec_b")
 sb_cli_test(eval_reconstruction_json_groups 0 "\"overall\": \\{" cat ${SB_OUT}/eval_rec_a.json)
 set_tests_properties(cli:eval_reconstruction_json_groups PROPERTIES FIXTURES_REQUIRED eval_rec_a)
+
+# reconstruct (issue 5): modules 2 and 3 over a recorded sequence. Bad usage
+# and bad start-up files are refused naming what is wrong; on the demo's
+# sequence (tier 1, with recorded det maps) and on a synthetic 640x480
+# endoscope recording with a 6 mm baseline ("other people's data", made at
+# test time by tests/data/endoscope/make-endoscope-sequence.py) every frame
+# is reconstructed, and eval reconstruction finds a mean reprojection error
+# below 1 px, a ground-truth coverage above 90% and no rejected frame; the
+# same sequence gives the same result.yml bit for bit. The default config
+# paths are relative to the repository root, so the tests pass them.
+set(SB_TRACER ${PROJECT_SOURCE_DIR}/firmware_like/config/tracer.yml)
+set(SB_REC_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER})
+sb_cli_test(reconstruct_needs_out 2 "usage: suturebox reconstruct SEQ --out RESULT\\.yml" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --detections recorded ${SB_REC_CONFIG})
+sb_cli_test(reconstruct_bad_detections 2 "--detections must be recorded, network or threshold" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_bad.yml --detections magic ${SB_REC_CONFIG})
+sb_cli_test(reconstruct_recorded_needs_det_maps 2 "sim_tracking-noloop/sequence\\.yml: frames\\[0\\] \\(index 0\\) has no det_left/det_right" ${SB_BIN} reconstruct ${SB_OUT}/sim_tracking-noloop --out ${SB_OUT}/rec_bad.yml --detections recorded ${SB_REC_CONFIG})
+set_tests_properties(cli:reconstruct_recorded_needs_det_maps PROPERTIES FIXTURES_REQUIRED sim_tracking-noloop)
+sb_cli_test(reconstruct_missing_tracer 2 "no-such-tracer\\.yml" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_bad.yml --config ${SB_RIG} --tracer ${SB_DATA}/config/no-such-tracer.yml)
+sb_cli_test(reconstruct_bad_tracer_value 2 "tracer_bad_beam\\.yml: local\\.beam_width: 0 is outside" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_bad.yml --config ${SB_RIG} --tracer ${SB_DATA}/config/tracer_bad_beam.yml)
+set_tests_properties(cli:reconstruct_needs_out cli:reconstruct_bad_detections cli:reconstruct_missing_tracer
+  cli:reconstruct_bad_tracer_value PROPERTIES FIXTURES_REQUIRED demo_a)
+
+# The demo's sequence carries det maps, so recorded detections apply.
+sb_cli_test(reconstruct_demo_has_det_maps 0 "recorded detections: 4 frames" ${SB_BIN} check-seq ${SB_DEMO_SEQ})
+sb_cli_test(reconstruct_demo_a 0 "reconstruct: 4 of 4 frames reconstructed" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_demo_a.yml --detections recorded ${SB_REC_CONFIG})
+sb_cli_test(reconstruct_demo_b 0 "reconstruct: 4 of 4 frames reconstructed" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_demo_b.yml --detections recorded ${SB_REC_CONFIG})
+set_tests_properties(cli:reconstruct_demo_has_det_maps PROPERTIES FIXTURES_REQUIRED demo_a)
+set_tests_properties(cli:reconstruct_demo_a PROPERTIES FIXTURES_REQUIRED demo_a FIXTURES_SETUP rec_demo_a)
+set_tests_properties(cli:reconstruct_demo_b PROPERTIES FIXTURES_REQUIRED demo_a FIXTURES_SETUP rec_demo_b)
+add_test(NAME cli:reconstruct_demo_deterministic
+         COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/rec_demo_a.yml ${SB_OUT}/rec_demo_b.yml)
+set_tests_properties(cli:reconstruct_demo_deterministic PROPERTIES FIXTURES_REQUIRED "rec_demo_a;rec_demo_b")
+sb_cli_test(reconstruct_demo_eval_reprojection 0 "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/rec_demo_a.yml --json ${SB_OUT}/rec_demo_eval_a.json)
+sb_cli_test(reconstruct_demo_eval_rejected 0 "Rejected \\(frames\\) .*\\| +0/4 *$" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/rec_demo_a.yml --json ${SB_OUT}/rec_demo_eval_b.json)
+set_tests_properties(cli:reconstruct_demo_eval_reprojection cli:reconstruct_demo_eval_rejected PROPERTIES FIXTURES_REQUIRED "demo_a;rec_demo_a")
+
+# The endoscope recording: generated twice (the generator is deterministic),
+# reconstructed twice from its recorded masks (det maps on a white background).
+set(SB_ENDO_MAKE ${SB_DATA}/endoscope/make-endoscope-sequence.py)
+set(SB_ENDO_SEQ ${SB_OUT}/endoscope)
+add_test(NAME cli:endoscope_make_sequence COMMAND python3 ${SB_ENDO_MAKE} ${SB_ENDO_SEQ})
+add_test(NAME cli:endoscope_make_sequence_again COMMAND python3 ${SB_ENDO_MAKE} ${SB_OUT}/endoscope_again)
+set_tests_properties(cli:endoscope_make_sequence PROPERTIES FIXTURES_SETUP endoscope)
+set_tests_properties(cli:endoscope_make_sequence_again PROPERTIES FIXTURES_SETUP endoscope_again)
+foreach(file sequence.yml calib.yml 000002_L.ppm 000002_det_R.pgm)
+  add_test(NAME cli:endoscope_generator_deterministic_${file}
+           COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_ENDO_SEQ}/${file} ${SB_OUT}/endoscope_again/${file})
+  set_tests_properties(cli:endoscope_generator_deterministic_${file} PROPERTIES FIXTURES_REQUIRED "endoscope;endoscope_again")
+endforeach()
+sb_cli_test(endoscope_is_a_valid_sequence 0 "images: 640 x 480 RGB \\(P6\\), rectified" ${SB_BIN} check-seq ${SB_ENDO_SEQ})
+sb_cli_test(reconstruct_endoscope_a 0 "reconstruct: 3 of 3 frames reconstructed" ${SB_BIN} reconstruct ${SB_ENDO_SEQ} --out ${SB_OUT}/rec_endo_a.yml --detections recorded ${SB_REC_CONFIG})
+sb_cli_test(reconstruct_endoscope_b 0 "reconstruct: 3 of 3 frames reconstructed" ${SB_BIN} reconstruct ${SB_ENDO_SEQ} --out ${SB_OUT}/rec_endo_b.yml --detections recorded ${SB_REC_CONFIG})
+set_tests_properties(cli:endoscope_is_a_valid_sequence PROPERTIES FIXTURES_REQUIRED endoscope)
+set_tests_properties(cli:reconstruct_endoscope_a PROPERTIES FIXTURES_REQUIRED endoscope FIXTURES_SETUP rec_endo_a)
+set_tests_properties(cli:reconstruct_endoscope_b PROPERTIES FIXTURES_REQUIRED endoscope FIXTURES_SETUP rec_endo_b)
+add_test(NAME cli:reconstruct_endoscope_deterministic
+         COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/rec_endo_a.yml ${SB_OUT}/rec_endo_b.yml)
+set_tests_properties(cli:reconstruct_endoscope_deterministic PROPERTIES FIXTURES_REQUIRED "rec_endo_a;rec_endo_b")
+sb_cli_test(reconstruct_endoscope_eval_reprojection 0 "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/rec_endo_a.yml --json ${SB_OUT}/rec_endo_eval_a.json)
+sb_cli_test(reconstruct_endoscope_eval_coverage 0 "GT coverage \\(%\\) .*\\| +(90\\.[1-9]|9[1-9]\\.[0-9]|100\\.0) *$" ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/rec_endo_a.yml --json ${SB_OUT}/rec_endo_eval_b.json)
+sb_cli_test(reconstruct_endoscope_eval_rejected 0 "Rejected \\(frames\\) .*\\| +0/3 *$" ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/rec_endo_a.yml --json ${SB_OUT}/rec_endo_eval_c.json)
+sb_cli_test(reconstruct_endoscope_eval_3d_error 0 "3D error mean \\(mm\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/rec_endo_a.yml --json ${SB_OUT}/rec_endo_eval_d.json)
+set_tests_properties(cli:reconstruct_endoscope_eval_reprojection cli:reconstruct_endoscope_eval_coverage
+  cli:reconstruct_endoscope_eval_rejected cli:reconstruct_endoscope_eval_3d_error PROPERTIES FIXTURES_REQUIRED "endoscope;rec_endo_a")
