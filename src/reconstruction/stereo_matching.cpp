@@ -116,9 +116,16 @@ namespace {
 /// 1 - |dt| / 4 when conditions a and b hold and |dt| is within
 /// max_alignment_shift. Fills `back` (0: skip left,
 /// 1: skip right, 2: pair) and returns the score; `pairs` the pair count.
+/// Disparities within [lo, hi] are admissible (the rig's sign of condition
+/// b folded in: d = baseline_sign * (u_L - u_R - principal_offset)).
+struct DisparityBand {
+    double lo = 0.0;
+    double hi = std::numeric_limits<double>::infinity();
+};
+
 template <class RightAt>
 double align_core(const SplineSample2d* left, int n_left, int n_right, RightAt right_at, const StereoMatchParams& params,
-                  std::uint8_t* back, double* score, int& pairs) noexcept {
+                  const DisparityBand& band, std::uint8_t* back, double* score, int& pairs) noexcept {
     double* prev = score;
     double* cur = score + n_right + 1;
     for (int k = 0; k <= n_right; ++k) prev[k] = 0.0;
@@ -134,8 +141,9 @@ double align_core(const SplineSample2d* left, int n_left, int n_right, RightAt r
                 how = 1;
             }
             const SplineSample2d r = right_at(k - 1);
+            const double disparity = params.baseline_sign * (l.px.x() - r.px.x() - params.principal_offset_px);
             if (std::abs(r.t - l.t) <= params.max_alignment_shift && std::abs(l.px.y() - r.px.y()) <= params.alpha_px &&
-                params.baseline_sign * (l.px.x() - r.px.x() - params.principal_offset_px) >= 0.0) {
+                disparity >= band.lo && disparity <= band.hi) {
                 const double cand = prev[k - 1] + 1.0 - 0.25 * std::abs(r.t - l.t);
                 if (cand > best) {
                     best = cand;
@@ -187,12 +195,48 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
         s.t = 1.0 - s.t;
         return s;
     };
+    // Pass 1 with condition b alone; then the band of disparities the
+    // thread can have: a thread spans a limited range of depths, so a pair
+    // far from the median disparity of the first pairing is a false
+    // correspondence (near zero disparity: a point metres away).
+    DisparityBand band;
+    band.lo = 0.0;
     int same_pairs = 0, rev_pairs = 0;
-    const double same_score = align_core(left, n_left, n_right, same_at, params, back, score, same_pairs);
-    const double rev_score = align_core(left, n_left, n_right, reversed_at, params, back, score, rev_pairs);
+    double same_score = align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
+    double rev_score = align_core(left, n_left, n_right, reversed_at, params, band, back, score, rev_pairs);
+    bool reversed = rev_score > same_score;
+    if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
+    {
+        // Median disparity of the pairs (a histogram of 1/4 px bins would be
+        // bounded too; a partial selection over at most n_left values is).
+        double* d = score; // reuse: 2 * (n_right + 1) >= pairs needed below
+        int nd = 0;
+        const int cap = static_cast<int>(score_size);
+        for (int i = n_left, k = n_right; i > 0 && k > 0;) {
+            const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
+            if (how == 2) {
+                const SplineSample2d r = reversed ? reversed_at(k - 1) : same_at(k - 1);
+                if (nd < cap) d[nd++] = params.baseline_sign * (left[i - 1].px.x() - r.px.x() - params.principal_offset_px);
+                --i;
+                --k;
+            } else if (how == 1) {
+                --k;
+            } else {
+                --i;
+            }
+        }
+        if (nd > 0) {
+            std::nth_element(d, d + nd / 2, d + nd);
+            const double median = d[nd / 2];
+            band.lo = std::max(0.0, median * (1.0 - params.disparity_band));
+            band.hi = median * (1.0 + params.disparity_band) + params.alpha_px;
+        }
+        same_score = align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
+        rev_score = align_core(left, n_left, n_right, reversed_at, params, band, back, score, rev_pairs);
+        reversed = rev_score > same_score;
+        if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
+    }
     StereoAlignment result;
-    const bool reversed = rev_score > same_score;
-    if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, back, score, same_pairs); // back of the winner
     result.orientation = reversed ? TraceOrientation::reversed : TraceOrientation::same;
     result.pairs = reversed ? rev_pairs : same_pairs;
     // Partner parameters along the path (NaN: unpaired).

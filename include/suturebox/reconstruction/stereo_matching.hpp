@@ -45,6 +45,9 @@ struct StereoMatchParams {
     /// a bridged gap or a longer end shifts t by a few hundredths to a
     /// tenth or two; a larger shift is another stretch of thread.
     double max_alignment_shift = 0.2;
+    /// ... and only with disparities within this fraction of the median
+    /// disparity of a first pairing (a thread spans a limited depth range).
+    double disparity_band = 0.5;
 };
 
 struct StereoMatch {
