@@ -237,6 +237,8 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
         if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
     }
     StereoAlignment result;
+    result.disparity_lo = band.lo;
+    result.disparity_hi = band.hi;
     result.orientation = reversed ? TraceOrientation::reversed : TraceOrientation::same;
     result.pairs = reversed ? rev_pairs : same_pairs;
     // Partner parameters along the path (NaN: unpaired).

@@ -31,6 +31,7 @@ struct ThreadReconstructor::Workspace {
     std::array<double, kMaxSplineSamples> raw_offsets{};
     std::array<double, kMaxSplineSamples> right_offsets{};
     std::array<Eigen::Vector3d, kMaxSplineSamples> points{};
+    std::array<double, kMaxSplineSamples> disparities{};
 };
 
 ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
@@ -143,6 +144,10 @@ double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, s
 /// writes `kept`; bounded by the fixed window.
 constexpr int kMedianHalfWindow = 6;
 constexpr double kOffsetTolerancePx = 2.0;
+// Disparity outliers: further from the running median of their neighbours
+// than the larger of these (3 px; 8% of the thread's median disparity).
+constexpr double kDisparityTolerancePx = 3.0;
+constexpr double kDisparityToleranceFraction = 0.08;
 
 void drop_outlier_offsets(std::span<const double> raw, std::span<double> kept, double tolerance) noexcept {
     const int n = static_cast<int>(raw.size());
@@ -210,12 +215,15 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         return Unexpected<Error>{s.error()};
 
     const SplineSample2d* left_for_matching = ws.left_samples.data();
+    double band_lo = 0.0, band_hi = std::numeric_limits<double>::infinity();
     if (params_.align_parameters) {
         auto aligned = align_stereo_samples(ws.left_samples.data(), m, ws.right_samples.data(), m, params_.match,
                                             ws.align_back.data(), ws.align_back.size(), ws.align_score.data(),
                                             ws.align_score.size(), ws.aligned_left.data());
         if (!aligned) return Unexpected<Error>{aligned.error()};
         left_for_matching = ws.aligned_left.data();
+        band_lo = aligned->disparity_lo;
+        band_hi = aligned->disparity_hi;
     }
     auto matched = match_stereo_splines(left_for_matching, m, ws.right_samples.data(), m, params_.match,
                                         ws.matches.data(), m);
@@ -252,7 +260,38 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         // epipolar line.
         auto tri = stereo_.triangulate(RectifiedMatch{l.x(), 0.5 * (l.y() + r.y()), r.x()});
         if (!tri) continue; // zero or negative disparity: not a usable match
+        // Outside the alignment's band of disparities (the row refinement
+        // may have moved the partner out of it): a false correspondence.
+        const double signed_disparity = params_.match.baseline_sign * (l.x() - r.x() - params_.match.principal_offset_px);
+        if (signed_disparity < band_lo || signed_disparity > band_hi) {
+            ++report.disparity_outliers;
+            continue;
+        }
+        ws.disparities[static_cast<std::size_t>(n_points)] = l.x() - r.x();
         ws.points[static_cast<std::size_t>(n_points++)] = tri->point;
+    }
+    // Depth is continuous along the thread, so is disparity: a match whose
+    // disparity leaves its neighbours' (a strand paired with the wrong
+    // strand at a crossing, a stretch along the rows paired off by a few
+    // pixels) is a false correspondence that reprojects perfectly. Such
+    // points are dropped before the 3D fit (our addition to the paper).
+    {
+        const auto raw = std::span<const double>(ws.disparities.data(), static_cast<std::size_t>(n_points));
+        const auto kept = std::span<double>(ws.raw_offsets.data(), static_cast<std::size_t>(n_points));
+        double median_all = 0.0;
+        {
+            std::copy(raw.begin(), raw.end(), ws.right_offsets.begin());
+            auto mid = ws.right_offsets.begin() + n_points / 2;
+            if (n_points > 0) std::nth_element(ws.right_offsets.begin(), mid, ws.right_offsets.begin() + n_points);
+            median_all = n_points > 0 ? *mid : 0.0;
+        }
+        const double tolerance = std::max(kDisparityTolerancePx, kDisparityToleranceFraction * median_all);
+        drop_outlier_offsets(raw, kept, tolerance);
+        int n_kept = 0;
+        for (int k = 0; k < n_points; ++k)
+            if (!std::isnan(kept[static_cast<std::size_t>(k)])) ws.points[static_cast<std::size_t>(n_kept++)] = ws.points[static_cast<std::size_t>(k)];
+        report.disparity_outliers += n_points - n_kept;
+        n_points = n_kept;
     }
     report.triangulated = n_points;
     if (report.match_fraction < params_.min_match_fraction) {

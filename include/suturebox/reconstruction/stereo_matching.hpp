@@ -47,7 +47,7 @@ struct StereoMatchParams {
     double max_alignment_shift = 0.2;
     /// ... and only with disparities within this fraction of the median
     /// disparity of a first pairing (a thread spans a limited depth range).
-    double disparity_band = 0.5;
+    double disparity_band = 0.25;
 };
 
 struct StereoMatch {
@@ -83,6 +83,10 @@ Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int 
 struct StereoAlignment {
     int pairs = 0;                                    ///< samples paired by the alignment
     TraceOrientation orientation = TraceOrientation::same;
+    /// The disparity band of the second pass (pixels, the rig's sign):
+    /// matches outside it are false correspondences.
+    double disparity_lo = 0.0;
+    double disparity_hi = 0.0;
 };
 
 /// Parameter alignment before the paper's matching (our addition, see

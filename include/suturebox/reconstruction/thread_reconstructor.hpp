@@ -55,7 +55,8 @@ struct ReconstructionReport {
     bool accepted = false;
     const char* rejection = "";
     int matches = 0;
-    int triangulated = 0; ///< matches with positive disparity
+    int triangulated = 0; ///< matches with positive disparity, less the disparity outliers
+    int disparity_outliers = 0; ///< matches dropped because their disparity left their neighbours' 
     double match_fraction = 0.0;
     TraceOrientation orientation = TraceOrientation::same;
     double mean_reprojection_error_px = 0.0; ///< over both images

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The tracer and the 3D reconstruction (issue 5) on the detector's test set,
+# in the layout of the paper's Table II, with both detection modes:
+#
+#   bash tools/eval/reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]
+#
+# TEST_ROOT holds the test split of tools/dataset/make-detector-dataset.sh
+# (tiers-300000 .. tiers-300019: 20 scenes of 4 frames, one per tier). For
+# every sequence:
+#   network:  suturebox detect (the committed U-Net, full frames) writes the
+#             probability maps as det_left/det_right, then
+#             suturebox reconstruct --detections recorded;
+#   gt:       tools/dataset/gt_as_detections.py makes the exact masks the
+#             recorded detections, then the same reconstruct;
+# and one suturebox eval reconstruction per mode over all sequences:
+# OUT/{network,gt}.txt (the tables) and OUT/{network,gt}.json. The 2D traces
+# are kept under OUT/<mode>/<seq>.traces/ for inspection.
+set -euo pipefail
+root="${1:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
+out="${2:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+bin="${3:-$here/build/release/firmware_like/suturebox}"
+[ -x "$bin" ] || { echo "reconstruction-table: $bin is not built" >&2; exit 2; }
+cd "$here" # the default config paths are relative to the repository
+seqs=()
+for s in "$root"/tiers-3*/; do seqs+=("${s%/}"); done
+[ "${#seqs[@]}" -gt 0 ] || { echo "reconstruction-table: no tiers-3* sequences in $root" >&2; exit 2; }
+mkdir -p "$out/network-maps" "$out/gt-maps"
+python3 tools/dataset/gt_as_detections.py "$out/gt-maps" "${seqs[@]}" > /dev/null
+for s in "${seqs[@]}"; do
+  n="$(basename "$s")"
+  [ -f "$out/network-maps/$n/sequence.yml" ] || "$bin" detect "$s" --out "$out/network-maps/$n" > /dev/null
+done
+for mode in network gt; do
+  mkdir -p "$out/$mode"
+  pairs=()
+  for s in "${seqs[@]}"; do
+    n="$(basename "$s")"
+    "$bin" reconstruct "$out/$mode-maps/$n" --detections recorded --out "$out/$mode/$n.yml" \
+      --traces "$out/$mode/$n.traces" > "$out/$mode/$n.log"
+    pairs+=("$out/$mode-maps/$n" --result "$out/$mode/$n.yml")
+  done
+  "$bin" eval reconstruction "${pairs[@]}" --json "$out/$mode.json" | tail -n 12 > "$out/$mode.txt"
+  echo "== detections: $mode"
+  cat "$out/$mode.txt"
+done
