@@ -8,7 +8,9 @@
 # rectified stereo geometry and NURBS fitting, writes result.yml and checks it
 # against the ground truth; then the simulated rig records the start of a
 # tail-shortening trial (`suturebox sim generate --scenario tailshorten`) and
-# the learned detector runs on it (`suturebox detect`, `suturebox eval detection`).
+# the learned detector runs on it (`suturebox detect`, `suturebox eval detection`)
+# and the thread is reconstructed from its maps (`suturebox reconstruct`,
+# `suturebox eval reconstruction`).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -22,3 +24,11 @@ build/release/firmware_like/suturebox sim generate --scenario tailshorten --seed
 # (det_left/det_right), scored against the simulator's exact masks.
 build/release/firmware_like/suturebox detect "$out/sim-tailshorten" --out "$out/sim-tailshorten-detected"
 build/release/firmware_like/suturebox eval detection "$out/sim-tailshorten" --json "$out/sim-tailshorten-detection.json"
+# Modules 2-3 on the detector's maps: the 2D tracer and the 3D thread model of
+# every frame on its own (result.yml), scored against the simulator's ground
+# truth, with overlays of the reprojected model for a person to look at.
+build/release/firmware_like/suturebox reconstruct "$out/sim-tailshorten-detected" --detections recorded \
+  --out "$out/sim-tailshorten-result.yml"
+build/release/firmware_like/suturebox eval reconstruction "$out/sim-tailshorten-detected" \
+  --result "$out/sim-tailshorten-result.yml" --json "$out/sim-tailshorten-reconstruction.json" \
+  --overlays "$out/sim-tailshorten-overlays"
