@@ -279,6 +279,7 @@ TEST_CASE("the probe budget bounds the work on a pathological map") {
     }
     TracerParams p;
     p.max_step_probes = 50000;
+    p.max_mask_pixels = 60000; // the tangle has more mask than the default cap
     auto tracer = make_tracer(1280, 720, p);
     auto r = tracer->trace(img.view());
     REQUIRE(r);
