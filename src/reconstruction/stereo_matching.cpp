@@ -14,6 +14,19 @@ bool sorted_by_t(const SplineSample2d* s, int n) noexcept {
     return true;
 }
 
+/// The right samples in matching order: as given, or read backwards with
+/// t' = 1 - t (the reversed orientation).
+struct RightSamples {
+    const SplineSample2d* right;
+    int n;
+    SplineSample2d same(int k) const noexcept { return right[k]; }
+    SplineSample2d reversed(int k) const noexcept {
+        SplineSample2d s = right[n - 1 - k];
+        s.t = 1.0 - s.t;
+        return s;
+    }
+};
+
 /// The matching rules, shared by both orientations and by the counting pass.
 /// `right_at(k)` yields the k-th right sample in matching order with its
 /// parameter already oriented; `emit(i, k, row_error)` receives each match.
@@ -73,12 +86,9 @@ Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int 
     if (!sorted_by_t(left, n_left) || !sorted_by_t(right, n_right))
         return fail(Errc::invalid_argument, "spline samples must be sorted by parameter");
 
-    const auto same_at = [right](int k) { return right[k]; };
-    const auto reversed_at = [right, n_right](int k) {
-        SplineSample2d s = right[n_right - 1 - k];
-        s.t = 1.0 - s.t;
-        return s;
-    };
+    const RightSamples samples{right, n_right};
+    const auto same_at = [&samples](int k) { return samples.same(k); };
+    const auto reversed_at = [&samples](int k) { return samples.reversed(k); };
 
     // Same orientation straight into `out`; the reversed one only counted, so
     // no second buffer is needed, and rerun into `out` only if it wins.
@@ -189,12 +199,9 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
         return fail(Errc::invalid_argument, "alpha must be positive and finite");
     if (!sorted_by_t(left, n_left) || !sorted_by_t(right, n_right))
         return fail(Errc::invalid_argument, "spline samples must be sorted by parameter");
-    const auto same_at = [right](int k) { return right[k]; };
-    const auto reversed_at = [right, n_right](int k) {
-        SplineSample2d s = right[n_right - 1 - k];
-        s.t = 1.0 - s.t;
-        return s;
-    };
+    const RightSamples samples{right, n_right};
+    const auto same_at = [&samples](int k) { return samples.same(k); };
+    const auto reversed_at = [&samples](int k) { return samples.reversed(k); };
     // Pass 1 with condition b alone; then the band of disparities the
     // thread can have: a thread spans a limited range of depths, so a pair
     // far from the median disparity of the first pairing is a false

@@ -245,6 +245,17 @@ private:
     std::size_t at(int x, int y) const noexcept { return static_cast<std::size_t>(y) * width_ + x; }
     bool inside(int x, int y) const noexcept { return x >= 0 && y >= 0 && x < width_ && y < height_; }
     int cell_of(const Eigen::Vector2d& p) const noexcept;
+    /// Explored squares and coverage boxes of these sides (pixels).
+    void set_grids(double cell_px, double box_px) noexcept {
+        cell_px_ = cell_px;
+        box_px_ = box_px;
+        cells_x_ = static_cast<int>(std::ceil(width_ / cell_px_)) + 1;
+        cells_y_ = static_cast<int>(std::ceil(height_ / cell_px_)) + 1;
+        boxes_x_ = static_cast<int>(std::ceil(width_ / box_px_)) + 1;
+        boxes_y_ = static_cast<int>(std::ceil(height_ / box_px_)) + 1;
+        inv_cell_ = 1.0 / cell_px_;
+        inv_box_ = 1.0 / box_px_;
+    }
     int box_of(const Eigen::Vector2d& p) const noexcept;
     // The innermost test of the tracer (every probe): rounding by truncation
     // of x + 0.5, valid because anything below -0.5 is outside anyway.
@@ -302,14 +313,7 @@ TraceRun::TraceRun(const TracerParams& p, ThreadTracer::Workspace& w, ImageView 
         if (l == 0.0 || step_count_ == kMaxStepLengths) break;
         steps_px_[step_count_++] = l * scale_;
     }
-    cell_px_ = std::max(1.0, p.explored_cell_px * scale_);
-    box_px_ = std::max(1.0, p.coverage_box_px * scale_);
-    cells_x_ = static_cast<int>(std::ceil(width_ / cell_px_)) + 1;
-    cells_y_ = static_cast<int>(std::ceil(height_ / cell_px_)) + 1;
-    boxes_x_ = static_cast<int>(std::ceil(width_ / box_px_)) + 1;
-    boxes_y_ = static_cast<int>(std::ceil(height_ / box_px_)) + 1;
-    inv_cell_ = 1.0 / cell_px_;
-    inv_box_ = 1.0 / box_px_;
+    set_grids(std::max(1.0, p.explored_cell_px * scale_), std::max(1.0, p.coverage_box_px * scale_));
     support_r_ = static_cast<int>(std::lround(p.support_radius_px));
     erase_r_ = std::max(0.5, p.erase_radius_px * scale_);
     centre_r_ = p.centre_window_px;
@@ -489,14 +493,7 @@ void TraceRun::measure_width() noexcept {
     const double grow = std::max(1.0, width / 2.0);
     if (grow > 1.0) {
         for (int l = 0; l < step_count_; ++l) steps_px_[l] *= grow;
-        cell_px_ *= grow;
-        box_px_ *= grow;
-        cells_x_ = static_cast<int>(std::ceil(width_ / cell_px_)) + 1;
-        cells_y_ = static_cast<int>(std::ceil(height_ / cell_px_)) + 1;
-        boxes_x_ = static_cast<int>(std::ceil(width_ / box_px_)) + 1;
-        boxes_y_ = static_cast<int>(std::ceil(height_ / box_px_)) + 1;
-        inv_cell_ = 1.0 / cell_px_;
-        inv_box_ = 1.0 / box_px_;
+        set_grids(cell_px_ * grow, box_px_ * grow);
     }
 }
 
