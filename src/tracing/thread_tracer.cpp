@@ -720,25 +720,21 @@ int TraceRun::trace_half(const Eigen::Vector2d& start, double heading, bool full
     }
     BeamPath best = beam[0];
     best.score = -std::numeric_limits<double>::infinity();
-    int best_slot_gen = 0, best_slot = 0;
     std::array<int, kMaxBeamWidth> slot_of{}; // grid slot of each beam path
     slot_of[0] = 0;
-    // Snapshot of the best finished path's grids (for seeding the other half).
+    // The best finished path; in the first half also a snapshot of its
+    // grids, which seed the second half.
     const auto keep_if_best = [&](const BeamPath& p, int g, int slot) {
         const double s = path_score(p.covered, p.sum_turn2, p.steps);
         if (s > best.score || (best.tip < 0)) {
             best = p;
             best.score = s;
-            best_slot_gen = g;
-            best_slot = slot;
-            if (!seeded || true) {
+            if (!seeded) {
                 std::memcpy(w_.seed_explored.data(), w_.explored[g][slot].data(), cells);
                 std::memcpy(w_.seed_covered.data(), w_.covered[g][slot].data(), words * sizeof(std::uint64_t));
             }
         }
     };
-    (void)best_slot_gen;
-    (void)best_slot;
     std::array<Extension, kMaxBeamWidth> ext{};
     int depth = 0;
     for (; depth < p_.max_steps_per_half && beam_n > 0; ++depth) {
