@@ -121,6 +121,8 @@ Result<StereoMatchSummary> match_stereo_splines(const SplineSample2d* left, int 
 
 namespace {
 
+constexpr double kDepthAgreementWeight = 2.0;
+
 /// One orientation of the alignment: a longest-common-subsequence style
 /// dynamic programme over (left i, right k), where a pair scores
 /// 1 - |dt| / 4 when conditions a and b hold and |dt| is within
@@ -131,6 +133,11 @@ namespace {
 struct DisparityBand {
     double lo = 0.0;
     double hi = std::numeric_limits<double>::infinity();
+    /// Second pass: pairs further than 10% from the median disparity score
+    /// less, so of two pairings (the orientations) the one whose depths agree
+    /// wins even against one that pairs a few more samples.
+    double median = 0.0;
+    double weight = 0.0;
 };
 
 template <class RightAt>
@@ -154,7 +161,9 @@ double align_core(const SplineSample2d* left, int n_left, int n_right, RightAt r
             const double disparity = params.baseline_sign * (l.px.x() - r.px.x() - params.principal_offset_px);
             if (std::abs(r.t - l.t) <= params.max_alignment_shift && std::abs(l.px.y() - r.px.y()) <= params.alpha_px &&
                 disparity >= band.lo && disparity <= band.hi) {
-                const double cand = prev[k - 1] + 1.0 - 0.25 * std::abs(r.t - l.t);
+                double cand = prev[k - 1] + 1.0 - 0.25 * std::abs(r.t - l.t);
+                if (band.median > 0.0)
+                    cand -= band.weight * std::max(0.0, std::abs(disparity - band.median) / band.median - 0.1);
                 if (cand > best) {
                     best = cand;
                     how = 2;
@@ -206,23 +215,22 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
     // thread can have: a thread spans a limited range of depths, so a pair
     // far from the median disparity of the first pairing is a false
     // correspondence (near zero disparity: a point metres away).
-    DisparityBand band;
-    band.lo = 0.0;
-    int same_pairs = 0, rev_pairs = 0;
-    double same_score = align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
-    double rev_score = align_core(left, n_left, n_right, reversed_at, params, band, back, score, rev_pairs);
-    bool reversed = rev_score > same_score;
-    if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
-    {
-        // Median disparity of the pairs (a histogram of 1/4 px bins would be
-        // bounded too; a partial selection over at most n_left values is).
-        double* d = score; // reuse: 2 * (n_right + 1) >= pairs needed below
+    // Per orientation: pass 1 with condition b alone, then the median
+    // disparity of its pairs, then pass 2 within the band around it (a
+    // thread spans a limited range of depths: a pair far from the median is
+    // a false correspondence, near zero disparity a point metres away),
+    // scoring depth agreement. The orientation with the better pass 2 wins.
+    const auto second_pass_band = [&](auto right_at) {
+        DisparityBand band;
+        int pairs = 0;
+        (void)align_core(left, n_left, n_right, right_at, params, band, back, score, pairs);
+        double* d = score; // scratch: 2 * (n_right + 1) >= pairs
         int nd = 0;
         const int cap = static_cast<int>(score_size);
         for (int i = n_left, k = n_right; i > 0 && k > 0;) {
             const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
             if (how == 2) {
-                const SplineSample2d r = reversed ? reversed_at(k - 1) : same_at(k - 1);
+                const SplineSample2d r = right_at(k - 1);
                 if (nd < cap) d[nd++] = params.baseline_sign * (left[i - 1].px.x() - r.px.x() - params.principal_offset_px);
                 --i;
                 --k;
@@ -237,12 +245,19 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
             const double median = d[nd / 2];
             band.lo = std::max(0.0, median * (1.0 - params.disparity_band));
             band.hi = median * (1.0 + params.disparity_band) + params.alpha_px;
+            band.median = median > 0.0 ? median : 0.0;
+            band.weight = kDepthAgreementWeight;
         }
-        same_score = align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
-        rev_score = align_core(left, n_left, n_right, reversed_at, params, band, back, score, rev_pairs);
-        reversed = rev_score > same_score;
-        if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, band, back, score, same_pairs);
-    }
+        return band;
+    };
+    const DisparityBand same_band = second_pass_band(same_at);
+    const DisparityBand rev_band = second_pass_band(reversed_at);
+    int same_pairs = 0, rev_pairs = 0;
+    const double same_score = align_core(left, n_left, n_right, same_at, params, same_band, back, score, same_pairs);
+    const double rev_score = align_core(left, n_left, n_right, reversed_at, params, rev_band, back, score, rev_pairs);
+    const bool reversed = rev_score > same_score;
+    if (!reversed) (void)align_core(left, n_left, n_right, same_at, params, same_band, back, score, same_pairs);
+    const DisparityBand& band = reversed ? rev_band : same_band;
     StereoAlignment result;
     result.disparity_lo = band.lo;
     result.disparity_hi = band.hi;

@@ -96,7 +96,9 @@ struct StereoAlignment {
 /// one image shifts every t, and beyond beta the paper's rule matches
 /// nothing. This finds the monotone pairing of left and right samples that
 /// pairs the most samples satisfying conditions a and b and parameters
-/// within max_alignment_shift of each other (ties: the smaller
+/// within max_alignment_shift of each other, then again within the
+/// disparity band around the first pairing's median, scoring pairs whose
+/// disparity strays more than 10% from it lower (ties: the smaller
 /// parameter differences), in both orientations, keeps the better, and
 /// writes the left samples with t replaced by the parameter of their
 /// right partner (interpolated between paired samples, shifted beyond the
