@@ -302,3 +302,76 @@ TEST_CASE("debug dump", "[.debug]") {
         ++i;
     }
 }
+
+TEST_CASE("a sharp corner (the wound) is one path") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    // Down to the wound at (640, 500), then back up at 35 degrees from the
+    // strand coming in: a V, as where the thread enters and leaves the tissue.
+    std::vector<Eigen::Vector2d> truth = sample_curve([](double t) { return Eigen::Vector2d(560.0 + 80.0 * t, 200.0 + 300.0 * t); }, 150);
+    const auto up = sample_curve([](double t) { return Eigen::Vector2d(640.0 + 230.0 * t, 500.0 - 220.0 * t); }, 150);
+    truth.insert(truth.end(), up.begin() + 1, up.end());
+    draw(img, truth, 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " coverage " << k.coverage);
+    CHECK(k.coverage > 0.97);
+    CHECK(k.order_violations == 0);
+    CHECK(r->stats.dropped_segments == 0);
+}
+
+TEST_CASE("at a junction with a short stub the thread continues along the long sides") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    // A long strand down to (600, 450) that goes on 25 px beyond (the stub,
+    // where the thread disappears into the tissue), and the tail leaving
+    // from the junction to the right.
+    const auto strand = sample_curve([](double t) { return Eigen::Vector2d(580.0 + 20.0 * t, 150.0 + 300.0 * t); }, 200);
+    const auto stub = sample_curve([](double t) { return Eigen::Vector2d(600.0 + 2.0 * t, 450.0 + 25.0 * t); }, 20);
+    const auto tail = sample_curve([](double t) { return Eigen::Vector2d(600.0 + 300.0 * t, 450.0 - 60.0 * std::sin(1.5 * t)); }, 200);
+    draw(img, strand, 1.0);
+    draw(img, stub, 1.0);
+    draw(img, tail, 1.0);
+    std::vector<Eigen::Vector2d> truth = strand;
+    truth.insert(truth.end(), tail.begin() + 1, tail.end());
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " coverage " << k.coverage << " max " << k.max_error);
+    CHECK(k.coverage > 0.97);
+    CHECK(k.order_violations == 0);
+}
+
+TEST_CASE("a small curl on a long thread is spliced back in, not cut across") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    // A straight thread with one loop of 12 px radius in its middle: the
+    // steps go straight across the crossing, the loop is traced on its own
+    // and spliced back. Its stretch next to the strand lies in the strand's
+    // erase corridor, so part of it is covered by the strand only.
+    constexpr double kR = 12.0;
+    std::vector<Eigen::Vector2d> truth = sample_curve([](double t) { return Eigen::Vector2d(300.0 + 330.0 * t, 360.0); }, 150);
+    const auto loop = sample_curve([](double t) {
+        const double a = -M_PI / 2.0 + 2.0 * M_PI * t;
+        return Eigen::Vector2d(630.0 + kR * std::cos(a) + 8.0 * t, 360.0 + kR + kR * std::sin(a));
+    }, 100);
+    truth.insert(truth.end(), loop.begin() + 1, loop.end());
+    const auto rest = sample_curve([](double t) { return Eigen::Vector2d(638.0 + 330.0 * t, 360.0); }, 150);
+    truth.insert(truth.end(), rest.begin() + 1, rest.end());
+    draw(img, truth, 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " coverage " << k.coverage << " length " << r->stats.length_px);
+    CHECK(r->stats.dropped_segments == 0);
+    // (The truth is sampled 3x denser round the loop than along the line, so
+    // the corridor's ~14 px of loop weigh 6% here.)
+    CHECK(k.coverage > 0.93);
+    // Longer than the straight line through the crossing (668 px): the loop
+    // (75 px round) is in.
+    CHECK(r->stats.length_px > 668.0 + 40.0);
+}
