@@ -32,6 +32,8 @@ struct ThreadReconstructor::Workspace {
     std::array<double, kMaxSplineSamples> right_offsets{};
     std::array<Eigen::Vector3d, kMaxSplineSamples> points{};
     std::array<double, kMaxSplineSamples> disparities{};
+    std::array<int, kMaxSplineSamples> point_left{};         // left sample of each point
+    std::array<Eigen::Vector3d, kMaxSplineSamples> filled{}; // points with the holes filled
 };
 
 ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
@@ -148,6 +150,9 @@ constexpr double kOffsetTolerancePx = 2.0;
 // than the larger of these (3 px; 8% of the thread's median disparity).
 constexpr double kDisparityTolerancePx = 3.0;
 constexpr double kDisparityToleranceFraction = 0.08;
+// Holes in the matches up to this fraction of the trace are filled with
+// interpolated disparity.
+constexpr double kMaxFillFraction = 0.25;
 
 void drop_outlier_offsets(std::span<const double> raw, std::span<double> kept, double tolerance) noexcept {
     const int n = static_cast<int>(raw.size());
@@ -268,6 +273,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             continue;
         }
         ws.disparities[static_cast<std::size_t>(n_points)] = l.x() - r.x();
+        ws.point_left[static_cast<std::size_t>(n_points)] = mt.left;
         ws.points[static_cast<std::size_t>(n_points++)] = tri->point;
     }
     // Depth is continuous along the thread, so is disparity: a match whose
@@ -289,9 +295,43 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         drop_outlier_offsets(raw, kept, tolerance);
         int n_kept = 0;
         for (int k = 0; k < n_points; ++k)
-            if (!std::isnan(kept[static_cast<std::size_t>(k)])) ws.points[static_cast<std::size_t>(n_kept++)] = ws.points[static_cast<std::size_t>(k)];
+            if (!std::isnan(kept[static_cast<std::size_t>(k)])) {
+                ws.points[static_cast<std::size_t>(n_kept)] = ws.points[static_cast<std::size_t>(k)];
+                ws.point_left[static_cast<std::size_t>(n_kept)] = ws.point_left[static_cast<std::size_t>(k)];
+                ws.disparities[static_cast<std::size_t>(n_kept)] = ws.disparities[static_cast<std::size_t>(k)];
+                ++n_kept;
+            }
         report.disparity_outliers += n_points - n_kept;
         n_points = n_kept;
+    }
+    // Depth continuity also fills the holes: left samples between two kept
+    // matches (unmatched, or dropped above) get the disparity interpolated
+    // along the thread and are triangulated from the left image alone, where
+    // the hole spans at most kMaxFillFraction of the trace. Without them the
+    // 3D fit bridges a hole straight, away from the thread in both images.
+    {
+        const int max_fill = static_cast<int>(kMaxFillFraction * m);
+        int n_filled = 0;
+        for (int k = 0; k < n_points; ++k) {
+            if (k > 0) {
+                const int ia = ws.point_left[static_cast<std::size_t>(k - 1)], ib = ws.point_left[static_cast<std::size_t>(k)];
+                const double da = ws.disparities[static_cast<std::size_t>(k - 1)], db = ws.disparities[static_cast<std::size_t>(k)];
+                if (ib - ia > 1 && ib - ia <= max_fill) {
+                    for (int i = ia + 1; i < ib; ++i) {
+                        const double d = da + (db - da) * (i - ia) / static_cast<double>(ib - ia);
+                        const Eigen::Vector2d& l = ws.left_samples[static_cast<std::size_t>(i)].px;
+                        auto tri = stereo_.triangulate(RectifiedMatch{l.x(), l.y(), l.x() - d});
+                        if (tri) {
+                            ws.filled[static_cast<std::size_t>(n_filled++)] = tri->point;
+                            ++report.filled;
+                        }
+                    }
+                }
+            }
+            ws.filled[static_cast<std::size_t>(n_filled++)] = ws.points[static_cast<std::size_t>(k)];
+        }
+        std::copy(ws.filled.begin(), ws.filled.begin() + n_filled, ws.points.begin());
+        n_points = n_filled;
     }
     report.triangulated = n_points;
     if (report.match_fraction < params_.min_match_fraction) {

@@ -57,6 +57,7 @@ struct ReconstructionReport {
     int matches = 0;
     int triangulated = 0; ///< matches with positive disparity, less the disparity outliers
     int disparity_outliers = 0; ///< matches dropped because their disparity left their neighbours' 
+    int filled = 0;             ///< left samples between matches triangulated with interpolated disparity
     double match_fraction = 0.0;
     TraceOrientation orientation = TraceOrientation::same;
     double mean_reprojection_error_px = 0.0; ///< over both images
