@@ -231,14 +231,7 @@ int run_demo(const Args& in) {
         std::fprintf(stderr, "suturebox demo: %s: %s\n", reader->sequence_file().c_str(), replay_stereo.error().reason);
         return kExitFailed;
     }
-    recon::ReconstructionParams params;
-    params.match.alpha_px = config->match_alpha_px;
-    params.match.beta = config->match_beta;
-    params.control_points = config->control_points;
-    params.smoothing = config->smoothing;
-    params.trace_samples = config->trace_samples;
-    params.max_mean_reprojection_error_px = config->max_reprojection_error_px;
-    params.min_match_fraction = config->min_match_fraction;
+    const recon::ReconstructionParams params = reconstruction_params(*config);
     auto reconstructor = recon::ThreadReconstructor::create(*replay_stereo, params);
     if (!reconstructor) {
         std::fprintf(stderr, "suturebox demo: %s: %s\n", config_path.c_str(), reconstructor.error().reason);

@@ -53,18 +53,6 @@ int usage() {
     return kExitBadInput;
 }
 
-recon::ReconstructionParams reconstruction_params(const RigConfig& c) {
-    recon::ReconstructionParams p;
-    p.match.alpha_px = c.match_alpha_px;
-    p.match.beta = c.match_beta;
-    p.control_points = c.control_points;
-    p.smoothing = c.smoothing;
-    p.trace_samples = c.trace_samples;
-    p.max_mean_reprojection_error_px = c.max_reprojection_error_px;
-    p.min_match_fraction = c.min_match_fraction;
-    return p;
-}
-
 } // namespace
 
 int run_reconstruct(const Args& args_in) {

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "suturebox/core/load_error.hpp"
+#include "suturebox/reconstruction/thread_reconstructor.hpp"
 
 namespace sb::app {
 
@@ -24,10 +25,20 @@ struct RigConfig {
     // Rejection of a bad reconstruction (module 3).
     double max_reprojection_error_px = 2.0;
     double min_match_fraction = 0.5;
+    // Our additions to the matching (docs/reconstruction.md): the parameter
+    // alignment by rows, how far it may shift t, and the disparity band
+    // around the median (a thread's depth range).
+    bool align_parameters = true;
+    double max_alignment_shift = 0.2;
+    double disparity_band = 0.25;
 };
 
 /// Reads and checks `path`. Every key is required: a rig runs on values
 /// someone chose, never on silent defaults.
 LoadResult<RigConfig> load_rig_config(const std::string& path);
+
+/// The reconstruction's parameters from the rig configuration (the rig's
+/// geometry, principal offset and baseline sign, comes from the calibration).
+recon::ReconstructionParams reconstruction_params(const RigConfig& config);
 
 } // namespace sb::app

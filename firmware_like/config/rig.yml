@@ -7,6 +7,15 @@ stereo:
   # Module 3 matching tolerances (the paper's alpha and beta).
   match_alpha_px: 5.0
   match_beta: 0.05
+  # Our additions (docs/reconstruction.md). 1: align the left spline's
+  # parameters to the right one by rows before the paper's matching.
+  align_parameters: 1
+  # The alignment pairs samples at most this far apart in t ...
+  max_alignment_shift: 0.2
+  # ... and keeps disparities within this fraction of their median (the
+  # thread's depth range: +-25% of the working distance; raise it for a
+  # thread that spans more depth).
+  disparity_band: 0.25
 nurbs:
   # The paper's thread model: a cubic NURBS with 32 control points.
   control_points: 32

@@ -62,6 +62,10 @@ Result<std::unique_ptr<ThreadReconstructor>> ThreadReconstructor::create(const R
         return fail(Errc::invalid_argument, "reprojection bound must be positive and finite");
     if (!(params.min_match_fraction >= 0.0 && params.min_match_fraction <= 1.0))
         return fail(Errc::invalid_argument, "min_match_fraction must be in [0, 1]");
+    if (!(params.match.max_alignment_shift >= 0.0 && params.match.max_alignment_shift <= 1.0))
+        return fail(Errc::invalid_argument, "max_alignment_shift must be in [0, 1]");
+    if (!(params.match.disparity_band > 0.0) || !std::isfinite(params.match.disparity_band))
+        return fail(Errc::invalid_argument, "disparity_band must be positive and finite");
     return std::unique_ptr<ThreadReconstructor>(new ThreadReconstructor(stereo, params));
 }
 
