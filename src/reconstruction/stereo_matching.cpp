@@ -123,6 +123,25 @@ namespace {
 
 constexpr double kDepthAgreementWeight = 2.0;
 
+/// Walks the best path of `back` (0: skip left, 1: skip right, 2: pair) from
+/// its end and calls pair(i, k) for every paired left sample i and right
+/// sample k (in matching order), last pair first. Bounded: n_left + n_right.
+template <class Pair>
+void for_each_pair(const std::uint8_t* back, int n_left, int n_right, Pair pair) noexcept {
+    for (int i = n_left, k = n_right; i > 0 && k > 0;) {
+        const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
+        if (how == 2) {
+            pair(i - 1, k - 1);
+            --i;
+            --k;
+        } else if (how == 1) {
+            --k;
+        } else {
+            --i;
+        }
+    }
+}
+
 /// One orientation of the alignment: a longest-common-subsequence style
 /// dynamic programme over (left i, right k), where a pair scores
 /// 1 - |dt| / 4 when conditions a and b hold and |dt| is within
@@ -178,18 +197,7 @@ double align_core(const SplineSample2d* left, int n_left, int n_right, RightAt r
     }
     // Count the pairs along the best path.
     pairs = 0;
-    for (int i = n_left, k = n_right; i > 0 && k > 0;) {
-        const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
-        if (how == 2) {
-            ++pairs;
-            --i;
-            --k;
-        } else if (how == 1) {
-            --k;
-        } else {
-            --i;
-        }
-    }
+    for_each_pair(back, n_left, n_right, [&pairs](int, int) { ++pairs; });
     return prev[n_right];
 }
 
@@ -227,19 +235,10 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
         double* d = score; // scratch: 2 * (n_right + 1) >= pairs
         int nd = 0;
         const int cap = static_cast<int>(score_size);
-        for (int i = n_left, k = n_right; i > 0 && k > 0;) {
-            const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
-            if (how == 2) {
-                const SplineSample2d r = right_at(k - 1);
-                if (nd < cap) d[nd++] = params.baseline_sign * (left[i - 1].px.x() - r.px.x() - params.principal_offset_px);
-                --i;
-                --k;
-            } else if (how == 1) {
-                --k;
-            } else {
-                --i;
-            }
-        }
+        for_each_pair(back, n_left, n_right, [&](int i, int k) {
+            const SplineSample2d r = right_at(k);
+            if (nd < cap) d[nd++] = params.baseline_sign * (left[i].px.x() - r.px.x() - params.principal_offset_px);
+        });
         if (nd > 0) {
             std::nth_element(d, d + nd / 2, d + nd);
             const double median = d[nd / 2];
@@ -268,19 +267,9 @@ Result<StereoAlignment> align_stereo_samples(const SplineSample2d* left, int n_l
         aligned[i] = left[i];
         aligned[i].t = std::numeric_limits<double>::quiet_NaN();
     }
-    for (int i = n_left, k = n_right; i > 0 && k > 0;) {
-        const std::uint8_t how = back[static_cast<std::size_t>(i - 1) * static_cast<std::size_t>(n_right) + (k - 1)];
-        if (how == 2) {
-            const double tr = reversed ? 1.0 - right[n_right - k].t : right[k - 1].t;
-            aligned[i - 1].t = tr;
-            --i;
-            --k;
-        } else if (how == 1) {
-            --k;
-        } else {
-            --i;
-        }
-    }
+    for_each_pair(back, n_left, n_right, [&](int i, int k) {
+        aligned[i].t = reversed ? 1.0 - right[n_right - 1 - k].t : right[k].t;
+    });
     if (result.pairs == 0) {
         for (int i = 0; i < n_left; ++i) aligned[i].t = left[i].t;
         return result;
