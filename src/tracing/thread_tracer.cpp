@@ -1068,6 +1068,12 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // "Near" ends: a few steps apart, more for a wide thread (its erase
     // corridor leaves a wider gap at a corner).
     const double near_px = 3.0 * step0 + 2.0 * erase_r_;
+    // The bend a join of ends `d` apart may make: max_turn, growing to a
+    // hairpin for ends within half of near_px.
+    const auto bend_allowed = [&](double d) {
+        const double near = std::max(0.0, 1.0 - d / near_px);
+        return max_turn + std::min(1.0, 2.0 * near) * (std::max(max_turn, kPi) - max_turn);
+    };
     int segment_total = ns; // grows when a T-join splits a segment
     const double max_stub = 5.0 * step0;
     // Every end-end merge removes a chain and every T-join splits a segment:
@@ -1100,9 +1106,8 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // allowed grows to 180 degrees (a hairpin) at half that. The cost still
                     // prefers the straightest join.
                     const double wgap = std::min(1.0, d / step0);
-                    const double near = std::max(0.0, 1.0 - d / near_px);
-                    const double bend_allowed = max_turn + std::min(1.0, 2.0 * near) * (std::max(max_turn, kPi) - max_turn);
-                    if (bend > bend_allowed || wgap * std::max(ta, tb) > bend_allowed) continue;
+                    const double allowed = bend_allowed(d);
+                    if (bend > allowed || wgap * std::max(ta, tb) > allowed) continue;
                     // The gap dominates: two ends that nearly touch belong
                     // together even round a sharp corner (the wound makes
                     // one), far ends only when the directions agree.
@@ -1160,9 +1165,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                                 if (dj.norm() < 1e-9) continue;
                                 dj.normalize();
                                 const double bend = angle_between(da, dj);
-                                const double near = std::max(0.0, 1.0 - d / near_px);
-                                const double bend_allowed = max_turn + std::min(1.0, 2.0 * near) * (std::max(max_turn, kPi) - max_turn);
-                                if (bend > bend_allowed) continue;
+                                if (bend > bend_allowed(d)) continue;
                                 // Dropping the stub costs like a gap of its length.
                                 const double cost = (d / step0 + 0.25) * (1.0 + p_.merge_turn_weight * bend * bend) + stub / step0;
                                 if (cost < tbest) {
