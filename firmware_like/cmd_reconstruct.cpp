@@ -21,10 +21,7 @@
 
 #include "cli_args.hpp"
 #include "commands.hpp"
-#include "detection_config.hpp"
-#include "detector_run.hpp"
-#include "rig_config.hpp"
-#include "tracer_config.hpp"
+#include "perception_run.hpp"
 #include "suturebox/geometry/rectified_stereo.hpp"
 #include "suturebox/io/result_file.hpp"
 #include "suturebox/io/result_from_curve.hpp"
@@ -69,85 +66,23 @@ int run_reconstruct(const Args& args_in) {
     const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetector);
     const auto traces_dir = take_option(args, "--traces", bad);
     if (bad || args.size() != 1 || !out_path) return usage();
-    if (detections_opt && *detections_opt != "recorded" && *detections_opt != "network" && *detections_opt != "threshold") {
-        std::fprintf(stderr, "suturebox reconstruct: --detections must be recorded, network or threshold\n");
-        return kExitBadInput;
-    }
 
     // ---- start-up: configuration, sequence, calibration, buffers ----
-    auto rig = load_rig_config(rig_path);
-    if (!rig) {
-        std::fprintf(stderr, "suturebox reconstruct: %s\n", rig.error().message().c_str());
-        return kExitBadInput;
-    }
-    auto tracer_params = load_tracer_params(tracer_path);
-    if (!tracer_params) {
-        std::fprintf(stderr, "suturebox reconstruct: %s\n", tracer_params.error().message().c_str());
-        return kExitBadInput;
-    }
-    auto reader = SequenceReader::open(args[0]);
-    if (!reader) {
-        std::fprintf(stderr, "suturebox reconstruct: %s\n", reader.error().message().c_str());
-        return kExitBadInput;
-    }
-    SequenceReader& seq = *reader;
-    bool every_frame_recorded = seq.frame_count() > 0;
-    for (std::size_t i = 0; i < seq.frame_count(); ++i)
-        every_frame_recorded = every_frame_recorded && !seq.frame(i).det_left.empty() && !seq.frame(i).det_right.empty();
-    const std::string detections = detections_opt.value_or(every_frame_recorded ? "recorded" : "network");
-    if (detections == "recorded" && !every_frame_recorded) {
-        for (std::size_t i = 0; i < seq.frame_count(); ++i)
-            if (seq.frame(i).det_left.empty() || seq.frame(i).det_right.empty()) {
-                std::fprintf(stderr, "suturebox reconstruct: %s: frames[%zu] (index %d) has no det_left/det_right; "
-                                     "use --detections network or threshold\n",
-                             seq.sequence_file().c_str(), i, seq.frame(i).index);
-                return kExitBadInput;
-            }
-    }
-    DetectorRun detector;
-    if (detections != "recorded") {
-        if (seq.image_format() != PixelFormat::rgb8) {
-            std::fprintf(stderr, "suturebox reconstruct: %s: the detectors need colour (P6) images\n",
-                         seq.sequence_file().c_str());
-            return kExitBadInput;
-        }
-        auto settings = load_detector_settings(detector_path);
-        if (!settings) {
-            std::fprintf(stderr, "suturebox reconstruct: %s\n", settings.error().message().c_str());
-            return kExitBadInput;
-        }
-        auto made = make_detector(detections, *settings, seq.width(), seq.height());
-        if (!made) {
-            std::fprintf(stderr, "suturebox reconstruct: %s\n", made.error().message().c_str());
-            return kExitBadInput;
-        }
-        detector = std::move(*made);
-    }
-    const StereoRectification& rect = seq.calibration().rectification;
-    auto stereo = RectifiedStereo::from_projections(rect.P1, rect.P2);
-    if (!stereo) {
-        std::fprintf(stderr, "suturebox reconstruct: %s: the rectified projections are unusable: %s\n",
-                     seq.sequence_file().c_str(), stereo.error().reason);
-        return kExitBadInput;
-    }
-    auto tracing = recon::StereoThreadTracing::create(*stereo, *tracer_params, reconstruction_params(*rig), seq.width(),
+    PerceptionRun run;
+    if (int rc = open_perception_run({"suturebox reconstruct", args[0], rig_path, tracer_path, detector_path, detections_opt}, run);
+        rc != kExitOk)
+        return rc;
+    SequenceReader& seq = *run.seq;
+    const std::string& detections = run.detections;
+    auto tracing = recon::StereoThreadTracing::create(*run.stereo, run.tracer, reconstruction_params(run.rig), seq.width(),
                                                       seq.height(), seq.description().T_world_camera);
     if (!tracing) {
         std::fprintf(stderr, "suturebox reconstruct: %s\n", tracing.error().reason);
         return kExitBadInput;
     }
-    if (traces_dir) {
-        std::error_code ec;
-        std::filesystem::create_directories(*traces_dir, ec);
-        if (ec) {
-            std::fprintf(stderr, "suturebox reconstruct: cannot create %s: %s\n", traces_dir->c_str(), ec.message().c_str());
-            return kExitBadInput;
-        }
-    }
-    SequenceFrameBuffers buffers = seq.make_buffers();
+    if (traces_dir)
+        if (int rc = make_traces_dir(run.who, *traces_dir); rc != kExitOk) return rc;
     auto model = std::make_unique<recon::ThreadModel>();
-    ImageBuffer det_right_buffer;
-    if (detections != "recorded") det_right_buffer = ImageBuffer(seq.width(), seq.height(), PixelFormat::gray8);
 
     // ---- the frames ----
     std::printf("reconstruct: %s (%zu frames, detections: %s)\n", seq.sequence_file().c_str(), seq.frame_count(),
@@ -159,44 +94,12 @@ int run_reconstruct(const Args& args_in) {
     int accepted = 0;
     for (std::size_t i = 0; i < seq.frame_count(); ++i) {
         const SequenceFrame& f = seq.frame(i);
-        if (auto r = seq.read_frame(i, buffers); !r) {
-            std::fprintf(stderr, "suturebox reconstruct: %s\n", r.error().message().c_str());
-            return kExitBadInput;
-        }
         ImageView left_p, right_p;
-        if (detections == "recorded") {
-            left_p = buffers.det_left.view();
-            right_p = buffers.det_right.view();
-        } else {
-            if (auto s = detector.detector->detect_full(buffers.left.view(), detector.view()); !s) {
-                std::fprintf(stderr, "suturebox reconstruct: frame %d: left: %s\n", f.index, s.error().reason);
-                return kExitFailed;
-            }
-            // The detector writes into one buffer; keep the left map there
-            // and copy the right one out.
-            if (auto s = detector.detector->detect_full(buffers.right.view(), {det_right_buffer.view(), detector.observed.view()}); !s) {
-                std::fprintf(stderr, "suturebox reconstruct: frame %d: right: %s\n", f.index, s.error().reason);
-                return kExitFailed;
-            }
-            left_p = detector.probability.view();
-            right_p = det_right_buffer.view();
-        }
+        if (int rc = run.frame_maps(i, left_p, right_p); rc != kExitOk) return rc;
         const recon::StereoTracingReport rep = (*tracing)->trace(left_p, right_p, *model);
-        if (traces_dir) {
-            for (int c = 0; c < 2; ++c) {
-                char name[32];
-                std::snprintf(name, sizeof name, "%06d_%c.txt", f.index, c == 0 ? 'L' : 'R');
-                const std::string path = (std::filesystem::path(*traces_dir) / name).string();
-                std::FILE* out = std::fopen(path.c_str(), "w");
-                if (!out) {
-                    std::fprintf(stderr, "suturebox reconstruct: cannot write %s\n", path.c_str());
-                    return kExitBadInput;
-                }
-                for (const Eigen::Vector2d& q : c == 0 ? (*tracing)->left_trace() : (*tracing)->right_trace())
-                    std::fprintf(out, "%.3f %.3f\n", q.x(), q.y());
-                std::fclose(out);
-            }
-        }
+        if (traces_dir)
+            if (int rc = write_traces(run.who, *traces_dir, f.index, (*tracing)->left_trace(), (*tracing)->right_trace()); rc != kExitOk)
+                return rc;
         ResultFrame rf;
         rf.index = f.index;
         const bool ok = rep.failed_stage[0] == '\0' && rep.model.accepted;
@@ -217,7 +120,7 @@ int run_reconstruct(const Args& args_in) {
             result.frames.push_back(rf);
             continue;
         }
-        auto exported = result_frame_from_curve(*out_path, i, f.index, model->curve, model->arc_length, rig->result_samples);
+        auto exported = result_frame_from_curve(*out_path, i, f.index, model->curve, model->arc_length, run.rig.result_samples);
         if (!exported) {
             std::fprintf(stderr, "suturebox reconstruct: %s\n", exported.error().message().c_str());
             return kExitInternal;

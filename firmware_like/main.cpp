@@ -39,6 +39,8 @@ constexpr CommandEntry kCommands[] = {
      "run a thread detector over a sequence; writes a copy with det_left/det_right maps", sb::app::run_detect},
     {"reconstruct", "reconstruct SEQ --out RESULT.yml [--detections recorded|network|threshold]",
      "trace the thread in 2D and reconstruct it in 3D, every frame on its own (modules 2-3)", sb::app::run_reconstruct},
+    {"track", "track SEQ --out RESULT.yml [--mode full|mask|trace|none] [--detections recorded|network]",
+     "keep the thread's 3D model from frame to frame with 200 correction vectors (module 4)", sb::app::run_track},
     {"eval", "eval detection|reconstruction ...",
      "score against the ground truth per tier: the detectors (detection, the paper's Table I), 3D thread models "
      "of result.yml (reconstruction, Table II)",

@@ -57,6 +57,12 @@ Status reverse_in_place(CurveT& curve, TableT* table, CurveT& scratch) noexcept 
 
 StereoTracingReport StereoThreadTracing::trace(ImageView left_probability, ImageView right_probability,
                                                ThreadModel& model) noexcept {
+    StereoTracingReport report = trace_images(left_probability, right_probability);
+    if (report.failed_stage[0] == '\0') reconstruct_traces(report, model);
+    return report;
+}
+
+StereoTracingReport StereoThreadTracing::trace_images(ImageView left_probability, ImageView right_probability) noexcept {
     StereoTracingReport report;
     Workspace& ws = *ws_;
     ws.left_count = 0;
@@ -78,14 +84,19 @@ StereoTracingReport StereoThreadTracing::trace(ImageView left_probability, Image
     }
     report.right = right->stats;
     ws.right = right->points;
+    return report;
+}
+
+void StereoThreadTracing::reconstruct_traces(StereoTracingReport& report, ThreadModel& model) noexcept {
+    Workspace& ws = *ws_;
     auto rec = reconstructor_->reconstruct(left_trace(), ws.right, model);
     if (!rec) {
         report.failed_stage = "reconstruct";
         report.error = rec.error();
-        return report;
+        return;
     }
     report.model = *rec;
-    if (!rec->accepted) return report;
+    if (!rec->accepted) return;
     // Head end first.
     const Eigen::Vector3d a = model.arc_length.point_at_arclength(model.curve, 0.0);
     const Eigen::Vector3d b = model.arc_length.point_at_arclength(model.curve, 1.0);
@@ -104,11 +115,10 @@ StereoTracingReport StereoThreadTracing::trace(ImageView left_probability, Image
             report.error = s.error();
             report.model.accepted = false;
             report.model.rejection = "the model could not be reversed";
-            return report;
+            return;
         }
         report.head_reversed = true;
     }
-    return report;
 }
 
 } // namespace sb::recon

@@ -53,6 +53,16 @@ public:
     /// "" and report.model.accepted.
     StereoTracingReport trace(ImageView left_probability, ImageView right_probability, ThreadModel& model) noexcept;
 
+    /// trace() in its two stages, for the tracker (module 4), which needs
+    /// the 2D traces of every frame but a fresh 3D model only when it
+    /// (re)initialises. trace_images() traces both maps (failed_stage
+    /// "trace left"/"trace right", or "" with the traces in left_trace() and
+    /// right_trace()); reconstruct_traces() reconstructs those traces into
+    /// `model` and completes `report` exactly as trace() would.
+    /// Precondition of reconstruct_traces: the last trace_images() succeeded.
+    StereoTracingReport trace_images(ImageView left_probability, ImageView right_probability) noexcept;
+    void reconstruct_traces(StereoTracingReport& report, ThreadModel& model) noexcept;
+
     /// The last trace() call's ordered 2D traces (for overlays and tests).
     std::span<const Eigen::Vector2d> left_trace() const noexcept;
     std::span<const Eigen::Vector2d> right_trace() const noexcept;

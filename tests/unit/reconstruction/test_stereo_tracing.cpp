@@ -8,6 +8,7 @@
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/nurbs/reverse.hpp"
 #include "suturebox/reconstruction/stereo_tracing.hpp"
+#include "thread_maps.hpp"
 
 using sb::recon::StereoThreadTracing;
 using sb::recon::ThreadModel;
@@ -28,32 +29,8 @@ Eigen::Vector3d thread_point(double s) {
     return {-60.0 + 120.0 * s, 40.0 - 70.0 * s + 15.0 * std::sin(4.0 * s), 260.0 + 30.0 * s};
 }
 
-/// Draws the projected thread into both maps as a probability ridge about a
-/// pixel wide, as the detector's output on the simulated thread.
 void draw_pair(const sb::RectifiedStereo& stereo, sb::ImageBuffer& left, sb::ImageBuffer& right) {
-    const auto draw = [](sb::ImageBuffer& img, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
-        const Eigen::Vector2d ab = b - a;
-        for (int y = static_cast<int>(std::min(a.y(), b.y())) - 3; y <= static_cast<int>(std::max(a.y(), b.y())) + 3; ++y)
-            for (int x = static_cast<int>(std::min(a.x(), b.x())) - 3; x <= static_cast<int>(std::max(a.x(), b.x())) + 3; ++x) {
-                if (x < 0 || y < 0 || x >= img.width() || y >= img.height()) continue;
-                const Eigen::Vector2d q(x, y);
-                const double t = std::clamp((q - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
-                const double v = std::max(0.0, 1.0 - (a + ab * t - q).norm());
-                auto& px = img.data()[static_cast<std::size_t>(y) * img.stride() + x];
-                px = std::max<int>(px, static_cast<int>(std::lround(255.0 * v)));
-            }
-    };
-    Eigen::Vector2d pl, pr;
-    for (int k = 0; k <= 600; ++k) {
-        auto px = stereo.project(thread_point(k / 600.0));
-        REQUIRE(px.has_value());
-        if (k > 0) {
-            draw(left, pl, px->left);
-            draw(right, pr, px->right);
-        }
-        pl = px->left;
-        pr = px->right;
-    }
+    REQUIRE(sb::test::draw_thread_pair(stereo, thread_point, left, right));
 }
 
 double mean_distance_to_truth(const ThreadModel& model) {

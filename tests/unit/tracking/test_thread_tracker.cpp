@@ -1,0 +1,218 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <string>
+
+#include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/nurbs/arc_length.hpp"
+#include "suturebox/tracking/thread_tracker.hpp"
+#include "thread_maps.hpp"
+
+using sb::recon::ThreadModel;
+using sb::track::CorrectionMode;
+using sb::track::ThreadTracker;
+using sb::track::TrackState;
+
+namespace {
+
+sb::RectifiedStereo zed_mini() {
+    Eigen::Matrix<double, 3, 4> P1, P2;
+    P1 << 700, 0, 640, 0, 0, 700, 360, 0, 0, 0, 1, 0;
+    P2 = P1;
+    P2(0, 3) = -700.0 * 63.0;
+    return *sb::RectifiedStereo::from_projections(P1, P2);
+}
+
+// A thread 25-30 cm from the camera (mm), moved by `shift` and visible from
+// s = 0 to s = `visible`.
+struct Thread {
+    Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+    double visible = 1.0;
+    Eigen::Vector3d operator()(double s) const {
+        s *= visible;
+        return Eigen::Vector3d(-60.0 + 120.0 * s, 40.0 - 70.0 * s + 15.0 * std::sin(4.0 * s), 260.0 + 30.0 * s) + shift;
+    }
+    double length() const {
+        double L = 0.0;
+        for (int k = 1; k <= 4000; ++k) L += ((*this)(k / 4000.0) - (*this)((k - 1) / 4000.0)).norm();
+        return L;
+    }
+};
+
+struct Maps {
+    sb::ImageBuffer left{1280, 720, sb::PixelFormat::gray8};
+    sb::ImageBuffer right{1280, 720, sb::PixelFormat::gray8};
+    explicit Maps(const Thread& t) { REQUIRE(sb::test::draw_thread_pair(zed_mini(), t, left, right)); }
+    Maps() = default;
+};
+
+double mean_distance(const ThreadModel& model, const Thread& t) {
+    double sum = 0.0;
+    for (int i = 0; i < 200; ++i) {
+        const Eigen::Vector3d p = model.arc_length.point_at_arclength(model.curve, i / 199.0);
+        double best = 1e300;
+        for (int k = 0; k <= 2000; ++k) best = std::min(best, (t(k / 2000.0) - p).norm());
+        sum += best;
+    }
+    return sum / 200.0;
+}
+
+std::unique_ptr<ThreadTracker> make_tracker(CorrectionMode mode = CorrectionMode::full) {
+    sb::track::TrackingParams params;
+    params.mode = mode;
+    auto t = ThreadTracker::create(zed_mini(), {}, {}, params, 1280, 720, std::nullopt);
+    REQUIRE(t.has_value());
+    return std::move(*t);
+}
+
+} // namespace
+
+TEST_CASE("the tracker follows a moving thread frame to frame without touching the heap") {
+    auto tracker = make_tracker();
+    auto model = std::make_unique<ThreadModel>();
+    Thread thread;
+    Maps first(thread);
+    auto r = tracker->step(first.left.view(), first.right.view(), *model);
+    REQUIRE(r.state == TrackState::init);
+    CHECK(tracker->tracking());
+    CHECK(mean_distance(*model, thread) < 0.5);
+    for (int frame = 1; frame <= 6; ++frame) {
+        thread.shift = Eigen::Vector3d(1.5 * frame, -0.8 * frame, 0.5 * frame);
+        Maps maps(thread);
+        sb::diag::AllocCounterScope scope;
+        r = tracker->step(maps.left.view(), maps.right.view(), *model);
+        const auto allocations = scope.thread_allocations();
+        INFO("frame " << frame << ": " << r.reason_text());
+        REQUIRE(r.state == TrackState::tracked);
+        CHECK(allocations == 0);
+        CHECK(r.traced);
+        CHECK(r.mask_support > 0.95);
+        CHECK(r.trace_agreement > 0.95);
+        CHECK(mean_distance(*model, thread) < 0.5);
+        CHECK(model->arc_length.total_length() == Approx(thread.length()).epsilon(0.02));
+    }
+    // The prediction for the detector's tiles is the model's projection.
+    std::vector<float> xl(400), xr(400);
+    REQUIRE(tracker->predicted(xl, xr) == 200);
+    auto px = zed_mini().project(model->arc_length.point_at_arclength(model->curve, 0.0));
+    REQUIRE(px.has_value());
+    CHECK(std::hypot(xl[0] - px->left.x(), xl[1] - px->left.y()) < 0.5);
+}
+
+TEST_CASE("the tracked model grows and shrinks with the visible thread") {
+    auto tracker = make_tracker();
+    auto model = std::make_unique<ThreadModel>();
+    Thread thread;
+    thread.visible = 0.9;
+    for (int frame = 0; frame < 8; ++frame) {
+        // Pulled in for four frames, then let out again.
+        thread.visible = frame < 4 ? 0.9 - 0.04 * frame : 0.78 + 0.04 * (frame - 4);
+        Maps maps(thread);
+        const auto r = tracker->step(maps.left.view(), maps.right.view(), *model);
+        INFO("frame " << frame << ": " << r.reason_text());
+        REQUIRE(r.state == (frame == 0 ? TrackState::init : TrackState::tracked));
+        CHECK(model->arc_length.total_length() == Approx(thread.length()).epsilon(0.03));
+    }
+}
+
+TEST_CASE("the tracker gives the same model bit for bit on the same frames") {
+    auto a = make_tracker();
+    auto b = make_tracker();
+    auto ma = std::make_unique<ThreadModel>();
+    auto mb = std::make_unique<ThreadModel>();
+    for (int frame = 0; frame < 3; ++frame) {
+        Thread thread;
+        thread.shift = Eigen::Vector3d(2.0 * frame, 0.0, 0.0);
+        Maps maps(thread);
+        REQUIRE(a->step(maps.left.view(), maps.right.view(), *ma).has_model());
+        REQUIRE(b->step(maps.left.view(), maps.right.view(), *mb).has_model());
+        for (int i = 0; i < ma->curve.num_control_points(); ++i) {
+            const Eigen::Vector3d pa = ma->curve.control_point(i), pb = mb->curve.control_point(i);
+            REQUIRE(std::memcmp(pa.data(), pb.data(), sizeof(double) * 3) == 0);
+        }
+    }
+}
+
+TEST_CASE("the tracker knows when it is lost: it reinitialises from a fresh 3D tracing, or reports no model") {
+    auto tracker = make_tracker();
+    auto model = std::make_unique<ThreadModel>();
+    Thread thread;
+    Maps maps(thread);
+    REQUIRE(tracker->step(maps.left.view(), maps.right.view(), *model).state == TrackState::init);
+
+    SECTION("a jump the corrections cannot follow") {
+        thread.shift = Eigen::Vector3d(40.0, 25.0, 0.0); // ~100 px in the image
+        Maps jumped(thread);
+        const auto r = tracker->step(jumped.left.view(), jumped.right.view(), *model);
+        CHECK(r.state == TrackState::reinit);
+        CHECK(std::string(r.reason_text()).find("mask") != std::string::npos);
+        CHECK(mean_distance(*model, thread) < 0.5);
+        CHECK(tracker->tracking());
+    }
+    SECTION("an empty detection: no traces, no mask") {
+        Maps empty;
+        const auto r = tracker->step(empty.left.view(), empty.right.view(), *model);
+        CHECK(r.state == TrackState::lost);
+        CHECK_FALSE(r.has_model());
+        CHECK_FALSE(r.traced);
+        CHECK(std::string(r.reason_text()).find("trace left failed") != std::string::npos);
+        CHECK_FALSE(tracker->tracking());
+        // The next good frame starts again.
+        CHECK(tracker->step(maps.left.view(), maps.right.view(), *model).state == TrackState::init);
+    }
+}
+
+TEST_CASE("while the tracer fails the mask term holds the model, for a bounded number of frames") {
+    // A tracer that refuses maps of more than 4000 mask pixels, and frames
+    // with a large false detection in a far corner: the tracer fails
+    // (capacity), the distance transform around the model does not see it.
+    sb::trace::TracerParams tracer;
+    tracer.max_mask_pixels = 4000;
+    sb::track::TrackingParams params;
+    auto made = ThreadTracker::create(zed_mini(), tracer, {}, params, 1280, 720, std::nullopt);
+    REQUIRE(made.has_value());
+    ThreadTracker& tracker = **made;
+    auto model = std::make_unique<ThreadModel>();
+    Thread thread;
+    Maps maps(thread);
+    REQUIRE(tracker.step(maps.left.view(), maps.right.view(), *model).state == TrackState::init);
+    for (int frame = 1; frame <= params.max_trace_failures + 1; ++frame) {
+        thread.shift = Eigen::Vector3d(0.5 * frame, 0.0, 0.0);
+        Maps blotted(thread);
+        for (int y = 0; y < 80; ++y)
+            for (int x = 0; x < 80; ++x) blotted.left.data()[y * 1280 + x] = blotted.right.data()[y * 1280 + x] = 255;
+        const auto r = tracker.step(blotted.left.view(), blotted.right.view(), *model);
+        INFO("frame " << frame << ": " << r.reason_text());
+        CHECK_FALSE(r.traced);
+        CHECK(r.trace_failures == frame);
+        if (frame <= params.max_trace_failures) {
+            REQUIRE(r.state == TrackState::tracked);
+            CHECK(mean_distance(*model, thread) < 0.5);
+        } else {
+            CHECK(r.state == TrackState::lost);
+            CHECK(std::string(r.reason_text()).find("the tracer failed 4 frames running") != std::string::npos);
+            CHECK_FALSE(tracker.tracking());
+        }
+    }
+}
+
+TEST_CASE("tracking mode none traces every frame afresh; bad parameters are refused") {
+    auto tracker = make_tracker(CorrectionMode::none);
+    auto model = std::make_unique<ThreadModel>();
+    Thread thread;
+    Maps maps(thread);
+    for (int i = 0; i < 2; ++i) CHECK(tracker->step(maps.left.view(), maps.right.view(), *model).state == TrackState::init);
+
+    sb::track::TrackingParams bad;
+    bad.correction_points = 20;
+    CHECK_FALSE(ThreadTracker::create(zed_mini(), {}, {}, bad, 1280, 720, std::nullopt).has_value());
+    bad = {};
+    bad.min_mask_support = 1.5;
+    auto refused = ThreadTracker::create(zed_mini(), {}, {}, bad, 1280, 720, std::nullopt);
+    REQUIRE_FALSE(refused.has_value());
+    CHECK(std::string(refused.error().reason).find("min_mask_support") != std::string::npos);
+    CHECK(sb::track::correction_mode_from("trace") == CorrectionMode::trace);
+    CHECK_FALSE(sb::track::correction_mode_from("kalman").has_value());
+}
