@@ -1,11 +1,14 @@
 // result.yml reader and writer (cv::FileStorage YAML). See result_file.hpp.
 #include "suturebox/io/result_file.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <string_view>
+#include <system_error>
 
 #include <opencv2/core.hpp>
 
@@ -67,6 +70,58 @@ Result<void, LoadError> validate_knots(const ResultFrame& f, const std::string& 
     return {};
 }
 
+/// An optional string key: empty when absent.
+Result<void, LoadError> read_optional_string(const cv::FileNode& parent, const char* name, const std::string& file,
+                                             const std::string& key, std::string& out) {
+    const cv::FileNode n = parent[name];
+    if (n.isNone()) return {};
+    if (!n.isString()) return load_fail(file, key, "must be a string, found " + type_name(n));
+    out = static_cast<std::string>(n);
+    return {};
+}
+
+/// Length of an unquoted plain scalar that is not a number (0 otherwise):
+/// such a value of a string key is quoted before parsing, as OpenCV's parser
+/// fails on a plain scalar that starts with a digit ("tracking_reason: 3
+/// misses"). A number stays a number and is refused as one.
+std::size_t non_numeric_plain_scalar(std::string_view v) noexcept {
+    const std::size_t len = io_detail::plain_scalar_token(v);
+    double number = 0.0;
+    const auto [end, ec] = std::from_chars(v.data(), v.data() + len, number);
+    return len > 0 && ec == std::errc() && end == v.data() + len ? 0 : len;
+}
+
+/// What read_result_file hands to FileStorage: the int keys tagged so that
+/// read_int sees all 64 bits (detail/int64_values.hpp), the string keys'
+/// plain values quoted.
+std::string prepare_for_opencv(const std::string& text) {
+    std::string out = io_detail::protect_int_values(text, {"version", "index", "ok", "degree"});
+    for (const char* key : {"tracking", "tracking_reason"})
+        out = io_detail::quote_values(out, key, non_numeric_plain_scalar, "");
+    return out;
+}
+
+/// A string's problem as a one-line value, or empty when fine.
+std::string line_problem(const std::string& s) {
+    for (const char c : s) {
+        if (c == '\n' || c == '\r') return "contains a line break (must be one line)";
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) return "contains a control character";
+    }
+    return {};
+}
+
+/// `s` as a double-quoted YAML scalar. FileStorage writes a value that
+/// starts and ends with '"' as it is, so the quotes are ours and a value
+/// like `"x"` or `12` keeps its exact text (OpenCV's reader undoes \\ and \").
+std::string quoted(const std::string& s) {
+    std::string out = "\"";
+    for (const char c : s) {
+        if (c == '"' || c == '\\') out += '\\';
+        out += c;
+    }
+    return out + '"';
+}
+
 LoadResult<ResultFrame> read_frame(const cv::FileNode& node, const std::string& file, const std::string& key) {
     if (!node.isMap()) return load_fail(file, key, "must be a map, found " + type_name(node));
     ResultFrame f;
@@ -77,7 +132,13 @@ LoadResult<ResultFrame> read_frame(const cv::FileNode& node, const std::string& 
     if (!ok) return Fail{ok.error()};
     if (*ok != 0 && *ok != 1) return load_fail(file, key + ".ok", "must be 0 or 1, found " + std::to_string(*ok));
     f.ok = *ok == 1;
-    if (!f.ok) return f; // nothing else is required, and what is there is ignored
+    if (auto s = read_optional_string(node, "tracking", file, key + ".tracking", f.tracking); !s) return Fail{s.error()};
+    if (auto s = read_optional_string(node, "tracking_reason", file, key + ".tracking_reason", f.tracking_reason); !s)
+        return Fail{s.error()};
+    if (!f.ok) { // no model is required, and what is there is ignored
+        if (auto valid = validate_result_frame(f, file, key); !valid) return Fail{valid.error()};
+        return f;
+    }
 
     auto curve = read_matrix(node, "curve", file, key + ".curve");
     if (!curve) return Fail{curve.error()};
@@ -132,6 +193,11 @@ Result<void, LoadError> check_header(const cv::FileStorage& fs, const std::strin
 } // namespace
 
 Result<void, LoadError> validate_result_frame(const ResultFrame& f, const std::string& file, const std::string& key) {
+    if (const std::string p = line_problem(f.tracking); !p.empty()) return load_fail(file, key + ".tracking", p);
+    if (const std::string p = line_problem(f.tracking_reason); !p.empty())
+        return load_fail(file, key + ".tracking_reason", p);
+    if (f.tracking.empty() && !f.tracking_reason.empty())
+        return load_fail(file, key + ".tracking_reason", "given without a tracking state (key `tracking`)");
     if (!f.ok) return {};
     if (f.curve.rows() < 2) return load_fail(file, key + ".curve", "has " + std::to_string(f.curve.rows()) + " rows, need at least 2");
     if (auto fin = check_finite(f.curve, file, key + ".curve"); !fin) return fin;
@@ -169,6 +235,8 @@ Result<void, LoadError> write_result_file(const std::string& path, const ResultF
                 fs << "curve" << to_cv(f.curve) << "degree" << f.degree << "control_points" << to_cv(f.control_points)
                    << "weights" << to_cv(f.weights) << "knots" << to_cv(f.knots);
             }
+            if (!f.tracking.empty()) fs << "tracking" << quoted(f.tracking);
+            if (!f.tracking_reason.empty()) fs << "tracking_reason" << quoted(f.tracking_reason);
             fs << "}";
         }
         fs << "]";
@@ -194,8 +262,7 @@ LoadResult<ResultFile> read_result_file(const std::string& path) {
         return load_fail(path, "", "cannot open as OpenCV YAML (it must start with %YAML:1.0)");
     ResultFile out;
     try {
-        // The int keys are tagged so that read_int sees all 64 bits (detail/int64_values.hpp).
-        const cv::FileStorage fs(io_detail::protect_int_values(text, {"version", "index", "ok", "degree"}),
+        const cv::FileStorage fs(prepare_for_opencv(text),
                                  cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
         if (!fs.isOpened()) return load_fail(path, "", "cannot open as OpenCV YAML (it must start with %YAML:1.0)");
         if (!fs.root().isMap()) return load_fail(path, "", "top level must be a map");

@@ -15,10 +15,13 @@ namespace sb {
 inline constexpr int kDefaultResultCurveSamples = 200;
 
 /// One frame of a result, as plain data (the NURBS code converts to it).
-/// When ok is false nothing else is meaningful and nothing else is written.
+/// When ok is false the model is not meaningful and not written; the
+/// tracking strings are written for every frame where they are non-empty.
 struct ResultFrame {
     int index = 0;
     bool ok = false;
+    std::string tracking;        ///< the tracker's state (init, tracked, reinit, lost); empty: not recorded
+    std::string tracking_reason; ///< why it reinitialised or was lost (free text); needs `tracking`
     Eigen::MatrixX3d curve;          ///< Mx3, sampled at M uniform normalized arc-length values, head first
     int degree = 0;                  ///< NURBS degree p >= 1
     Eigen::MatrixX3d control_points; ///< Kx3
@@ -31,8 +34,10 @@ struct ResultFile {
     std::vector<ResultFrame> frames; ///< same order as the sequence's frames
 };
 
-/// Checks one frame's shapes (used by both the writer and the reader): empty
-/// when fine, else the problem ("weights: 5 rows but control_points has 6").
+/// Checks one frame (used by both the writer and the reader): the tracking
+/// strings (one line each, a reason only with a state), and for ok frames the
+/// shapes. Empty when fine, else the problem ("weights: 5 rows but
+/// control_points has 6").
 /// `key` prefixes the key in the error, e.g. "frames[3]".
 Result<void, LoadError> validate_result_frame(const ResultFrame& frame, const std::string& file,
                                               const std::string& key);

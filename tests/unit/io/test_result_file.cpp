@@ -4,6 +4,7 @@
 #include <atomic>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 #include <unistd.h>
@@ -105,6 +106,103 @@ TEST_CASE("result file round trip keeps every value bit for bit") {
         CHECK(b.weights == a.weights);
         CHECK(b.knots == a.knots);
     }
+}
+
+TEST_CASE("result file tracking states round trip, also on ok 0 frames") {
+    TempDir dir;
+    sb::ResultFile out;
+    out.frames.push_back(good_frame(0));
+    out.frames[0].tracking = "init";
+    out.frames.push_back(good_frame(1));
+    out.frames[1].tracking = "reinit";
+    // Text the reader's rewrites must leave alone: int keys, quotes, a number, a leading digit.
+    out.frames[1].tracking_reason = "mask support 0.42 < 0.70, bad index: 5 ok: 1 \"q\" \\ it's";
+    sb::ResultFrame lost;
+    lost.index = 2;
+    lost.tracking = "lost";
+    lost.tracking_reason = "12";
+    out.frames.push_back(lost);
+    out.frames.push_back(good_frame(3)); // no state: no keys
+    sb::ResultFrame quoted;
+    quoted.index = 4;
+    quoted.tracking = "\"tracked\"";
+    quoted.tracking_reason = "3 misses";
+    out.frames.push_back(quoted);
+    REQUIRE(sb::write_result_file(dir.file("result.yml"), out));
+
+    auto in = sb::read_result_file(dir.file("result.yml"));
+    REQUIRE(in);
+    REQUIRE(in->frames.size() == out.frames.size());
+    for (std::size_t i = 0; i < out.frames.size(); ++i) {
+        CHECK(in->frames[i].tracking == out.frames[i].tracking);
+        CHECK(in->frames[i].tracking_reason == out.frames[i].tracking_reason);
+        CHECK(in->frames[i].ok == out.frames[i].ok);
+    }
+    CHECK(in->frames[1].curve == out.frames[1].curve);
+}
+
+TEST_CASE("result file without tracking states is written as before") {
+    TempDir dir;
+    sb::ResultFile out;
+    out.frames.push_back(good_frame(0, 4, 3));
+    sb::ResultFrame failed;
+    failed.index = 1;
+    out.frames.push_back(failed);
+    REQUIRE(sb::write_result_file(dir.file("a.yml"), out));
+    std::ifstream in(dir.file("a.yml"));
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    CHECK(text.find("tracking") == std::string::npos);
+    CHECK_THAT(text, Contains("   -\n      index: 1\n      ok: 0\n"));
+    auto back = sb::read_result_file(dir.file("a.yml"));
+    REQUIRE(back);
+    CHECK(back->frames[0].tracking.empty());
+    CHECK(back->frames[1].tracking_reason.empty());
+}
+
+TEST_CASE("result file tracking keys: hand-written values, and wrong types refused") {
+    TempDir dir;
+    const std::string head = "%YAML:1.0\n---\nformat: suture-result\nversion: 1\nunits: m\nframes:\n";
+    const std::string path = dir.file("result.yml");
+    std::ofstream(path) << head
+                        << "  - { index: 0, ok: 0, tracking: lost, tracking_reason: 3 misses in a row }\n"
+                           "  - index: 1\n    ok: 0\n    tracking: 'reinit'\n    tracking_reason: \"support: 0.4\"\n";
+    auto r = sb::read_result_file(path);
+    REQUIRE(r);
+    CHECK(r->frames[0].tracking == "lost");
+    CHECK(r->frames[0].tracking_reason == "3 misses in a row");
+    CHECK(r->frames[1].tracking == "reinit");
+    CHECK(r->frames[1].tracking_reason == "support: 0.4");
+
+    CHECK_THAT(read_error(dir, head + "  - { index: 0, ok: 0, tracking: 3 }\n"),
+               Contains(path) && Contains("frames[0].tracking: must be a string, found an int"));
+    CHECK_THAT(read_error(dir, head + "  - { index: 0, ok: 0, tracking: lost, tracking_reason: 0.42 }\n"),
+               Contains("frames[0].tracking_reason: must be a string, found a real number"));
+    CHECK_THAT(read_error(dir, frame_yaml(parts({kCurve, kControl, kWeights, kKnots, "degree: 1", "tracking: [a]"}))),
+               Contains("frames[0].tracking: must be a string, found a sequence"));
+    CHECK_THAT(read_error(dir, head + "  - { index: 0, ok: 0, tracking_reason: why }\n"),
+               Contains("frames[0].tracking_reason: given without a tracking state"));
+}
+
+TEST_CASE("result file writer refuses multi-line or orphaned tracking strings") {
+    TempDir dir;
+    sb::ResultFile out;
+    out.frames.push_back(good_frame(0));
+    out.frames[0].tracking = "lost";
+    out.frames[0].tracking_reason = "two\nlines";
+    auto w = sb::write_result_file(dir.file("r.yml"), out);
+    REQUIRE_FALSE(w);
+    CHECK_THAT(w.error().message(), Contains("frames[0].tracking_reason: contains a line break"));
+    out.frames[0].tracking = "lo\rst";
+    out.frames[0].tracking_reason.clear();
+    w = sb::write_result_file(dir.file("r.yml"), out);
+    REQUIRE_FALSE(w);
+    CHECK_THAT(w.error().message(), Contains("frames[0].tracking: contains a line break"));
+    sb::ResultFrame orphan;
+    orphan.index = 0;
+    orphan.tracking_reason = "why";
+    CHECK_THAT(sb::validate_result_frame(orphan, "f.yml", "frames[0]").error().message(),
+               Contains("f.yml: frames[0].tracking_reason: given without a tracking state"));
+    CHECK_FALSE(fs::exists(dir.file("r.yml")));
 }
 
 TEST_CASE("result file starts with the YAML directive and the format keys") {

@@ -65,8 +65,48 @@ inline std::size_t plain_scalar_token(std::string_view v) noexcept {
     return e;
 }
 
-/// Rewrites the value of every `key:` in `text`. `token` says how long the
-/// value to rewrite is (0: leave it); it is replaced by "<prefix><value>".
+/// Walks a YAML text forwards and tells whether a position lies inside a
+/// quoted scalar ("..." with backslash escapes, '...' with ''), so that a
+/// rewrite does not reach into free text such as `reason: "bad index: 5"`.
+/// A quote opens a scalar only where a value starts (after ':', '[', '{',
+/// ',', '-' or at a line start), as in `it's.ppm` it does not.
+class QuotedScalarScan {
+public:
+    explicit QuotedScalarScan(std::string_view text) noexcept : text_(text) {}
+
+    /// Whether text[pos] is inside a quoted scalar; `pos` must not decrease between calls.
+    bool inside(std::size_t pos) noexcept {
+        for (; i_ < pos && i_ < text_.size(); ++i_) step(text_[i_]);
+        return quote_ != 0;
+    }
+
+private:
+    void step(char c) noexcept {
+        if (quote_ != 0) {
+            if (escaped_) escaped_ = false;
+            else if (quote_ == '"' && c == '\\') escaped_ = true;
+            else if (c == quote_) { quote_ = 0; last_ = c; } // '' inside '...' closes and reopens: same result
+            return;
+        }
+        if ((c == '"' || c == '\'') &&
+            (last_ == ':' || last_ == '\n' || last_ == '[' || last_ == '{' || last_ == ',' || last_ == '-')) {
+            quote_ = c;
+            return;
+        }
+        if (c == '\r' || c == '\n') last_ = '\n';
+        else if (!is_blank(c)) last_ = c;
+    }
+
+    std::string_view text_;
+    std::size_t i_ = 0;
+    char quote_ = 0; ///< the open quote character, 0 outside
+    bool escaped_ = false;
+    char last_ = '\n'; ///< last non-blank character outside quoted scalars
+};
+
+/// Rewrites the value of every `key:` in `text` outside quoted scalars.
+/// `token` says how long the value to rewrite is (0: leave it); it is
+/// replaced by "<prefix><value>".
 inline std::string quote_values(const std::string& text, std::string_view key,
                                 std::size_t (*token)(std::string_view) noexcept, std::string_view prefix) {
     std::string out;
@@ -74,11 +114,13 @@ inline std::string quote_values(const std::string& text, std::string_view key,
     const std::size_t n = text.size();
     std::size_t done = 0; // text[0, done) is in `out`
     std::size_t from = 0;
+    QuotedScalarScan scan(text);
     for (;;) {
         const std::size_t k = text.find(key, from);
         if (k == std::string::npos) break;
         from = k + key.size();
         if (k > 0 && !is_key_boundary(text[k - 1])) continue;
+        if (scan.inside(k)) continue;
         std::size_t colon = from;
         while (colon < n && is_blank(text[colon])) ++colon;
         if (colon >= n || text[colon] != ':') continue;
