@@ -1,6 +1,6 @@
 // `suturebox detect` and `suturebox eval detection`: module 1 over recorded
-// sequences. `run_eval` also dispatches `eval reconstruction`
-// (cmd_eval_reconstruction.cpp).
+// sequences. `run_eval` also dispatches `eval reconstruction` and `eval
+// tracking` (cmd_eval_reconstruction.cpp).
 //
 //   detect SEQ --out DIR [--detector network|threshold] [--config FILE]
 //       runs a detector on every image of SEQ (a full-frame pass) and writes
@@ -287,10 +287,13 @@ static int run_eval_detection(const Args& args_in) {
 int run_eval(const Args& args) {
     if (!args.empty() && args[0] == "detection") return run_eval_detection(Args(args.begin() + 1, args.end()));
     if (!args.empty() && args[0] == "reconstruction") return run_eval_reconstruction(Args(args.begin() + 1, args.end()));
+    if (!args.empty() && args[0] == "tracking") return run_eval_tracking(Args(args.begin() + 1, args.end()));
     std::fprintf(stderr, "usage: suturebox eval detection SEQ... --json FILE [--config FILE]\n"
                          "       suturebox eval reconstruction SEQ --result RESULT.yml [SEQ --result RESULT.yml ...] "
                          "--json FILE [--overlays DIR]\n"
-                         "  suturebox eval detection --help, suturebox eval reconstruction --help: their options\n");
+                         "       suturebox eval tracking SEQ --result RESULT.yml [SEQ --result RESULT.yml ...] "
+                         "--json FILE [--overlays DIR]\n"
+                         "  suturebox eval detection|reconstruction|tracking --help: their options\n");
     return args.size() == 1 && args[0] == "--help" ? kExitOk : kExitBadInput;
 }
 

@@ -1,14 +1,21 @@
-// `suturebox eval reconstruction`: scores 3D thread models (result.yml) against
-// the ground truth of their sequences, per tier and overall, in the layout of
-// the paper's Table II (docs/reconstruction.md, "Evaluation").
+// `suturebox eval reconstruction` and `suturebox eval tracking`: score 3D
+// thread models (result.yml) against the ground truth of their sequences, per
+// tier and overall, in the layout of the paper's Table II
+// (docs/reconstruction.md, "Evaluation").
 //
-//   eval reconstruction SEQ --result RESULT.yml [SEQ --result RESULT.yml ...]
+//   eval reconstruction|tracking SEQ --result RESULT.yml [SEQ --result RESULT.yml ...]
 //                       --json FILE [--overlays DIR] [--allow-missing]
 //
 // Every SEQ is followed by the result computed on it; several pairs are
 // scored into one table. The figures are in reconstruction_metrics.hpp.
+// `eval tracking` is the same command (one implementation, EvalMode says
+// what differs) that also reports the tracker's per-frame states (the result
+// frames' `tracking` and `tracking_reason` keys); `eval reconstruction`'s
+// output and JSON do not mention them.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -16,6 +23,7 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cli_args.hpp"
@@ -32,36 +40,56 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kWho = "suturebox eval reconstruction";
+/// What differs between the two commands that share this file.
+struct EvalMode {
+    const char* who;         ///< message prefix, "suturebox eval reconstruction"
+    const char* heading;     ///< the summary line's first words
+    const char* json_format; ///< the JSON's `format`
+    bool tracking;           ///< report the tracker's states
+};
 
-void print_usage(std::FILE* out) {
+constexpr EvalMode kReconstruction{"suturebox eval reconstruction", "3D reconstruction",
+                                   "suturebox-eval-reconstruction", false};
+constexpr EvalMode kTracking{"suturebox eval tracking", "3D tracking", "suturebox-eval-tracking", true};
+
+void print_usage(std::FILE* out, const EvalMode& mode) {
+    const int indent = static_cast<int>(std::strlen("usage: ") + std::strlen(mode.who) + 1);
     std::fprintf(out,
-                 "usage: suturebox eval reconstruction SEQ --result RESULT.yml [SEQ --result RESULT.yml ...]\n"
-                 "                                     --json FILE [--overlays DIR] [--allow-missing]\n"
+                 "usage: %s SEQ --result RESULT.yml [SEQ --result RESULT.yml ...]\n"
+                 "%*s--json FILE [--overlays DIR] [--allow-missing]\n",
+                 mode.who, indent, "");
+    std::fprintf(out,
                  "  Scores the 3D thread models of RESULT.yml against the ground truth of SEQ, per tier\n"
                  "  (the frames' `tier` key) and overall, in the layout of the paper's Table II: mean and\n"
                  "  max reprojection error (curve points projected into both rectified images, distance\n"
                  "  to the nearest gt mask pixel), gt coverage (gt mask pixels within 2 px of the\n"
                  "  projected polyline), 3D centre-line error against gt_curve (model -> gt and\n"
                  "  gt -> model), length error, and the frames rejected (ok: 0, or no result).\n"
-                 "  Give one `SEQ --result RESULT.yml` pair per sequence; all pairs go into one table.\n"
-                 "  --json FILE      the same figures as JSON (groups tier1..tier4, overall; per frame)\n"
+                 "  Give one `SEQ --result RESULT.yml` pair per sequence; all pairs go into one table.\n");
+    if (mode.tracking)
+        std::fprintf(out,
+                     "  Also the tracker's states (the result frames' `tracking` key: init, tracked, reinit,\n"
+                     "  lost): the frames in each state, and every reinit and lost frame with its\n"
+                     "  `tracking_reason`, printed under the table and in the JSON's `tracking` object.\n");
+    std::fprintf(out,
+                 "  --json FILE      the same figures as JSON (groups tier1..tier4, overall; per frame%s)\n"
                  "  --overlays DIR   for every scored frame DIR/<seq>-<index>_L.ppm and _R.ppm: the\n"
                  "                   rectified image, gt mask tinted yellow, the reprojected curve\n"
                  "                   coloured blue (head, t=0) -> green -> red (t=1); tools/pnm2png.py\n"
                  "                   converts them to PNG\n"
                  "  --allow-missing  a sequence frame without a result frame counts as rejected (by\n"
                  "                   default the result must have exactly the sequence's frames)\n"
-                 "  Exit 0 when scored, 2 for bad usage or bad/mismatched input files.\n");
+                 "  Exit 0 when scored, 2 for bad usage or bad/mismatched input files.\n",
+                 mode.tracking ? "; tracking" : "");
 }
 
-int usage() {
-    print_usage(stderr);
+int usage(const EvalMode& mode) {
+    print_usage(stderr, mode);
     return kExitBadInput;
 }
 
-int fail(const std::string& message) {
-    std::fprintf(stderr, "%s: %s\n", kWho, message.c_str());
+int fail(const EvalMode& mode, const std::string& message) {
+    std::fprintf(stderr, "%s: %s\n", mode.who, message.c_str());
     return kExitBadInput;
 }
 
@@ -203,18 +231,18 @@ void print_table(const eval::TierTable& t, double to_mm) {
 }
 
 /// Loads one pair and matches its result frames to the sequence's frames.
-int load_pair(Pair& p, bool allow_missing) {
+int load_pair(const EvalMode& mode, Pair& p, bool allow_missing) {
     auto seq = SequenceReader::open(p.seq_dir);
-    if (!seq) return fail(seq.error().message());
+    if (!seq) return fail(mode, seq.error().message());
     p.seq.emplace(std::move(*seq));
     const SequenceReader& s = *p.seq;
     auto result = read_result_file(p.result_path);
-    if (!result) return fail(result.error().message());
+    if (!result) return fail(mode, result.error().message());
     p.result = std::move(*result);
     const auto& rect = s.calibration().rectification;
     auto stereo = RectifiedStereo::from_projections(rect.P1, rect.P2);
     if (!stereo)
-        return fail(s.directory() + "/" + s.description().calibration + ": rectified projections P1/P2: " +
+        return fail(mode, s.directory() + "/" + s.description().calibration + ": rectified projections P1/P2: " +
                     stereo.error().reason);
     p.stereo.emplace(*stereo);
     p.result_scale = length_scale(p.result.units, s.description().units);
@@ -228,20 +256,20 @@ int load_pair(Pair& p, bool allow_missing) {
         const std::string where = p.result_path + ": frames[" + std::to_string(k) + "]: index " + std::to_string(rf.index);
         if (allow_missing) {
             const auto it = position.find(rf.index);
-            if (it == position.end()) return fail(where + " is not a frame of " + s.sequence_file());
+            if (it == position.end()) return fail(mode, where + " is not a frame of " + s.sequence_file());
             p.result_of[it->second] = &rf;
             continue;
         }
         if (k >= s.frame_count())
-            return fail(where + ": the result has " + std::to_string(n) + " frames but " + s.sequence_file() +
+            return fail(mode, where + ": the result has " + std::to_string(n) + " frames but " + s.sequence_file() +
                         " has " + std::to_string(s.frame_count()));
         if (rf.index != s.frame(k).index)
-            return fail(where + ", but frame " + std::to_string(k) + " of " + s.sequence_file() + " has index " +
+            return fail(mode, where + ", but frame " + std::to_string(k) + " of " + s.sequence_file() + " has index " +
                         std::to_string(s.frame(k).index));
         p.result_of[k] = &rf;
     }
     if (!allow_missing && n < s.frame_count())
-        return fail(p.result_path + ": the result has " + std::to_string(n) + " frames but " + s.sequence_file() +
+        return fail(mode, p.result_path + ": the result has " + std::to_string(n) + " frames but " + s.sequence_file() +
                     " has " + std::to_string(s.frame_count()) + ": no result for frame index " +
                     std::to_string(s.frame(n).index) + " (--allow-missing counts such frames as rejected)");
     return kExitOk;
@@ -259,39 +287,96 @@ void to_rgb(const ImageBuffer& src, ImageBuffer& dst) {
     for (std::size_t i = 0; i < pixels; ++i) out[3 * i] = out[3 * i + 1] = out[3 * i + 2] = in[i];
 }
 
-} // namespace
 
-int run_eval_reconstruction(const Args& args_in) {
+/// The tracker's states over every frame of the table (EvalMode::tracking).
+struct TrackingSummary {
+    struct Event {
+        std::size_t pair = 0;
+        int index = 0;
+        std::string state, reason;
+    };
+    /// Frames per state: the tracker's four first, any other value after them
+    /// in the order it first appears.
+    std::vector<std::pair<std::string, int>> states{{"init", 0}, {"tracked", 0}, {"reinit", 0}, {"lost", 0}};
+    int without_state = 0; ///< frames whose result frame has no `tracking` key, or that have no result frame
+    std::vector<Event> events; ///< every reinit and lost frame, in table order
+
+    void add(std::size_t pair, int index, const ResultFrame* rf) {
+        if (rf == nullptr || rf->tracking.empty()) {
+            ++without_state;
+            return;
+        }
+        auto it = std::find_if(states.begin(), states.end(), [&](const auto& s) { return s.first == rf->tracking; });
+        if (it == states.end()) it = states.insert(states.end(), {rf->tracking, 0});
+        ++it->second;
+        if (rf->tracking == "reinit" || rf->tracking == "lost") events.push_back({pair, index, rf->tracking, rf->tracking_reason});
+    }
+    bool recorded() const {
+        return std::any_of(states.begin(), states.end(), [](const auto& s) { return s.second > 0; });
+    }
+};
+
+void print_tracking(const TrackingSummary& t, const std::vector<Pair>& pairs) {
+    if (!t.recorded()) {
+        std::printf("tracking: no tracking states were recorded (no result frame has a `tracking` key)\n");
+        return;
+    }
+    std::printf("tracking states:");
+    for (std::size_t k = 0; k < t.states.size(); ++k)
+        std::printf("%s %s %d", k ? "," : "", t.states[k].first.c_str(), t.states[k].second);
+    std::printf("; frames without a state: %d; reinit/lost events: %zu\n", t.without_state, t.events.size());
+    for (const TrackingSummary::Event& e : t.events)
+        std::printf("  %-6s  %s frame %6d  %s\n", e.state.c_str(), pairs[e.pair].name.c_str(), e.index,
+                    e.reason.empty() ? "(no reason recorded)" : e.reason.c_str());
+}
+
+std::string tracking_json(const TrackingSummary& t, const std::vector<Pair>& pairs) {
+    std::ostringstream o;
+    o << "{\n    \"states\": {";
+    for (std::size_t k = 0; k < t.states.size(); ++k)
+        o << (k ? ", " : "") << json_string(t.states[k].first) << ": " << t.states[k].second;
+    o << "},\n    \"frames_without_state\": " << t.without_state << ",\n    \"events\": [";
+    for (std::size_t k = 0; k < t.events.size(); ++k) {
+        const TrackingSummary::Event& e = t.events[k];
+        o << (k ? "," : "") << "\n      {\"pair\": " << e.pair << ", \"sequence\": " << json_string(pairs[e.pair].seq_dir)
+          << ", \"index\": " << e.index << ", \"state\": " << json_string(e.state)
+          << ", \"reason\": " << json_string(e.reason) << "}";
+    }
+    o << (t.events.empty() ? "" : "\n    ") << "]\n  }";
+    return o.str();
+}
+
+int run_eval_results(const Args& args_in, const EvalMode& mode) {
     Args args = args_in;
     if (take_flag(args, "--help")) {
-        print_usage(stdout);
+        print_usage(stdout, mode);
         return kExitOk;
     }
     bool bad = false;
     const auto json_path = take_option(args, "--json", bad);
     const auto overlay_dir = take_option(args, "--overlays", bad);
     const bool allow_missing = take_flag(args, "--allow-missing");
-    if (bad || !json_path) return usage();
+    if (bad || !json_path) return usage(mode);
     std::vector<Pair> pairs;
     for (std::size_t i = 0; i < args.size(); i += 3) {
         if (args[i].rfind("--", 0) == 0) {
-            std::fprintf(stderr, "%s: expected SEQ, got '%s'\n", kWho, args[i].c_str());
-            return usage();
+            std::fprintf(stderr, "%s: expected SEQ, got '%s'\n", mode.who, args[i].c_str());
+            return usage(mode);
         }
         if (i + 2 >= args.size() || args[i + 1] != "--result") {
-            std::fprintf(stderr, "%s: SEQ '%s' needs its --result RESULT.yml after it\n", kWho, args[i].c_str());
-            return usage();
+            std::fprintf(stderr, "%s: SEQ '%s' needs its --result RESULT.yml after it\n", mode.who, args[i].c_str());
+            return usage(mode);
         }
         Pair p;
         p.seq_dir = args[i];
         p.result_path = args[i + 2];
         pairs.push_back(std::move(p));
     }
-    if (pairs.empty()) return usage();
+    if (pairs.empty()) return usage(mode);
 
     // Load and check everything before any work: a bad file stops the run.
     for (Pair& p : pairs)
-        if (const int rc = load_pair(p, allow_missing); rc != kExitOk) return rc;
+        if (const int rc = load_pair(mode, p, allow_missing); rc != kExitOk) return rc;
     // One report unit: the sequences' common unit, else mm.
     LengthUnit report_unit = pairs.front().seq->description().units;
     for (const Pair& p : pairs)
@@ -311,10 +396,11 @@ int run_eval_reconstruction(const Args& args_in) {
     if (overlay_dir) {
         std::error_code ec;
         fs::create_directories(*overlay_dir, ec);
-        if (ec || !fs::is_directory(*overlay_dir)) return fail("--overlays " + *overlay_dir + ": cannot create the folder");
+        if (ec || !fs::is_directory(*overlay_dir)) return fail(mode, "--overlays " + *overlay_dir + ": cannot create the folder");
     }
 
     eval::TierTable table;
+    TrackingSummary tracking;
     std::vector<FrameRecord> records;
     int overlays = 0;
     for (std::size_t pi = 0; pi < pairs.size(); ++pi) {
@@ -331,6 +417,7 @@ int run_eval_reconstruction(const Args& args_in) {
             rec.index = f.index;
             rec.tier = f.tier;
             rec.scale = p.report_scale;
+            tracking.add(pi, f.index, rf);
             if (rf == nullptr || !rf->ok) {
                 rec.status = rf == nullptr ? "no_result" : "rejected";
                 table.add_rejected(f.tier);
@@ -339,7 +426,7 @@ int run_eval_reconstruction(const Args& args_in) {
                             rf == nullptr ? "rejected (no result frame)" : "rejected (ok: 0)");
                 continue;
             }
-            if (auto r = seq.read_frame(i, buffers); !r) return fail(r.error().message());
+            if (auto r = seq.read_frame(i, buffers); !r) return fail(mode, r.error().message());
             std::optional<eval::MaskIndex> mask_l, mask_r;
             if (buffers.has_gt_mask_left) mask_l.emplace(buffers.gt_mask_left.view());
             if (buffers.has_gt_mask_right) mask_r.emplace(buffers.gt_mask_right.view());
@@ -372,25 +459,26 @@ int run_eval_reconstruction(const Args& args_in) {
                 char file[64];
                 std::snprintf(file, sizeof file, "-%06d_%s.ppm", f.index, c == 0 ? "L" : "R");
                 const std::string path = (fs::path(*overlay_dir) / (p.name + file)).string();
-                if (auto w = write_pnm(path, overlay); !w) return fail(w.error().message());
+                if (auto w = write_pnm(path, overlay); !w) return fail(mode, w.error().message());
                 ++overlays;
             }
         }
     }
 
     const eval::GroupScore& all = table.groups[0];
-    std::printf("\n3D reconstruction: %d frames of %zu sequence%s (%d scored, %d rejected); gt coverage radius %.0f px\n",
-                all.frames, pairs.size(), pairs.size() == 1 ? "" : "s", all.scored, all.rejected,
+    std::printf("\n%s: %d frames of %zu sequence%s (%d scored, %d rejected); gt coverage radius %.0f px\n",
+                mode.heading, all.frames, pairs.size(), pairs.size() == 1 ? "" : "s", all.scored, all.rejected,
                 eval::kCoverageRadiusPx);
     print_table(table, to_mm);
     std::printf("images without gt mask: %d, with an empty gt mask: %d; scored frames without gt_curve: %d; "
                 "curve points behind the cameras: %zu\n",
                 all.images_without_mask, all.images_with_empty_mask, all.frames_without_gt_curve,
                 all.points_behind_camera);
+    if (mode.tracking) print_tracking(tracking, pairs);
     if (overlay_dir) std::printf("overlays: %d images in %s\n", overlays, overlay_dir->c_str());
 
     std::ofstream js(*json_path);
-    js << "{\n  \"format\": \"suturebox-eval-reconstruction\",\n  \"version\": 1,\n  \"coverage_radius_px\": "
+    js << "{\n  \"format\": \"" << mode.json_format << "\",\n  \"version\": 1,\n  \"coverage_radius_px\": "
        << num(eval::kCoverageRadiusPx) << ",\n  \"units\": \"" << to_string(report_unit) << "\",\n  \"pairs\": [";
     for (std::size_t k = 0; k < pairs.size(); ++k)
         js << (k ? "," : "") << "\n    {\"sequence\": " << json_string(pairs[k].seq_dir)
@@ -406,10 +494,17 @@ int run_eval_reconstruction(const Args& args_in) {
     js << "\n  },\n  \"frames\": [";
     for (std::size_t k = 0; k < records.size(); ++k)
         js << (k ? "," : "") << "\n    " << frame_json(records[k], to_mm);
-    js << "\n  ]\n}\n";
+    js << "\n  ]";
+    if (mode.tracking) js << ",\n  \"tracking\": " << tracking_json(tracking, pairs);
+    js << "\n}\n";
     js.close();
-    if (!js) return fail("cannot write " + *json_path);
+    if (!js) return fail(mode, "cannot write " + *json_path);
     return kExitOk;
 }
+
+} // namespace
+
+int run_eval_reconstruction(const Args& args) { return run_eval_results(args, kReconstruction); }
+int run_eval_tracking(const Args& args) { return run_eval_results(args, kTracking); }
 
 } // namespace sb::app

@@ -25,5 +25,7 @@ int run_reconstruct(const Args& args);
 int run_eval(const Args& args);
 /// `eval reconstruction` (cmd_eval_reconstruction.cpp); run_eval dispatches to it.
 int run_eval_reconstruction(const Args& args);
+/// `eval tracking`: eval reconstruction's figures plus the tracker's states (same file).
+int run_eval_tracking(const Args& args);
 
 } // namespace sb::app

@@ -39,9 +39,9 @@ constexpr CommandEntry kCommands[] = {
      "run a thread detector over a sequence; writes a copy with det_left/det_right maps", sb::app::run_detect},
     {"reconstruct", "reconstruct SEQ --out RESULT.yml [--detections recorded|network|threshold]",
      "trace the thread in 2D and reconstruct it in 3D, every frame on its own (modules 2-3)", sb::app::run_reconstruct},
-    {"eval", "eval detection|reconstruction ...",
+    {"eval", "eval detection|reconstruction|tracking ...",
      "score against the ground truth per tier: the detectors (detection, the paper's Table I), 3D thread models "
-     "of result.yml (reconstruction, Table II)",
+     "of result.yml (reconstruction, Table II; tracking: the same and the tracker's states)",
      sb::app::run_eval},
     {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
     {"version", "version", "print the version", sb::app::run_version},

@@ -213,3 +213,40 @@ sb_cli_test(reconstruct_endoscope_eval_rejected 0 "Rejected \\(frames\\) .*\\| +
 sb_cli_test(reconstruct_endoscope_eval_3d_error 0 "3D error mean \\(mm\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/rec_endo_a.yml --json ${SB_OUT}/rec_endo_eval_d.json)
 set_tests_properties(cli:reconstruct_endoscope_eval_reprojection cli:reconstruct_endoscope_eval_coverage
   cli:reconstruct_endoscope_eval_rejected cli:reconstruct_endoscope_eval_3d_error PROPERTIES FIXTURES_REQUIRED "endoscope;rec_endo_a")
+
+# eval tracking (module 4's evaluation): eval reconstruction's figures, plus
+# the tracker's states from the result frames' `tracking` keys. Bad usage is
+# refused; a reconstruct result (no states) is scored and says no states were
+# recorded; a hand-written result with states (tests/data/eval) gives the
+# counts and the reinit/lost events, in the table and in the JSON; a
+# non-string state is refused naming file and key; the figures and JSON are
+# eval reconstruction's exactly, whose JSON has no tracking object.
+sb_cli_test(eval_tracking_has_own_help 0 "usage: suturebox eval tracking SEQ --result RESULT\\.yml" ${SB_BIN} eval tracking --help)
+sb_cli_test(eval_tracking_listed_by_eval 0 "suturebox eval tracking SEQ --result" ${SB_BIN} eval --help)
+sb_cli_test(eval_tracking_needs_result 2 "suturebox eval tracking: SEQ '.*sequence' needs its --result RESULT\\.yml after it" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --json ${SB_OUT}/eval_trk_bad.json)
+sb_cli_test(eval_tracking_needs_json 2 "usage: suturebox eval tracking" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_tracking_4_frames.yml)
+sb_cli_test(eval_tracking_bad_state_type 2 "result_tracking_bad_type\\.yml: frames\\[1\\]\\.tracking: must be a string, found an int" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_tracking_bad_type.yml --json ${SB_OUT}/eval_trk_bad.json)
+sb_cli_test(eval_tracking_no_states 0 "tracking: no tracking states were recorded" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_OUT}/rec_demo_a.yml --json ${SB_OUT}/eval_trk_none.json)
+sb_cli_test(eval_tracking_no_states_figures 0 "3D tracking: 4 frames of 1 sequence \\(4 scored, 0 rejected\\)" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_OUT}/rec_demo_a.yml --json ${SB_OUT}/eval_trk_none_b.json)
+sb_cli_test(eval_tracking_no_states_json 0 "^    \"frames_without_state\": 4,$" cat ${SB_OUT}/eval_trk_none.json)
+set_tests_properties(cli:eval_tracking_needs_result cli:eval_tracking_needs_json cli:eval_tracking_bad_state_type
+  PROPERTIES FIXTURES_REQUIRED demo_a)
+set_tests_properties(cli:eval_tracking_no_states PROPERTIES FIXTURES_REQUIRED "demo_a;rec_demo_a" FIXTURES_SETUP eval_trk_none)
+set_tests_properties(cli:eval_tracking_no_states_figures PROPERTIES FIXTURES_REQUIRED "demo_a;rec_demo_a")
+set_tests_properties(cli:eval_tracking_no_states_json PROPERTIES FIXTURES_REQUIRED eval_trk_none)
+set(SB_TRK_RESULT ${SB_EVAL_DATA}/result_tracking_4_frames.yml)
+sb_cli_test(eval_tracking_states 0 "tracking states: init 1, tracked 1, reinit 1, lost 1. frames without a state: 0. reinit/lost events: 2" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_TRK_RESULT} --json ${SB_OUT}/eval_trk_states.json)
+sb_cli_test(eval_tracking_lost_event 0 "^  lost    sequence frame      2  mask support 0\\.42 < 0\\.70$" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_TRK_RESULT} --json ${SB_OUT}/eval_trk_events.json)
+sb_cli_test(eval_tracking_reinit_event 0 "^  reinit  sequence frame      3  1 frame lost. re-initialised from a full detection$" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_TRK_RESULT} --json ${SB_OUT}/eval_trk_events_b.json)
+sb_cli_test(eval_tracking_figures 0 "Rejected \\(frames\\) +\\| +1/4 " ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_TRK_RESULT} --json ${SB_OUT}/eval_trk_figures.json)
+sb_cli_test(eval_reconstruction_ignores_states 0 "Rejected \\(frames\\) +\\| +1/4 " ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_TRK_RESULT} --json ${SB_OUT}/eval_rec_states.json)
+set_tests_properties(cli:eval_tracking_states cli:eval_tracking_lost_event cli:eval_tracking_reinit_event cli:eval_tracking_figures
+  cli:eval_reconstruction_ignores_states PROPERTIES FIXTURES_REQUIRED demo_a)
+set_tests_properties(cli:eval_tracking_states PROPERTIES FIXTURES_SETUP eval_trk_states)
+set_tests_properties(cli:eval_reconstruction_ignores_states PROPERTIES FIXTURES_SETUP eval_rec_states)
+sb_cli_test(eval_tracking_json_states 0 "\"states\": \\{\"init\": 1, \"tracked\": 1, \"reinit\": 1, \"lost\": 1\\}" cat ${SB_OUT}/eval_trk_states.json)
+sb_cli_test(eval_tracking_json_event 0 "\\{\"pair\": 0, \"sequence\": \".*demo_a/sequence\", \"index\": 2, \"state\": \"lost\", \"reason\": \"mask support 0\\.42 < 0\\.70\"\\}" cat ${SB_OUT}/eval_trk_states.json)
+set_tests_properties(cli:eval_tracking_json_states cli:eval_tracking_json_event PROPERTIES FIXTURES_REQUIRED eval_trk_states)
+add_test(NAME cli:eval_tracking_json_is_reconstruction_json_plus_tracking
+         COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/same-figures.py ${SB_OUT}/eval_rec_states.json ${SB_OUT}/eval_trk_states.json)
+set_tests_properties(cli:eval_tracking_json_is_reconstruction_json_plus_tracking PROPERTIES FIXTURES_REQUIRED "eval_trk_states;eval_rec_states")
