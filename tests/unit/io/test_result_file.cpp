@@ -4,7 +4,7 @@
 #include <atomic>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
+#include <sstream>
 #include <string>
 #include <vector>
 #include <unistd.h>
@@ -149,8 +149,9 @@ TEST_CASE("result file without tracking states is written as before") {
     failed.index = 1;
     out.frames.push_back(failed);
     REQUIRE(sb::write_result_file(dir.file("a.yml"), out));
-    std::ifstream in(dir.file("a.yml"));
-    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ostringstream ss;
+    ss << std::ifstream(dir.file("a.yml")).rdbuf();
+    const std::string text = ss.str();
     CHECK(text.find("tracking") == std::string::npos);
     CHECK_THAT(text, Contains("   -\n      index: 1\n      ok: 0\n"));
     auto back = sb::read_result_file(dir.file("a.yml"));
@@ -165,13 +166,18 @@ TEST_CASE("result file tracking keys: hand-written values, and wrong types refus
     const std::string path = dir.file("result.yml");
     std::ofstream(path) << head
                         << "  - { index: 0, ok: 0, tracking: lost, tracking_reason: 3 misses in a row }\n"
-                           "  - index: 1\n    ok: 0\n    tracking: 'reinit'\n    tracking_reason: \"support: 0.4\"\n";
+                           "  - index: 1\n    ok: 0\n    tracking: 'rei''nit'\n    tracking_reason: 'it''s bad index: 5 px'\n";
     auto r = sb::read_result_file(path);
     REQUIRE(r);
     CHECK(r->frames[0].tracking == "lost");
     CHECK(r->frames[0].tracking_reason == "3 misses in a row");
-    CHECK(r->frames[1].tracking == "reinit");
-    CHECK(r->frames[1].tracking_reason == "support: 0.4");
+    CHECK(r->frames[1].tracking == "rei'nit");
+    CHECK(r->frames[1].tracking_reason == "it's bad index: 5 px");
+    // A quote in a comment opens nothing: the keys after it are still rewritten.
+    std::ofstream(path) << head << "# note: \"unclosed\n  - { index: 0, ok: 0, tracking: lost, tracking_reason: 3 misses }\n";
+    r = sb::read_result_file(path);
+    REQUIRE(r);
+    CHECK(r->frames[0].tracking_reason == "3 misses");
 
     CHECK_THAT(read_error(dir, head + "  - { index: 0, ok: 0, tracking: 3 }\n"),
                Contains(path) && Contains("frames[0].tracking: must be a string, found an int"));

@@ -66,7 +66,8 @@ inline std::size_t plain_scalar_token(std::string_view v) noexcept {
 }
 
 /// Walks a YAML text forwards and tells whether a position lies inside a
-/// quoted scalar ("..." with backslash escapes, '...' with ''), so that a
+/// quoted scalar ("..." with backslash escapes, '...' with ''; comments
+/// skipped), so that a
 /// rewrite does not reach into free text such as `reason: "bad index: 5"`.
 /// A quote opens a scalar only where a value starts (after ':', '[', '{',
 /// ',', '-' or at a line start), as in `it's.ppm` it does not.
@@ -82,10 +83,21 @@ public:
 
 private:
     void step(char c) noexcept {
+        if (comment_) { // a comment runs to the line end; quotes in it open nothing
+            if (c == '\n' || c == '\r') {
+                comment_ = false;
+                last_ = '\n';
+            }
+            return;
+        }
         if (quote_ != 0) {
             if (escaped_) escaped_ = false;
             else if (quote_ == '"' && c == '\\') escaped_ = true;
-            else if (c == quote_) { quote_ = 0; last_ = c; } // '' inside '...' closes and reopens: same result
+            else if (c == '\'' && quote_ == c && i_ + 1 < text_.size() && text_[i_ + 1] == c) escaped_ = true; // ''
+            else if (c == quote_) {
+                quote_ = 0;
+                last_ = c;
+            }
             return;
         }
         if ((c == '"' || c == '\'') &&
@@ -93,7 +105,9 @@ private:
             quote_ = c;
             return;
         }
-        if (c == '\r' || c == '\n') last_ = '\n';
+        if (c == '#' && (i_ == 0 || is_blank(text_[i_ - 1]) || text_[i_ - 1] == '\n' || text_[i_ - 1] == '\r'))
+            comment_ = true;
+        else if (c == '\r' || c == '\n') last_ = '\n';
         else if (!is_blank(c)) last_ = c;
     }
 
@@ -101,6 +115,7 @@ private:
     std::size_t i_ = 0;
     char quote_ = 0; ///< the open quote character, 0 outside
     bool escaped_ = false;
+    bool comment_ = false;
     char last_ = '\n'; ///< last non-blank character outside quoted scalars
 };
 
