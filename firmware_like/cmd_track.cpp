@@ -119,19 +119,29 @@ int run_track(const Args& args_in) {
                                    : run.frame_maps(i, left_p, right_p);
             rc != kExitOk)
             return rc;
-        const track::TrackingReport rep = (*tracker)->step(left_p, right_p, *model);
+        track::TrackingReport rep = (*tracker)->step(left_p, right_p, *model);
+        std::string reason = rep.reason_text();
+        if (predicted > 0 && (rep.state == track::TrackState::reinit || rep.state == track::TrackState::lost)) {
+            // The tiles followed a model that is now lost: the fresh 3D
+            // tracing needs the whole frame, as at initialisation.
+            if (int rc = run.frame_maps(i, left_p, right_p); rc != kExitOk) return rc;
+            (*tracker)->reset();
+            rep = (*tracker)->step(left_p, right_p, *model);
+            if (rep.state == track::TrackState::init) rep.state = track::TrackState::reinit;
+            reason += std::string("; after a full-frame detection: ") + (rep.reason[0] ? rep.reason_text() : "traced afresh");
+        }
         if (traces_dir)
             if (int rc = write_traces(kWho, *traces_dir, f.index, (*tracker)->left_trace(), (*tracker)->right_trace()); rc != kExitOk)
                 return rc;
         const bool tracked = rep.state == track::TrackState::tracked;
         char dist[32] = "-", support[32] = "-", agreement[32] = "-", correction[32] = "-";
-        if (tracked || rep.state == track::TrackState::reinit) {
+        if (tracked) {
             std::snprintf(dist, sizeof dist, "%.2f", rep.mean_mask_distance_px);
             std::snprintf(support, sizeof support, "%.2f", rep.mask_support);
             std::snprintf(agreement, sizeof agreement, "%.2f", rep.trace_agreement);
             std::snprintf(correction, sizeof correction, "%.3g", rep.mean_correction);
         }
-        std::string note = rep.reason_text();
+        std::string note = reason;
         if (!rep.traced) note += (note.empty() ? "" : "; ") + std::string("no traces");
         std::printf("%6d  %-4s  %-7s  %8s  %7s  %7s  %9s  %s\n", f.index, f.tier > 0 ? std::to_string(f.tier).c_str() : "-",
                     track::to_string(rep.state), dist, support, agreement, correction, note.c_str());
@@ -146,8 +156,8 @@ int run_track(const Args& args_in) {
             rf = std::move(*exported);
             ++with_model;
         }
-        // MERGE: rf.tracking = track::to_string(rep.state);
-        // MERGE: rf.tracking_reason = rep.reason_text();
+        rf.tracking = track::to_string(rep.state);
+        rf.tracking_reason = reason;
         result.frames.push_back(std::move(rf));
     }
     if (auto s = write_result_file(*out_path, result); !s) {

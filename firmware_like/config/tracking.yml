@@ -34,7 +34,7 @@ loss:
   # or fewer of its points than this lie within support_radius_px of the
   # mask in both images,
   support_radius_px: 3
-  min_mask_support: 0.7
+  min_mask_support: 0.9
   # or fewer of the trace's samples than this lie within
   # trace_agreement_px of the projected model (the trace shows thread the
   # model misses),

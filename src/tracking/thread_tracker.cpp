@@ -308,6 +308,11 @@ struct ThreadTracker::Workspace {
     }
     std::array<double, kMaxCorrectionPoints> scratch_length{};
 
+    // observe() -> update():
+    TrackingReport pending{};
+    bool observation_lost = false; ///< the model could not be projected, or a map was unusable
+    bool traces_tabulated = false; ///< both traces were tabulated
+
     /// The tracked model from a fresh reconstruction (head end first).
     bool start_from(const recon::ThreadModel& model) noexcept {
         for (int i = 0; i < n(); ++i)
@@ -378,10 +383,61 @@ int ThreadTracker::predicted(std::span<float> left_xy, std::span<float> right_xy
 }
 
 TrackingReport ThreadTracker::step(ImageView left_probability, ImageView right_probability, recon::ThreadModel& model) noexcept {
+    observe(left_probability, right_probability);
+    return update(model);
+}
+
+void ThreadTracker::observe(ImageView left_probability, ImageView right_probability) noexcept {
     Workspace& ws = *ws_;
     const TrackingParams& p = params_;
-    TrackingReport report;
+    TrackingReport& report = ws.pending;
+    report = TrackingReport{};
+    ws.observation_lost = false;
+    ws.traces_tabulated = false;
     if (p.mode == CorrectionMode::none) ws.tracking = false;
+    report.tracing = ws.tracing->trace_images(left_probability, right_probability);
+    report.traced = report.tracing.failed_stage[0] == '\0';
+    if (!ws.tracking) return;
+    ws.trace_failures = report.traced ? 0 : ws.trace_failures + 1;
+    report.trace_failures = ws.trace_failures;
+    bool lost = !ws.project_model();
+    if (lost) set_reason(report, "the model is behind the cameras");
+    // The distance transforms: once per image, over the projection's box.
+    for (int c = 0; c < 2 && !lost; ++c) {
+        const MeasuredPolyline<kMaxCorrectionPoints>& pr = ws.projection[c];
+        double x0 = pr.points[0].x(), x1 = x0, y0 = pr.points[0].y(), y1 = y0;
+        for (int i = 1; i < pr.count; ++i) {
+            x0 = std::min(x0, pr.points[static_cast<std::size_t>(i)].x());
+            x1 = std::max(x1, pr.points[static_cast<std::size_t>(i)].x());
+            y0 = std::min(y0, pr.points[static_cast<std::size_t>(i)].y());
+            y1 = std::max(y1, pr.points[static_cast<std::size_t>(i)].y());
+        }
+        const double m = p.roi_margin_px;
+        const auto clampi = [](double v, int hi) { return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(hi))); };
+        const PixelBox box{clampi(std::floor(x0 - m), ws.width), clampi(std::floor(y0 - m), ws.height),
+                           clampi(std::ceil(x1 + m) + 1, ws.width), clampi(std::ceil(y1 + m) + 1, ws.height)};
+        if (!ws.mask[c]->compute(c == 0 ? left_probability : right_probability, p.probability_threshold, box)) {
+            set_reason(report, "the detection map is unusable");
+            lost = true;
+        }
+    }
+    bool traced = report.traced;
+    if (traced && !lost) {
+        traced = ws.tabulate_trace(0, ws.tracing->left_trace(), p.control_points) &&
+                 ws.tabulate_trace(1, ws.tracing->right_trace(), p.control_points);
+        if (traced) {
+            ws.orient_trace(0);
+            ws.orient_trace(1);
+        }
+    }
+    ws.observation_lost = lost;
+    ws.traces_tabulated = traced;
+}
+
+TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
+    Workspace& ws = *ws_;
+    const TrackingParams& p = params_;
+    TrackingReport report = ws.pending;
 
     // A fresh 3D tracing of this frame's traces: the first model, or the
     // fallback when tracking is lost.
@@ -404,9 +460,6 @@ TrackingReport ThreadTracker::step(ImageView left_probability, ImageView right_p
         report.state = success_state;
     };
 
-    report.tracing = ws.tracing->trace_images(left_probability, right_probability);
-    report.traced = report.tracing.failed_stage[0] == '\0';
-
     if (!ws.tracking) {
         if (!report.traced) {
             set_reason(report, "%s failed: %s", report.tracing.failed_stage, report.tracing.error.reason);
@@ -415,38 +468,8 @@ TrackingReport ThreadTracker::step(ImageView left_probability, ImageView right_p
         }
         fresh_model(TrackState::init);
     } else {
-        ws.trace_failures = report.traced ? 0 : ws.trace_failures + 1;
-        report.trace_failures = ws.trace_failures;
-        bool lost = !ws.project_model();
-        if (lost) set_reason(report, "the model is behind the cameras");
-        // The distance transforms: once per image, over the projection's box.
-        for (int c = 0; c < 2 && !lost; ++c) {
-            const MeasuredPolyline<kMaxCorrectionPoints>& pr = ws.projection[c];
-            double x0 = pr.points[0].x(), x1 = x0, y0 = pr.points[0].y(), y1 = y0;
-            for (int i = 1; i < pr.count; ++i) {
-                x0 = std::min(x0, pr.points[static_cast<std::size_t>(i)].x());
-                x1 = std::max(x1, pr.points[static_cast<std::size_t>(i)].x());
-                y0 = std::min(y0, pr.points[static_cast<std::size_t>(i)].y());
-                y1 = std::max(y1, pr.points[static_cast<std::size_t>(i)].y());
-            }
-            const double m = p.roi_margin_px;
-            const auto clampi = [](double v, int hi) { return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(hi))); };
-            const PixelBox box{clampi(std::floor(x0 - m), ws.width), clampi(std::floor(y0 - m), ws.height),
-                               clampi(std::ceil(x1 + m) + 1, ws.width), clampi(std::ceil(y1 + m) + 1, ws.height)};
-            if (!ws.mask[c]->compute(c == 0 ? left_probability : right_probability, p.probability_threshold, box)) {
-                set_reason(report, "the detection map is unusable");
-                lost = true;
-            }
-        }
-        bool traced = report.traced;
-        if (traced && !lost) {
-            traced = ws.tabulate_trace(0, ws.tracing->left_trace(), p.control_points) &&
-                     ws.tabulate_trace(1, ws.tracing->right_trace(), p.control_points);
-            if (traced) {
-                ws.orient_trace(0);
-                ws.orient_trace(1);
-            }
-        }
+        bool lost = ws.observation_lost;
+        const bool traced = ws.traces_tabulated;
         for (int it = 0; it < p.iterations && !lost; ++it) {
             if (it > 0) ws.project_model();
             report.mean_correction = ws.correct_and_update(p.mode, traced, p.mask_gate_px, p.trace_gate_px);

@@ -65,7 +65,7 @@ struct TrackingParams {
     double support_radius_px = 3.0;  ///< a model point is "on the mask" within this in both images
     // -- loss ---------------------------------------------------------------
     double max_mean_mask_distance_px = 3.0; ///< mean over both images, distances capped at mask_gate_px
-    double min_mask_support = 0.7;          ///< fraction of model points on the mask
+    double min_mask_support = 0.9;          ///< fraction of model points on the mask
     double min_trace_agreement = 0.7;       ///< fraction of trace samples within trace_agreement_px of the model
     double trace_agreement_px = 4.0;
     int max_trace_failures = 3;             ///< consecutive frames the tracer may fail while the mask holds the model
@@ -114,6 +114,16 @@ public:
     /// report with has_model(), `model` holds the frame's 3D thread (head
     /// end first; t = normalized arc length through model.arc_length).
     TrackingReport step(ImageView left_probability, ImageView right_probability, recon::ThreadModel& model) noexcept;
+
+    /// step() in its two stages, so that the loop (and the bench) can see
+    /// them apart: observe() traces both maps and, while tracking, computes
+    /// the distance transforms around the model and tabulates the traces;
+    /// update() computes the correction vectors, updates the model by least
+    /// squares, checks it and falls back to a fresh 3D tracing when it is
+    /// lost. update() uses the last observe(); calling it again on the same
+    /// observation repeats the update from the model it left.
+    void observe(ImageView left_probability, ImageView right_probability) noexcept;
+    TrackingReport update(recon::ThreadModel& model) noexcept;
 
     /// True when the next step() updates a model (else it traces afresh).
     bool tracking() const noexcept;
