@@ -26,6 +26,10 @@ const std::vector<Target>& foundation_targets() {
         {"tracer_worst_case_1280x720", -1.0, 5000.0},
         {"tracer_sim_frame_1280x720", -1.0, 5000.0},
         {"stereo_tracing_pair_1280x720", -1.0, 10000.0},
+        // Issue 6: the tracker's update (correction vectors + least squares)
+        // at most 1 ms in the worst case.
+        {"tracking_update_200pts", -1.0, 1000.0},
+        {"tracking_update_pair_1280x720", -1.0, 1000.0},
     };
     return targets;
 }

@@ -18,6 +18,7 @@
 #include "sim_physics_bench.hpp"
 #include "sim_render_bench.hpp"
 #include "tracing_bench.hpp"
+#include "tracking_bench.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 
 namespace sb::app {
@@ -45,7 +46,8 @@ int run_bench(const Args& in) {
     for (auto&& more : {bench::run_geometry_benchmarks(),
                         bench::run_io_benchmarks(std::filesystem::temp_directory_path().string()),
                         bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks(),
-                        bench::run_detector_benchmarks(), bench::run_tracing_benchmarks()})
+                        bench::run_detector_benchmarks(), bench::run_tracing_benchmarks(),
+                        bench::run_tracking_benchmarks()})
         results.insert(results.end(), more.begin(), more.end());
     const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());
     // Allocations are deterministic and fail both modes; timing on a shared

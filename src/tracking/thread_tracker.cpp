@@ -501,10 +501,20 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
                 for (int c = 0; c < 2; ++c)
                     for (int k = 0; k < ws.n(); ++k) {
                         const Eigen::Vector2d q = ws.trace_table[c].at_fraction(static_cast<double>(k) / (ws.n() - 1));
+                        // Search outwards from the segment at the same fraction:
+                        // where the model agrees, the first few segments decide.
                         const MeasuredPolyline<kMaxCorrectionPoints>& pr = ws.projection[c];
-                        double best = (q - pr.points[0]).norm();
-                        for (int i = 1; i < pr.count && best > p.trace_agreement_px; ++i)
-                            best = std::min(best, segment_distance(q, pr.points[static_cast<std::size_t>(i - 1)], pr.points[static_cast<std::size_t>(i)]));
+                        const int segments = pr.count - 1;
+                        const int start = std::clamp(k * segments / ws.n(), 0, segments - 1);
+                        double best = 1e300;
+                        for (int step = 0; step <= segments && best > p.trace_agreement_px; ++step) {
+                            for (int side = 0; side < (step == 0 ? 1 : 2); ++side) {
+                                const int i = side == 0 ? start + step : start - step;
+                                if (i < 0 || i >= segments) continue;
+                                best = std::min(best, segment_distance(q, pr.points[static_cast<std::size_t>(i)],
+                                                                       pr.points[static_cast<std::size_t>(i + 1)]));
+                            }
+                        }
                         agreeing += best <= p.trace_agreement_px ? 1 : 0;
                     }
                 report.trace_agreement = static_cast<double>(agreeing) / (2.0 * ws.n());

@@ -11,7 +11,7 @@ function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
-foreach(cmd calib check-seq demo sim label detect reconstruct eval bench version)
+foreach(cmd calib check-seq demo sim label detect reconstruct track eval bench version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
 endforeach()
@@ -250,3 +250,49 @@ set_tests_properties(cli:eval_tracking_json_states cli:eval_tracking_json_event 
 add_test(NAME cli:eval_tracking_json_is_reconstruction_json_plus_tracking
          COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/same-figures.py ${SB_OUT}/eval_rec_states.json ${SB_OUT}/eval_trk_states.json)
 set_tests_properties(cli:eval_tracking_json_is_reconstruction_json_plus_tracking PROPERTIES FIXTURES_REQUIRED "eval_trk_states;eval_rec_states")
+
+# track (issue 6): module 4 over a recorded sequence. Bad usage and bad
+# start-up files are refused naming what is wrong; the demo's sequence (one
+# thread moving) is tracked from its recorded maps (one init, then tracked
+# frames) and the 640x480 endoscope recording (a different thread in every
+# frame) is reinitialised at every frame after the first (the loss checks,
+# with pixel thresholds scaled to the image, see that the model is not the
+# frame's thread), both with a mean reprojection error below 1 px and the
+# same sequence giving the same result.yml bit for bit; the simulated
+# one-loop recording is tracked with the committed U-Net in the loop (the
+# full frame to initialise, then tiles along the model).
+set(SB_TRACKING ${PROJECT_SOURCE_DIR}/firmware_like/config/tracking.yml)
+set(SB_TRK_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING})
+sb_cli_test(track_needs_out 2 "usage: suturebox track SEQ --out RESULT\\.yml" ${SB_BIN} track ${SB_DEMO_SEQ} ${SB_TRK_CONFIG})
+sb_cli_test(track_bad_mode 2 "--mode must be full, mask, trace or none" ${SB_BIN} track ${SB_DEMO_SEQ} --out ${SB_OUT}/trk_bad.yml --mode kalman ${SB_TRK_CONFIG})
+sb_cli_test(track_bad_detections 2 "--detections must be recorded, network or threshold" ${SB_BIN} track ${SB_DEMO_SEQ} --out ${SB_OUT}/trk_bad.yml --detections magic ${SB_TRK_CONFIG})
+sb_cli_test(track_missing_tracking_file 2 "no-such-tracking\\.yml" ${SB_BIN} track ${SB_DEMO_SEQ} --out ${SB_OUT}/trk_bad.yml --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_DATA}/config/no-such-tracking.yml)
+sb_cli_test(track_bad_tracking_value 2 "tracking_bad_support\\.yml: loss\\.min_mask_support: 1\\.5 is outside" ${SB_BIN} track ${SB_DEMO_SEQ} --out ${SB_OUT}/trk_bad.yml --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_DATA}/config/tracking_bad_support.yml)
+sb_cli_test(track_recorded_needs_det_maps 2 "frames\\[0\\] \\(index 0\\) has no det_left/det_right" ${SB_BIN} track ${SB_OUT}/sim_tracking-noloop --out ${SB_OUT}/trk_bad.yml --detections recorded ${SB_TRK_CONFIG})
+set_tests_properties(cli:track_needs_out cli:track_bad_mode cli:track_bad_detections cli:track_missing_tracking_file
+  cli:track_bad_tracking_value PROPERTIES FIXTURES_REQUIRED demo_a)
+set_tests_properties(cli:track_recorded_needs_det_maps PROPERTIES FIXTURES_REQUIRED sim_tracking-noloop)
+foreach(run a b)
+  sb_cli_test(track_demo_${run} 0 "track: 4 of 4 frames with a model" ${SB_BIN} track ${SB_DEMO_SEQ} --out ${SB_OUT}/trk_demo_${run}.yml --detections recorded ${SB_TRK_CONFIG})
+  set_tests_properties(cli:track_demo_${run} PROPERTIES FIXTURES_REQUIRED demo_a FIXTURES_SETUP trk_demo_${run})
+  sb_cli_test(track_endoscope_${run} 0 "track: 3 of 3 frames with a model" ${SB_BIN} track ${SB_ENDO_SEQ} --out ${SB_OUT}/trk_endo_${run}.yml --detections recorded ${SB_TRK_CONFIG})
+  set_tests_properties(cli:track_endoscope_${run} PROPERTIES FIXTURES_REQUIRED endoscope FIXTURES_SETUP trk_endo_${run})
+endforeach()
+foreach(what demo endo)
+  add_test(NAME cli:track_${what}_deterministic
+           COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/trk_${what}_a.yml ${SB_OUT}/trk_${what}_b.yml)
+  set_tests_properties(cli:track_${what}_deterministic PROPERTIES FIXTURES_REQUIRED "trk_${what}_a;trk_${what}_b")
+endforeach()
+sb_cli_test(track_demo_states 0 "tracking states: init 1, tracked 3, reinit 0, lost 0" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_OUT}/trk_demo_a.yml --json ${SB_OUT}/trk_demo_eval_a.json)
+sb_cli_test(track_demo_reprojection 0 "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval tracking ${SB_DEMO_SEQ} --result ${SB_OUT}/trk_demo_a.yml --json ${SB_OUT}/trk_demo_eval_b.json)
+set_tests_properties(cli:track_demo_states cli:track_demo_reprojection PROPERTIES FIXTURES_REQUIRED "demo_a;trk_demo_a")
+sb_cli_test(track_endoscope_states 0 "tracking states: init 1, tracked 0, reinit 2, lost 0" ${SB_BIN} eval tracking ${SB_ENDO_SEQ} --result ${SB_OUT}/trk_endo_a.yml --json ${SB_OUT}/trk_endo_eval_a.json)
+sb_cli_test(track_endoscope_reprojection 0 "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval tracking ${SB_ENDO_SEQ} --result ${SB_OUT}/trk_endo_a.yml --json ${SB_OUT}/trk_endo_eval_b.json)
+sb_cli_test(track_endoscope_coverage 0 "GT coverage \\(%\\) .*\\| +(90\\.[1-9]|9[1-9]\\.[0-9]|100\\.0) *$" ${SB_BIN} eval tracking ${SB_ENDO_SEQ} --result ${SB_OUT}/trk_endo_a.yml --json ${SB_OUT}/trk_endo_eval_c.json)
+set_tests_properties(cli:track_endoscope_states cli:track_endoscope_reprojection cli:track_endoscope_coverage
+  PROPERTIES FIXTURES_REQUIRED "endoscope;trk_endo_a")
+sb_cli_test(track_network_oneloop 0 "track: 3 of 3 frames with a model" ${SB_BIN} track ${SB_OUT}/sim_tracking-oneloop --out ${SB_OUT}/trk_net.yml --detections network ${SB_TRK_CONFIG} --detector ${PROJECT_SOURCE_DIR}/firmware_like/config/detector.yml)
+set_tests_properties(cli:track_network_oneloop PROPERTIES FIXTURES_REQUIRED sim_tracking-oneloop FIXTURES_SETUP trk_net)
+sb_cli_test(track_network_oneloop_states 0 "tracking states: init 1, tracked 2, reinit 0, lost 0" ${SB_BIN} eval tracking ${SB_OUT}/sim_tracking-oneloop --result ${SB_OUT}/trk_net.yml --json ${SB_OUT}/trk_net_eval_a.json)
+sb_cli_test(track_network_oneloop_reprojection 0 "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval tracking ${SB_OUT}/sim_tracking-oneloop --result ${SB_OUT}/trk_net.yml --json ${SB_OUT}/trk_net_eval_b.json)
+set_tests_properties(cli:track_network_oneloop_states cli:track_network_oneloop_reprojection PROPERTIES FIXTURES_REQUIRED "sim_tracking-oneloop;trk_net")
