@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "suturebox/diagnostics/alloc_counter.hpp"
@@ -26,15 +27,20 @@ struct CaseResult {
     std::string note;              ///< e.g. problem size
 };
 
-/// Times `fn()` `runs` times after `warmup` untimed calls. `fn` must do the
-/// whole measured operation; keep setup outside it.
-template <class Fn>
-CaseResult time_case(std::string name, std::string note, int warmup, int runs, Fn&& fn) {
-    for (int i = 0; i < warmup; ++i) fn();
+/// Times `fn()` `runs` times after `warmup` untimed calls; before each call
+/// `prepare()` runs, untimed (what the measured stage needs that is not
+/// part of it). Allocations are counted over both: the cycle runs both.
+template <class Prepare, class Fn>
+CaseResult time_case(std::string name, std::string note, int warmup, int runs, Prepare&& prepare, Fn&& fn) {
+    for (int i = 0; i < warmup; ++i) {
+        prepare();
+        fn();
+    }
     std::vector<double> times(static_cast<std::size_t>(runs));
     std::uint64_t allocations = 0;
     for (int i = 0; i < runs; ++i) {
         diag::AllocCounterScope scope;
+        prepare();
         const auto t0 = std::chrono::steady_clock::now();
         fn();
         const auto t1 = std::chrono::steady_clock::now();
@@ -51,6 +57,13 @@ CaseResult time_case(std::string name, std::string note, int warmup, int runs, F
     r.max_us = times.back();
     r.median_us = times[times.size() / 2];
     return r;
+}
+
+/// Times `fn()` `runs` times after `warmup` untimed calls. `fn` must do the
+/// whole measured operation; keep setup outside it.
+template <class Fn>
+CaseResult time_case(std::string name, std::string note, int warmup, int runs, Fn&& fn) {
+    return time_case(std::move(name), std::move(note), warmup, runs, [] {}, std::forward<Fn>(fn));
 }
 
 } // namespace sb::bench

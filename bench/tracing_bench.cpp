@@ -18,6 +18,7 @@
 //    disparity, no distortion) as `suturebox sim generate` writes it, the
 //    camera's pose in the world for the head end.
 #include "tracing_bench.hpp"
+#include "sim_stereo.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -371,15 +372,7 @@ std::vector<CaseResult> run_tracing_benchmarks() {
         results.push_back(failed_case(name, sim_error));
         return results;
     }
-    Eigen::Matrix<double, 3, 4> P1 = Eigen::Matrix<double, 3, 4>::Zero();
-    P1(0, 0) = cam.fx;
-    P1(0, 2) = cam.cx;
-    P1(1, 1) = cam.fy;
-    P1(1, 2) = cam.cy;
-    P1(2, 2) = 1.0;
-    Eigen::Matrix<double, 3, 4> P2 = P1;
-    P2(0, 3) = -cam.fx * cam.baseline; // as `suturebox sim generate` writes the rig's rectification
-    auto stereo = RectifiedStereo::from_projections(P1, P2);
+    auto stereo = sim_rectified_stereo(cam);
     if (!stereo) {
         results.push_back(failed_case(name, std::string("the sim rig's projections: ") + stereo.error().reason));
         return results;

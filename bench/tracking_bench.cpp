@@ -1,5 +1,6 @@
 // See tracking_bench.hpp.
 #include "tracking_bench.hpp"
+#include "sim_stereo.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -24,41 +25,6 @@ CaseResult failed_case(const char* name, const std::string& why) {
     CaseResult r;
     r.name = name;
     r.note = "FAILED: " + why;
-    return r;
-}
-
-/// Like time_case, but only `measured` is timed; `prepare` runs before it,
-/// untimed, each run. Allocations are counted over both (the cycle runs both).
-template <class Prepare, class Measured>
-CaseResult time_stage(std::string name, int warmup, int runs, Prepare&& prepare, Measured&& measured) {
-    for (int i = 0; i < warmup; ++i) {
-        prepare();
-        measured();
-    }
-    std::vector<double> times(static_cast<std::size_t>(runs));
-    std::uint64_t allocations = 0;
-    double sum = 0.0;
-    for (int i = 0; i < runs; ++i) {
-        diag::AllocCounterScope scope;
-        prepare();
-        const auto t0 = std::chrono::steady_clock::now();
-        measured();
-        const auto t1 = std::chrono::steady_clock::now();
-        allocations += scope.thread_allocations();
-        times[static_cast<std::size_t>(i)] = std::chrono::duration<double, std::micro>(t1 - t0).count();
-        sum += times[static_cast<std::size_t>(i)];
-    }
-    CaseResult r;
-    r.name = std::move(name);
-    r.runs = runs;
-    r.allocations = allocations;
-    std::sort(times.begin(), times.end());
-    r.min_us = times.front();
-    r.max_us = times.back();
-    r.median_us = times[times.size() / 2];
-    char buf[48];
-    std::snprintf(buf, sizeof buf, "mean %.1f us", sum / runs);
-    r.note = buf;
     return r;
 }
 
@@ -117,15 +83,7 @@ std::vector<CaseResult> run_tracking_benchmarks() {
         sim::ScenarioFrame meta;
         if (auto st = (*gen)->next(targets, meta); !st) return fail_both("frame " + std::to_string(f) + ": " + st.error().reason);
     }
-    Eigen::Matrix<double, 3, 4> P1 = Eigen::Matrix<double, 3, 4>::Zero();
-    P1(0, 0) = cam.fx;
-    P1(0, 2) = cam.cx;
-    P1(1, 1) = cam.fy;
-    P1(1, 2) = cam.cy;
-    P1(2, 2) = 1.0;
-    Eigen::Matrix<double, 3, 4> P2 = P1;
-    P2(0, 3) = -cam.fx * cam.baseline; // as `suturebox sim generate` writes the rig's rectification
-    auto stereo = RectifiedStereo::from_projections(P1, P2);
+    auto stereo = sim_rectified_stereo(cam);
     if (!stereo) return fail_both(std::string("the sim rig's projections: ") + stereo.error().reason);
     auto tracker = track::ThreadTracker::create(*stereo, trace::TracerParams{}, recon::ReconstructionParams{}, params, kW, kH,
                                                 Eigen::Matrix4d(cam.T_world_left.matrix()));
@@ -158,12 +116,12 @@ std::vector<CaseResult> run_tracking_benchmarks() {
         lost = 0;
         CaseResult r;
         if (mode == 0) {
-            r = time_stage(name, 8, 160, [&] {
+            r = time_case(name, "", 8, 160, [&] {
                 const auto f = static_cast<std::size_t>(next_frame());
                 (*tracker)->observe(masks_l[f].view(), masks_r[f].view());
             }, [&] { check((*tracker)->update(*model)); });
         } else {
-            r = time_stage(name, 8, 160, [] {}, [&] {
+            r = time_case(name, "", 8, 160, [&] {
                 const auto f = static_cast<std::size_t>(next_frame());
                 check((*tracker)->step(masks_l[f].view(), masks_r[f].view(), *model));
             });
@@ -174,7 +132,7 @@ std::vector<CaseResult> run_tracking_benchmarks() {
         }
         r.note = std::string("tracking-oneloop seed 1, frames 1-9 forwards and back, gt masks as probability; ") +
                  std::to_string(params.correction_points) + " correction points, " + std::to_string(params.iterations) +
-                 " iterations, mode full; " + r.note;
+                 " iterations, mode full";
         results.push_back(r);
     }
     return results;

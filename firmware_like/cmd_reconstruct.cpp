@@ -32,10 +32,6 @@ namespace sb::app {
 
 namespace {
 
-constexpr const char* kDefaultRig = "firmware_like/config/rig.yml";
-constexpr const char* kDefaultTracer = "firmware_like/config/tracer.yml";
-constexpr const char* kDefaultDetector = "firmware_like/config/detector.yml";
-
 int usage() {
     std::fprintf(stderr,
                  "usage: suturebox reconstruct SEQ --out RESULT.yml [--detections recorded|network|threshold]\n"
@@ -46,7 +42,7 @@ int usage() {
                  "  default when the sequence has them), network (the U-Net, default otherwise) or\n"
                  "  threshold (the HSV baseline). --traces: also write the ordered 2D traces of every frame\n"
                  "  as text (DIR/<index>_L.txt, _R.txt: one \"u v\" per line). Defaults: %s, %s, %s.\n",
-                 kDefaultRig, kDefaultTracer, kDefaultDetector);
+                 kDefaultRigConfig, kDefaultTracerConfig, kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
@@ -60,18 +56,14 @@ int run_reconstruct(const Args& args_in) {
     }
     bool bad = false;
     const auto out_path = take_option(args, "--out", bad);
-    const auto detections_opt = take_option(args, "--detections", bad);
-    const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRig);
-    const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracer);
-    const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetector);
-    const auto traces_dir = take_option(args, "--traces", bad);
+    std::optional<std::string> traces_dir;
+    PerceptionOptions options = take_perception_options(args, bad, "suturebox reconstruct", traces_dir);
     if (bad || args.size() != 1 || !out_path) return usage();
 
     // ---- start-up: configuration, sequence, calibration, buffers ----
     PerceptionRun run;
-    if (int rc = open_perception_run({"suturebox reconstruct", args[0], rig_path, tracer_path, detector_path, detections_opt}, run);
-        rc != kExitOk)
-        return rc;
+    options.sequence = args[0];
+    if (int rc = open_perception_run(options, run); rc != kExitOk) return rc;
     SequenceReader& seq = *run.seq;
     const std::string& detections = run.detections;
     auto tracing = recon::StereoThreadTracing::create(*run.stereo, run.tracer, reconstruction_params(run.rig), seq.width(),

@@ -34,10 +34,7 @@ namespace sb::app {
 namespace {
 
 constexpr const char* kWho = "suturebox track";
-constexpr const char* kDefaultRig = "firmware_like/config/rig.yml";
-constexpr const char* kDefaultTracer = "firmware_like/config/tracer.yml";
 constexpr const char* kDefaultTracking = "firmware_like/config/tracking.yml";
-constexpr const char* kDefaultDetector = "firmware_like/config/detector.yml";
 
 int usage() {
     std::fprintf(stderr,
@@ -51,7 +48,7 @@ int usage() {
                  "  tracking file's correction.mode; none = every frame on its own). --detections: as in\n"
                  "  reconstruct; a detector runs on tiles along the model while tracking. Defaults: %s,\n"
                  "  %s, %s, %s.\n",
-                 kDefaultRig, kDefaultTracer, kDefaultTracking, kDefaultDetector);
+                 kDefaultRigConfig, kDefaultTracerConfig, kDefaultTracking, kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
@@ -66,12 +63,9 @@ int run_track(const Args& args_in) {
     bool bad = false;
     const auto out_path = take_option(args, "--out", bad);
     const auto mode_opt = take_option(args, "--mode", bad);
-    const auto detections_opt = take_option(args, "--detections", bad);
-    const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRig);
-    const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracer);
     const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTracking);
-    const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetector);
-    const auto traces_dir = take_option(args, "--traces", bad);
+    std::optional<std::string> traces_dir;
+    PerceptionOptions options = take_perception_options(args, bad, kWho, traces_dir);
     if (bad || args.size() != 1 || !out_path) return usage();
     if (mode_opt && !track::correction_mode_from(mode_opt->c_str())) {
         std::fprintf(stderr, "%s: --mode must be full, mask, trace or none\n", kWho);
@@ -86,8 +80,8 @@ int run_track(const Args& args_in) {
     }
     if (mode_opt) tracking_params->mode = *track::correction_mode_from(mode_opt->c_str());
     PerceptionRun run;
-    if (int rc = open_perception_run({kWho, args[0], rig_path, tracer_path, detector_path, detections_opt}, run); rc != kExitOk)
-        return rc;
+    options.sequence = args[0];
+    if (int rc = open_perception_run(options, run); rc != kExitOk) return rc;
     SequenceReader& seq = *run.seq;
     auto tracker = track::ThreadTracker::create(*run.stereo, run.tracer, reconstruction_params(run.rig), *tracking_params,
                                                 seq.width(), seq.height(), seq.description().T_world_camera);

@@ -9,6 +9,17 @@
 
 namespace sb::app {
 
+PerceptionOptions take_perception_options(Args& args, bool& bad, const char* who, std::optional<std::string>& traces_dir) {
+    PerceptionOptions o;
+    o.who = who;
+    o.detections = take_option(args, "--detections", bad);
+    o.rig_path = take_option(args, "--config", bad).value_or(kDefaultRigConfig);
+    o.tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracerConfig);
+    o.detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetectorConfig);
+    traces_dir = take_option(args, "--traces", bad);
+    return o;
+}
+
 int open_perception_run(const PerceptionOptions& o, PerceptionRun& run) {
     const char* who = o.who;
     run.who = who;

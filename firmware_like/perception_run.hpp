@@ -9,6 +9,7 @@
 #include <span>
 #include <string>
 
+#include "cli_args.hpp"
 #include "detector_run.hpp"
 #include "rig_config.hpp"
 #include "suturebox/detection/detector.hpp"
@@ -26,6 +27,16 @@ struct PerceptionOptions {
     std::string detector_path;
     std::optional<std::string> detections; ///< recorded|network|threshold; default: recorded when every frame has them, else network
 };
+
+/// The default configuration files (relative to the repository root).
+inline constexpr const char* kDefaultRigConfig = "firmware_like/config/rig.yml";
+inline constexpr const char* kDefaultTracerConfig = "firmware_like/config/tracer.yml";
+inline constexpr const char* kDefaultDetectorConfig = "firmware_like/config/detector.yml";
+
+/// Takes the options reconstruct and track share from `args`: --detections,
+/// --config, --tracer, --detector and --traces DIR (into `traces_dir`);
+/// `bad` is set on an option without its value. The sequence is left empty.
+PerceptionOptions take_perception_options(Args& args, bool& bad, const char* who, std::optional<std::string>& traces_dir);
 
 struct PerceptionRun {
     const char* who = "";

@@ -10,7 +10,8 @@
 # tail-shortening trial (`suturebox sim generate --scenario tailshorten`) and
 # the learned detector runs on it (`suturebox detect`, `suturebox eval detection`)
 # and the thread is reconstructed from its maps (`suturebox reconstruct`,
-# `suturebox eval reconstruction`).
+# `suturebox eval reconstruction`) and tracked with the detector in the loop
+# (`suturebox track`, `suturebox eval tracking`).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -32,3 +33,11 @@ build/release/firmware_like/suturebox reconstruct "$out/sim-tailshorten-detected
 build/release/firmware_like/suturebox eval reconstruction "$out/sim-tailshorten-detected" \
   --result "$out/sim-tailshorten-result.yml" --json "$out/sim-tailshorten-reconstruction.json" \
   --overlays "$out/sim-tailshorten-overlays"
+# Module 4: the thread tracked through the recording with the U-Net in the
+# loop, as on the rig (the full frame to initialise, tiles along the model
+# while tracking), scored the same way and with the tracker's states.
+build/release/firmware_like/suturebox track "$out/sim-tailshorten-detected" --detections network \
+  --out "$out/sim-tailshorten-tracked.yml"
+build/release/firmware_like/suturebox eval tracking "$out/sim-tailshorten-detected" \
+  --result "$out/sim-tailshorten-tracked.yml" --json "$out/sim-tailshorten-tracking.json" \
+  --overlays "$out/sim-tailshorten-tracking-overlays"

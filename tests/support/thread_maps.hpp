@@ -12,6 +12,16 @@
 
 namespace sb::test {
 
+/// A ZED-Mini-like rectified pair: f = 700 px, principal point (640, 360),
+/// baseline 63 (mm in the tests that use it).
+inline RectifiedStereo zed_mini_like_stereo() {
+    Eigen::Matrix<double, 3, 4> P1, P2;
+    P1 << 700, 0, 640, 0, 0, 700, 360, 0, 0, 0, 1, 0;
+    P2 = P1;
+    P2(0, 3) = -700.0 * 63.0;
+    return *RectifiedStereo::from_projections(P1, P2);
+}
+
 /// Draws the segment a-b into `img` (gray8), keeping the brighter value.
 inline void draw_ridge(ImageBuffer& img, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
     const Eigen::Vector2d ab = b - a;

@@ -15,13 +15,7 @@ using sb::recon::ThreadModel;
 
 namespace {
 
-sb::RectifiedStereo zed_mini() {
-    Eigen::Matrix<double, 3, 4> P1, P2;
-    P1 << 700, 0, 640, 0, 0, 700, 360, 0, 0, 0, 1, 0;
-    P2 = P1;
-    P2(0, 3) = -700.0 * 63.0;
-    return *sb::RectifiedStereo::from_projections(P1, P2);
-}
+sb::RectifiedStereo zed_mini() { return sb::test::zed_mini_like_stereo(); }
 
 // A thread 25-30 cm from the camera (mm), s = 0 at the end furthest down the
 // image (largest y) and nearest the camera.
