@@ -46,6 +46,7 @@ constexpr CommandEntry kCommands[] = {
      "of result.yml (reconstruction, Table II; tracking: the same and the tracker's states)",
      sb::app::run_eval},
     {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
+    {"jitter", "jitter [--seconds N] [--no-cyclictest]", "the loop's wake-up latency beside cyclictest's, as JSON", sb::app::run_jitter},
     {"version", "version", "print the version", sb::app::run_version},
 };
 

@@ -11,7 +11,7 @@ function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
-foreach(cmd calib check-seq demo sim label detect reconstruct track eval bench version)
+foreach(cmd calib check-seq demo sim label detect reconstruct track eval bench jitter version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
 endforeach()
@@ -296,3 +296,9 @@ set_tests_properties(cli:track_network_oneloop PROPERTIES FIXTURES_REQUIRED sim_
 sb_cli_test(track_network_oneloop_states 0 "tracking states: init 1, tracked 2, reinit 0, lost 0" ${SB_BIN} eval tracking ${SB_OUT}/sim_tracking-oneloop --result ${SB_OUT}/trk_net.yml --json ${SB_OUT}/trk_net_eval_a.json)
 sb_cli_test(track_network_oneloop_reprojection 0 "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$" ${SB_BIN} eval tracking ${SB_OUT}/sim_tracking-oneloop --result ${SB_OUT}/trk_net.yml --json ${SB_OUT}/trk_net_eval_b.json)
 set_tests_properties(cli:track_network_oneloop_states cli:track_network_oneloop_reprojection PROPERTIES FIXTURES_REQUIRED "sim_tracking-oneloop;trk_net")
+
+# jitter (issue 7): the loop's wake-up latency as JSON. A short run without
+# cyclictest (CI machines may not grant its priority) reports our samples;
+# bad values are refused.
+sb_cli_test(jitter_short 0 "\"ours\": \\{\"samples\": [1-9][0-9]+, \"p50_us\": [0-9]+" ${SB_BIN} jitter --seconds 0.3 --no-cyclictest)
+sb_cli_test(jitter_bad_interval 2 "--interval-us in \\[100, 10000\\]" ${SB_BIN} jitter --interval-us 5)
