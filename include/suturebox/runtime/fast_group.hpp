@@ -1,0 +1,78 @@
+#pragma once
+// The fast rate group's tasks (every tick): the robot link, the command to
+// the arm, and the supervision that closes the cycle. They pass the
+// supervisor's checkpoints in this order:
+//
+//   LinkTask        begin_cycle; poll the link; observe the arm      -> kLinkPolled
+//   CommandTask     the goal from the CommandSource, checked and sent;
+//                   while stopped: the hold pose instead             -> kCommandSent
+//   SuperviseTask   perception timeout; heartbeat to the arm         -> kHeartbeatSent
+//                   end_cycle; kick the watchdog only after a cycle
+//                   that passed all its checkpoints
+//
+// so a task that stalls, is skipped or runs out of order stops the kicks and
+// latches the safe stop.
+#include <array>
+
+#include "suturebox/hal/robot_link.hpp"
+#include "suturebox/hal/watchdog.hpp"
+#include "suturebox/runtime/fixed_rate_loop.hpp"
+#include "suturebox/runtime/safety_supervisor.hpp"
+
+namespace sb::rt {
+
+inline constexpr int kLinkPolled = 1;
+inline constexpr int kCommandSent = 2;
+inline constexpr int kHeartbeatSent = 3;
+/// The fast cycle's checkpoints, in order (SafetyLimits::checkpoints).
+inline constexpr std::array<int, 3> kFastCheckpoints = {kLinkPolled, kCommandSent, kHeartbeatSent};
+
+/// Where the goals come from (the tail-shortening state machine).
+class CommandSource {
+public:
+    virtual ~CommandSource() = default;
+    /// The goal for this cycle; false: nothing to send (the arm holds its last goal).
+    virtual bool goal(hal::Timestamp now, hal::Pose& out) noexcept = 0;
+};
+
+struct FastGroupContext {
+    hal::Clock* clock = nullptr;
+    hal::RobotLink* link = nullptr;
+    SafetySupervisor* supervisor = nullptr;
+    hal::SafetyWatchdog* watchdog = nullptr;
+    CommandSource* commands = nullptr;
+    // What the tasks did (read by tests and the status report):
+    std::uint64_t sent = 0;
+    std::uint64_t held = 0;
+    std::uint64_t refused = 0;
+    std::uint64_t kicks = 0;
+};
+
+class LinkTask final : public Task {
+public:
+    explicit LinkTask(FastGroupContext& c) noexcept : c_(c) {}
+    Status run(const CycleContext& cycle) noexcept override;
+
+private:
+    FastGroupContext& c_;
+};
+
+class CommandTask final : public Task {
+public:
+    explicit CommandTask(FastGroupContext& c) noexcept : c_(c) {}
+    Status run(const CycleContext& cycle) noexcept override;
+
+private:
+    FastGroupContext& c_;
+};
+
+class SuperviseTask final : public Task {
+public:
+    explicit SuperviseTask(FastGroupContext& c) noexcept : c_(c) {}
+    Status run(const CycleContext& cycle) noexcept override;
+
+private:
+    FastGroupContext& c_;
+};
+
+} // namespace sb::rt

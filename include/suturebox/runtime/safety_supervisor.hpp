@@ -1,0 +1,132 @@
+#pragma once
+// SafetySupervisor: monitors time and sequence together and latches a safe
+// stop on any violation (docs/safety.md lists every fault).
+//
+// It runs in the fast rate group, every tick, and is told:
+//   - the cycle's checkpoints, which must come in the expected order within
+//     the cycle's window (begin_cycle / checkpoint / end_cycle);
+//   - the arm's state from the robot link every cycle (its heartbeat is
+//     consumed with a timeout, a FAULT state is a fault);
+//   - when perception delivered a valid thread model (it must, within a
+//     timeout, while perception is required);
+//   - every command before it is sent (workspace box, speed, step per cycle);
+//   - the loop's own faults (a task's overrun counter at its limit, a task
+//     error), as the loop's SafetySink, possibly from another rate group's
+//     thread.
+// The first fault is latched with its reason and time; while latched the
+// arm is told to hold where it was when the stop latched (hold_pose()),
+// commands are refused, and only operator_reset() clears it. The hardware
+// watchdog may be kicked only after a cycle that passed all its checkpoints
+// (watchdog_may_kick): a hung or out-of-order loop stops kicking it.
+//
+// No heap, no locks: the latch is one atomic word.
+#include <atomic>
+#include <cstdint>
+#include <span>
+
+#include <Eigen/Geometry>
+
+#include "suturebox/hal/robot_link.hpp"
+#include "suturebox/runtime/fixed_rate_loop.hpp"
+
+namespace sb::rt {
+
+enum class Fault : std::uint8_t {
+    none = 0,
+    loop_overrun_limit,   ///< a task's leaky overrun counter reached its limit
+    loop_task_error,      ///< a task returned an error
+    checkpoint_order,     ///< a checkpoint out of order, or one missing at the end of a cycle
+    checkpoint_late,      ///< a checkpoint after the cycle's window
+    arm_heartbeat_lost,   ///< no message from the arm within its timeout
+    arm_fault_state,      ///< the controller reports FAULT
+    perception_timeout,   ///< no valid thread model within its timeout
+    command_outside_workspace,
+    command_too_fast,
+    command_step_too_large,
+    command_not_finite,
+};
+const char* to_string(Fault f) noexcept;
+
+struct SafetyLimits {
+    /// The checkpoints of one fast cycle, in order (ids chosen by the caller).
+    std::span<const int> checkpoints;
+    std::int64_t checkpoint_window_ns = 800'000;  ///< after the cycle's deadline
+    std::int64_t arm_heartbeat_timeout_ns = 20'000'000; ///< the dVRK cuts power at 30 ms
+    std::int64_t perception_timeout_ns = 500'000'000;
+    Eigen::AlignedBox3d workspace;                ///< commands must lie inside (the link's units)
+    double max_speed = 50.0;                      ///< link units per second between commands
+    double max_step = 1.0;                        ///< link units between consecutive commands
+};
+
+struct LatchedFault {
+    Fault fault = Fault::none;
+    const char* detail = "";  ///< a static string: the group/task or the checkpoint
+    hal::Timestamp at{};
+};
+
+class SafetySupervisor final : public SafetySink {
+public:
+    /// Start-up: the limits are copied except `checkpoints`, which must
+    /// outlive the supervisor.
+    explicit SafetySupervisor(const SafetyLimits& limits) noexcept;
+
+    // -- the fast cycle ---------------------------------------------------
+    void begin_cycle(hal::Timestamp deadline) noexcept;
+    void checkpoint(int id, hal::Timestamp now) noexcept;
+    /// Closes the cycle: every checkpoint must have been passed. Returns
+    /// watchdog_may_kick().
+    bool end_cycle(hal::Timestamp now) noexcept;
+    /// True when the last cycle passed all its checkpoints in order and in time.
+    bool watchdog_may_kick() const noexcept { return cycle_complete_; }
+
+    /// The arm's state from RobotLink::poll and its measured pose.
+    void observe_arm(const hal::LinkState& state, const hal::MeasuredPose& measured, hal::Timestamp now) noexcept;
+    /// Perception must deliver while required (the state machine needs the thread).
+    void require_perception(bool required, hal::Timestamp now) noexcept;
+    void perception_delivered(hal::Timestamp now) noexcept;
+    void check_perception(hal::Timestamp now) noexcept;
+
+    /// Checks a command before it is sent; false (and the fault latched)
+    /// when it may not be sent, or while a stop is latched.
+    bool check_command(const hal::Pose& goal, hal::Timestamp now) noexcept;
+
+    /// SafetySink: the loop's faults, from any rate group's thread.
+    void on_loop_fault(const char* group, const char* task, const char* what, hal::Timestamp now) noexcept override;
+
+    bool stopped() const noexcept { return latched_code_.load(std::memory_order_acquire) != 0; }
+    LatchedFault latched() const noexcept;
+    /// Where the arm is told to hold while stopped: its last measured pose
+    /// when the fast cycle first saw the stop. Fast-group code only.
+    const hal::Pose& hold_pose() noexcept;
+    /// The operator's explicit reset: clears the latch. A cause that is
+    /// still there latches again at its next check.
+    void operator_reset(hal::Timestamp now) noexcept;
+
+    /// Latches `fault` unless one is latched already (the first one counts).
+    void latch(Fault fault, const char* detail, hal::Timestamp now) noexcept;
+
+private:
+    SafetyLimits limits_;
+    std::atomic<int> latched_code_{0};
+    std::atomic<const char*> latched_detail_{""};
+    std::atomic<std::int64_t> latched_at_{0};
+    hal::Pose hold_{};
+    bool hold_taken_ = false;
+    hal::Pose last_measured_{};
+    bool have_measured_ = false;
+    // The cycle's sequence:
+    hal::Timestamp deadline_{};
+    std::size_t next_checkpoint_ = 0;
+    bool in_cycle_ = false;
+    bool cycle_ok_ = false;
+    bool cycle_complete_ = false;
+    // Perception:
+    bool perception_required_ = false;
+    hal::Timestamp perception_since_{};
+    // Commands:
+    bool have_command_ = false;
+    hal::Pose last_command_{};
+    hal::Timestamp last_command_at_{};
+};
+
+} // namespace sb::rt

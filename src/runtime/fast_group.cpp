@@ -1,0 +1,55 @@
+#include "suturebox/runtime/fast_group.hpp"
+
+namespace sb::rt {
+
+Status LinkTask::run(const CycleContext& cycle) noexcept {
+    SafetySupervisor& s = *c_.supervisor;
+    s.begin_cycle(cycle.deadline);
+    const hal::Timestamp now = c_.clock->now();
+    const hal::LinkState state = c_.link->poll(now);
+    s.observe_arm(state, c_.link->measured_cp(), now);
+    s.checkpoint(kLinkPolled, c_.clock->now());
+    return {};
+}
+
+Status CommandTask::run(const CycleContext&) noexcept {
+    SafetySupervisor& s = *c_.supervisor;
+    const hal::Timestamp now = c_.clock->now();
+    Status sent{};
+    if (s.stopped()) {
+        // The safe stop: the arm is told to hold where it was.
+        sent = c_.link->servo_cp(s.hold_pose());
+        ++c_.held;
+    } else {
+        hal::Pose goal;
+        if (c_.commands && c_.commands->goal(now, goal)) {
+            if (s.check_command(goal, now)) {
+                sent = c_.link->servo_cp(goal);
+                ++c_.sent;
+            } else {
+                ++c_.refused;
+                sent = c_.link->servo_cp(s.hold_pose()); // the refusal latched the stop
+                ++c_.held;
+            }
+        }
+    }
+    s.checkpoint(kCommandSent, c_.clock->now());
+    // A link that refuses the command is reported by the loop as a task
+    // error, which the supervisor latches.
+    return sent;
+}
+
+Status SuperviseTask::run(const CycleContext&) noexcept {
+    SafetySupervisor& s = *c_.supervisor;
+    hal::Timestamp now = c_.clock->now();
+    s.check_perception(now);
+    const Status beat = c_.link->heartbeat(now);
+    now = c_.clock->now();
+    s.checkpoint(kHeartbeatSent, now);
+    if (s.end_cycle(now) && c_.watchdog) {
+        if (c_.watchdog->kick(now)) ++c_.kicks;
+    }
+    return beat;
+}
+
+} // namespace sb::rt

@@ -1,0 +1,149 @@
+#include "suturebox/runtime/safety_supervisor.hpp"
+
+#include <cmath>
+#include <cstring>
+
+namespace sb::rt {
+
+const char* to_string(Fault f) noexcept {
+    switch (f) {
+    case Fault::none: return "none";
+    case Fault::loop_overrun_limit: return "loop: overrun limit";
+    case Fault::loop_task_error: return "loop: task error";
+    case Fault::checkpoint_order: return "checkpoint out of order or missing";
+    case Fault::checkpoint_late: return "checkpoint late";
+    case Fault::arm_heartbeat_lost: return "arm heartbeat lost";
+    case Fault::arm_fault_state: return "arm in FAULT";
+    case Fault::perception_timeout: return "perception timeout";
+    case Fault::command_outside_workspace: return "command outside the workspace";
+    case Fault::command_too_fast: return "command too fast";
+    case Fault::command_step_too_large: return "command step too large";
+    case Fault::command_not_finite: return "command not finite";
+    }
+    return "?";
+}
+
+SafetySupervisor::SafetySupervisor(const SafetyLimits& limits) noexcept : limits_(limits) {}
+
+void SafetySupervisor::latch(Fault fault, const char* detail, hal::Timestamp now) noexcept {
+    int expected = 0;
+    // The first fault wins; its detail and time are written by its winner only.
+    if (!latched_code_.compare_exchange_strong(expected, -1, std::memory_order_acq_rel)) return;
+    latched_detail_.store(detail ? detail : "", std::memory_order_relaxed);
+    latched_at_.store(now.ns, std::memory_order_relaxed);
+    latched_code_.store(static_cast<int>(fault), std::memory_order_release);
+}
+
+LatchedFault SafetySupervisor::latched() const noexcept {
+    const int code = latched_code_.load(std::memory_order_acquire);
+    if (code <= 0) return {};
+    return {static_cast<Fault>(code), latched_detail_.load(std::memory_order_relaxed),
+            hal::Timestamp{latched_at_.load(std::memory_order_relaxed)}};
+}
+
+const hal::Pose& SafetySupervisor::hold_pose() noexcept {
+    if (!hold_taken_) {
+        hold_ = last_measured_;
+        hold_taken_ = true;
+    }
+    return hold_;
+}
+
+void SafetySupervisor::operator_reset(hal::Timestamp now) noexcept {
+    if (latched_code_.load(std::memory_order_acquire) < 0) return; // a latch in progress
+    latched_code_.store(0, std::memory_order_release);
+    hold_taken_ = false;
+    have_command_ = false; // the next command is measured from the arm, not from before the stop
+    perception_since_ = now;
+}
+
+void SafetySupervisor::begin_cycle(hal::Timestamp deadline) noexcept {
+    deadline_ = deadline;
+    next_checkpoint_ = 0;
+    in_cycle_ = true;
+    cycle_ok_ = true;
+    cycle_complete_ = false;
+}
+
+void SafetySupervisor::checkpoint(int id, hal::Timestamp now) noexcept {
+    if (!in_cycle_ || next_checkpoint_ >= limits_.checkpoints.size() || limits_.checkpoints[next_checkpoint_] != id) {
+        cycle_ok_ = false;
+        latch(Fault::checkpoint_order, "a checkpoint came out of order", now);
+        return;
+    }
+    ++next_checkpoint_;
+    if (now - deadline_ > limits_.checkpoint_window_ns) {
+        cycle_ok_ = false;
+        latch(Fault::checkpoint_late, "a checkpoint came after the cycle's window", now);
+    }
+}
+
+bool SafetySupervisor::end_cycle(hal::Timestamp now) noexcept {
+    if (!in_cycle_ || next_checkpoint_ != limits_.checkpoints.size()) {
+        cycle_ok_ = false;
+        latch(Fault::checkpoint_order, "the cycle ended before all its checkpoints", now);
+    }
+    in_cycle_ = false;
+    cycle_complete_ = cycle_ok_;
+    return cycle_complete_;
+}
+
+void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::MeasuredPose& measured, hal::Timestamp now) noexcept {
+    if (measured.is_fresh && measured.pose.position.allFinite()) {
+        last_measured_ = measured.pose;
+        have_measured_ = true;
+    }
+    if (now - state.last_message_at > limits_.arm_heartbeat_timeout_ns)
+        latch(Fault::arm_heartbeat_lost, "no message from the arm within its timeout", now);
+    if (state.operating_state == hal::OperatingState::fault) latch(Fault::arm_fault_state, "the controller reports FAULT", now);
+}
+
+void SafetySupervisor::require_perception(bool required, hal::Timestamp now) noexcept {
+    if (required && !perception_required_) perception_since_ = now;
+    perception_required_ = required;
+}
+
+void SafetySupervisor::perception_delivered(hal::Timestamp now) noexcept { perception_since_ = now; }
+
+void SafetySupervisor::check_perception(hal::Timestamp now) noexcept {
+    if (perception_required_ && now - perception_since_ > limits_.perception_timeout_ns)
+        latch(Fault::perception_timeout, "no valid thread model within its timeout", now);
+}
+
+bool SafetySupervisor::check_command(const hal::Pose& goal, hal::Timestamp now) noexcept {
+    if (stopped()) return false;
+    if (!goal.position.allFinite() || !goal.orientation.coeffs().allFinite()) {
+        latch(Fault::command_not_finite, "a command with NaN or infinity", now);
+        return false;
+    }
+    if (!limits_.workspace.contains(goal.position)) {
+        latch(Fault::command_outside_workspace, "a command outside the workspace box", now);
+        return false;
+    }
+    const hal::Pose& from = have_command_ ? last_command_ : last_measured_;
+    if (have_command_ || have_measured_) {
+        const double step = (goal.position - from.position).norm();
+        if (step > limits_.max_step) {
+            latch(Fault::command_step_too_large, "a command further than the step limit from the last", now);
+            return false;
+        }
+        if (have_command_) {
+            const double dt = static_cast<double>(now - last_command_at_) * 1e-9;
+            if (dt > 0.0 && step / dt > limits_.max_speed) {
+                latch(Fault::command_too_fast, "commands faster than the speed limit", now);
+                return false;
+            }
+        }
+    }
+    have_command_ = true;
+    last_command_ = goal;
+    last_command_at_ = now;
+    return true;
+}
+
+void SafetySupervisor::on_loop_fault(const char* group, const char* task, const char* what, hal::Timestamp now) noexcept {
+    (void)group;
+    latch(std::strcmp(what, "overrun limit") == 0 ? Fault::loop_overrun_limit : Fault::loop_task_error, task, now);
+}
+
+} // namespace sb::rt
