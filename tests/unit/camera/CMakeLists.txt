@@ -1,0 +1,1 @@
+sb_add_test(test_camera SOURCES test_camera.cpp LIBS sb::camera)
