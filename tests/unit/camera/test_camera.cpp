@@ -4,11 +4,13 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 
 #include <Eigen/Geometry>
 #include <vector>
 
+#include "suturebox/camera/replay_camera.hpp"
 #include "suturebox/camera/v4l2_source.hpp"
 #include "suturebox/camera/yuyv.hpp"
 #include "suturebox/camera/zed_camera.hpp"
@@ -172,4 +174,58 @@ TEST_CASE("the V4L2 source: a missing device is a clear error at start-up") {
     CHECK(source.last_error().find("/dev/video-suturebox-none: cannot open") == 0);
     RawFrame f;
     CHECK(source.next(sb::hal::Timestamp{0}, f) == SourceStatus::device_fault);
+}
+
+TEST_CASE("the replay camera: a recording in lockstep, in real time, and with a corrupt frame") {
+    const std::string fixture = std::string(SB_TEST_DATA_DIR) + "/sequences/lab_raw_64x48";
+    sb::hal::LockstepClock clock(sb::hal::Timestamp{1'000});
+    std::string why;
+    SECTION("lockstep: as fast as asked, recorded times, then the end") {
+        auto cam = ReplayStereoCamera::open(fixture, clock, false, why);
+        INFO(why);
+        REQUIRE(cam.has_value());
+        CHECK((*cam)->info().width == 64);
+        CHECK((*cam)->info().nominal_period_ns == 33'333'333);
+        REQUIRE((*cam)->start());
+        sb::ImageBuffer l(64, 48, (*cam)->info().format), r(64, 48, (*cam)->info().format);
+        sb::diag::AllocCounterScope scope;
+        auto m = (*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0});
+        CHECK(m.status == sb::hal::FrameStatus::ok);
+        CHECK(m.capture_time.ns == 1712345678000000000);
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::ok);
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::end_of_stream);
+        CHECK(scope.thread_allocations() == 0);
+        CHECK(clock.now().ns == 1'000); // lockstep: no waiting
+    }
+    SECTION("real time: waits for the frame's time, never past the deadline") {
+        auto cam = ReplayStereoCamera::open(fixture, clock, true, why);
+        REQUIRE(cam.has_value());
+        REQUIRE((*cam)->start());
+        sb::ImageBuffer l(64, 48, (*cam)->info().format), r(64, 48, (*cam)->info().format);
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{1'000}).status == sb::hal::FrameStatus::ok);
+        // Frame 1 is due 33.3 ms after the start: a 10 ms deadline times out.
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{1'000 + 10'000'000}).status == sb::hal::FrameStatus::timeout);
+        CHECK(clock.now().ns == 1'000 + 10'000'000);
+        auto m = (*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{1'000 + 50'000'000});
+        CHECK(m.status == sb::hal::FrameStatus::ok);
+        CHECK(clock.now().ns == 1'000 + 33'333'333);
+        CHECK(m.capture_time.ns == 1'000 + 33'333'333);
+    }
+    SECTION("a frame whose image goes bad during the run is corrupt; the replay goes on") {
+        sb::test::TempDir dir;
+        for (const auto& e : std::filesystem::directory_iterator(fixture))
+            std::filesystem::copy_file(e.path(), dir.path / e.path().filename());
+        auto cam = ReplayStereoCamera::open(dir.path.string(), clock, false, why);
+        INFO(why);
+        REQUIRE(cam.has_value());
+        REQUIRE((*cam)->start());
+        // The reader checked every file at open; one goes bad during the run.
+        std::filesystem::resize_file(dir.path / "frame0000_right.pgm", 100);
+        sb::ImageBuffer l(64, 48, (*cam)->info().format), r(64, 48, (*cam)->info().format);
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::corrupt);
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::ok);
+        CHECK((*cam)->corrupt_frames() == 1);
+        CHECK((*cam)->describe_corrupt_frame().find("frame0000_right.pgm") != std::string::npos);
+    }
+    CHECK_FALSE(ReplayStereoCamera::open("/no/such/sequence", clock, false, why).has_value());
 }
