@@ -1,14 +1,88 @@
 #pragma once
-// Test fakes of the HAL with fault injection: a robot link whose arm can go
-// silent, fault, or refuse commands, and a watchdog that records its kicks
-// and trips on its own time base. Header-only, allocation-free after
+// Test fakes of the HAL with fault injection: a stereo camera whose frames
+// can be dropped, late, corrupt or of the wrong size; a robot link whose arm
+// can go silent, fault, or refuse commands; and a watchdog that records its
+// kicks and trips on its own time base. Header-only, allocation-free after
 // construction; the tests of the loop and the safety supervisor drive them.
 #include <cstdint>
 
+#include <cstring>
+
 #include "suturebox/hal/robot_link.hpp"
+#include "suturebox/hal/stereo_camera.hpp"
 #include "suturebox/hal/watchdog.hpp"
 
 namespace sb::hal {
+
+/// Delivers a fixed pair of images (set `left_image`/`right_image`, the
+/// camera's geometry) at its nominal period on the clock it is given.
+class FakeStereoCamera final : public StereoCamera {
+public:
+    FakeStereoCamera(Clock& clock, CameraInfo info) noexcept : clock_(clock), info_(info) {}
+    // -- fault injection (each applies to the next grab) --------------------
+    std::uint32_t drop_next = 0;   ///< the device loses this many frames before the next one
+    bool late_next = false;        ///< the next frame arrives after the grab's deadline
+    bool corrupt_next = false;     ///< the next frame fails its checks
+    bool wrong_size_next = false;  ///< the next frame has another geometry than info()
+    bool dead = false;             ///< the device is gone
+    ImageView left_image{}, right_image{};
+    std::uint64_t grabs = 0;
+
+    CameraInfo info() const noexcept override { return info_; }
+    Status start() override {
+        next_due_ = clock_.now() + info_.nominal_period_ns;
+        return {};
+    }
+    void stop() noexcept override {}
+    FrameMeta grab(ImageView left, ImageView right, Timestamp deadline) noexcept override {
+        ++grabs;
+        FrameMeta m;
+        const auto fits = [&](const ImageView& v) {
+            return !v.empty() && v.width == info_.width && v.height == info_.height && v.format == info_.format;
+        };
+        if (!fits(left) || !fits(right)) {
+            m.status = FrameStatus::corrupt;
+            return m;
+        }
+        if (dead) {
+            m.status = FrameStatus::device_fault;
+            return m;
+        }
+        if (late_next || next_due_ > deadline) {
+            late_next = false;
+            (void)clock_.sleep_until(deadline);
+            m.status = FrameStatus::timeout;
+            return m;
+        }
+        (void)clock_.sleep_until(next_due_);
+        frame_number_ += 1 + drop_next;
+        m.frames_dropped = drop_next;
+        drop_next = 0;
+        m.frame_number = frame_number_;
+        m.capture_time = next_due_;
+        next_due_ = next_due_ + info_.nominal_period_ns;
+        if (corrupt_next || wrong_size_next) {
+            corrupt_next = wrong_size_next = false;
+            m.status = FrameStatus::corrupt;
+            return m;
+        }
+        copy(left_image, left);
+        copy(right_image, right);
+        m.status = m.frames_dropped > 0 ? FrameStatus::dropped : FrameStatus::ok;
+        return m;
+    }
+
+private:
+    static void copy(const ImageView& from, ImageView& to) noexcept {
+        if (from.empty() || from.width != to.width || from.height != to.height || from.format != to.format) return;
+        const auto n = static_cast<std::size_t>(to.width) * static_cast<std::size_t>(to.channels());
+        for (int y = 0; y < to.height; ++y) std::memcpy(to.row(y), from.row(y), n);
+    }
+    Clock& clock_;
+    CameraInfo info_;
+    Timestamp next_due_{};
+    std::uint64_t frame_number_ = 0;
+};
 
 class FakeRobotLink final : public RobotLink {
 public:

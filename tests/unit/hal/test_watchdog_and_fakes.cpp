@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "suturebox/hal/fakes.hpp"
 #include "suturebox/hal/linux_watchdog.hpp"
 
 using sb::hal::LinuxWatchdog;
@@ -94,4 +95,33 @@ TEST_CASE("/dev/watchdog: a missing device or a refused timeout is a clear error
         CHECK(wd.arm(0).error().code == sb::Errc::invalid_argument);
         CHECK(dev.calls.empty());
     }
+}
+
+TEST_CASE("the fake camera injects drops, late, corrupt and wrong-sized frames and a dead device") {
+    sb::hal::LockstepClock clock;
+    sb::hal::FakeStereoCamera cam(clock, {8, 4, sb::PixelFormat::gray8, 33'000'000});
+    sb::ImageBuffer src(8, 4, sb::PixelFormat::gray8), l(8, 4, sb::PixelFormat::gray8), r(8, 4, sb::PixelFormat::gray8);
+    src.data()[5] = 200;
+    cam.left_image = cam.right_image = src.view();
+    REQUIRE(cam.start());
+    const auto deadline = [&] { return clock.now() + 50'000'000; };
+    auto m = cam.grab(l.view(), r.view(), deadline());
+    CHECK(m.status == sb::hal::FrameStatus::ok);
+    CHECK(l.data()[5] == 200);
+    CHECK(clock.now().ns == 33'000'000);
+    cam.drop_next = 2;
+    m = cam.grab(l.view(), r.view(), deadline());
+    CHECK(m.status == sb::hal::FrameStatus::dropped);
+    CHECK(m.frames_dropped == 2);
+    CHECK(m.frame_number == 4);
+    cam.late_next = true;
+    const auto d = deadline();
+    CHECK(cam.grab(l.view(), r.view(), d).status == sb::hal::FrameStatus::timeout);
+    CHECK(clock.now() == d); // waited until the deadline, not past it
+    cam.corrupt_next = true;
+    CHECK(cam.grab(l.view(), r.view(), deadline()).status == sb::hal::FrameStatus::corrupt);
+    sb::ImageBuffer small(4, 4, sb::PixelFormat::gray8);
+    CHECK(cam.grab(small.view(), r.view(), deadline()).status == sb::hal::FrameStatus::corrupt);
+    cam.dead = true;
+    CHECK(cam.grab(l.view(), r.view(), deadline()).status == sb::hal::FrameStatus::device_fault);
 }
