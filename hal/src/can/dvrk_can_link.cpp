@@ -15,56 +15,51 @@ LinkState DvrkCanLink::poll(Timestamp now) noexcept {
     for (int i = 0; i < kMaxFramesPerPoll; ++i) {
         auto got = transport_.receive(rx);
         if (!got || !*got) break;
+        // A frame that fails the codec's checks is counted, never applied.
+        const auto checked = [this](const auto& decoded) {
+            if (!decoded) ++counters_.corrupt_frames;
+            return decoded.has_value();
+        };
         switch (classify(rx.frame, node_)) {
-        case FrameKind::status: {
-            auto s = decode_status(rx.frame);
-            if (!s) {
-                ++counters_.corrupt_frames;
-                break;
-            }
-            ++counters_.status_frames;
-            if (have_status_ && s->sequence != next_status_sequence_)
-                state_.messages_dropped += static_cast<std::uint16_t>(s->sequence - next_status_sequence_);
-            next_status_sequence_ = static_cast<std::uint16_t>(s->sequence + 1);
-            have_status_ = true;
-            state_.operating_state = s->state;
-            state_.is_homed = s->homed;
-            state_.is_busy = s->busy;
-            state_.last_message_at = now;
-            measured_ = s->pose;
-            measured_at_ = now;
-            fresh_ = true;
+        case FrameKind::status:
+            if (const auto s = decode_status(rx.frame); checked(s)) apply_status(*s, now);
             break;
-        }
-        case FrameKind::heartbeat: {
-            auto s = decode_heartbeat(rx.frame);
-            if (!s) {
-                ++counters_.corrupt_frames;
-                break;
+        case FrameKind::heartbeat:
+            if (const auto s = decode_heartbeat(rx.frame); checked(s)) {
+                ++counters_.heartbeat_frames;
+                state_.operating_state = *s;
+                state_.last_message_at = now;
             }
-            ++counters_.heartbeat_frames;
-            state_.operating_state = *s;
-            state_.last_message_at = now;
             break;
-        }
-        case FrameKind::emergency: {
-            auto e = decode_emergency(rx.frame);
-            if (!e) {
-                ++counters_.corrupt_frames;
-                break;
+        case FrameKind::emergency:
+            if (const auto e = decode_emergency(rx.frame); checked(e)) {
+                ++counters_.emergencies;
+                counters_.last_emergency = *e;
+                state_.operating_state = OperatingState::fault;
+                state_.last_message_at = now;
             }
-            ++counters_.emergencies;
-            counters_.last_emergency = *e;
-            state_.operating_state = OperatingState::fault;
-            state_.last_message_at = now;
             break;
-        }
         default:
             ++counters_.foreign_frames;
             break;
         }
     }
     return state_;
+}
+
+void DvrkCanLink::apply_status(const ArmStatus& s, Timestamp now) noexcept {
+    ++counters_.status_frames;
+    if (have_status_ && s.sequence != next_status_sequence_)
+        state_.messages_dropped += static_cast<std::uint16_t>(s.sequence - next_status_sequence_);
+    next_status_sequence_ = static_cast<std::uint16_t>(s.sequence + 1);
+    have_status_ = true;
+    state_.operating_state = s.state;
+    state_.is_homed = s.homed;
+    state_.is_busy = s.busy;
+    state_.last_message_at = now;
+    measured_ = s.pose;
+    measured_at_ = now;
+    fresh_ = true;
 }
 
 Status DvrkCanLink::send_state(StateRequest r) noexcept {

@@ -48,31 +48,31 @@ struct FastGroupContext {
     std::uint64_t kicks = 0;
 };
 
-class LinkTask final : public Task {
+/// The three tasks share the group's context.
+class FastGroupTask : public Task {
 public:
-    explicit LinkTask(FastGroupContext& c) noexcept : c_(c) {}
-    Status run(const CycleContext& cycle) noexcept override;
+    explicit FastGroupTask(FastGroupContext& c) noexcept : c_(c) {}
 
-private:
+protected:
     FastGroupContext& c_;
 };
 
-class CommandTask final : public Task {
+class LinkTask final : public FastGroupTask {
 public:
-    explicit CommandTask(FastGroupContext& c) noexcept : c_(c) {}
+    using FastGroupTask::FastGroupTask;
     Status run(const CycleContext& cycle) noexcept override;
-
-private:
-    FastGroupContext& c_;
 };
 
-class SuperviseTask final : public Task {
+class CommandTask final : public FastGroupTask {
 public:
-    explicit SuperviseTask(FastGroupContext& c) noexcept : c_(c) {}
+    using FastGroupTask::FastGroupTask;
     Status run(const CycleContext& cycle) noexcept override;
+};
 
-private:
-    FastGroupContext& c_;
+class SuperviseTask final : public FastGroupTask {
+public:
+    using FastGroupTask::FastGroupTask;
+    Status run(const CycleContext& cycle) noexcept override;
 };
 
 } // namespace sb::rt

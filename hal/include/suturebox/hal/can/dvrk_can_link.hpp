@@ -51,6 +51,7 @@ public:
 
 private:
     Status send_state(StateRequest r) noexcept;
+    void apply_status(const ArmStatus& s, Timestamp now) noexcept;
     CanTransport& transport_;
     int node_;
     LengthUnit units_;
