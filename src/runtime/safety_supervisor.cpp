@@ -19,6 +19,8 @@ const char* to_string(Fault f) noexcept {
     case Fault::command_too_fast: return "command too fast";
     case Fault::command_step_too_large: return "command step too large";
     case Fault::command_not_finite: return "command not finite";
+    case Fault::link_bus_off: return "link bus-off";
+    case Fault::camera_fault: return "camera fault";
     }
     return "?";
 }
@@ -96,6 +98,19 @@ void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::Measu
     if (now - state.last_message_at > limits_.arm_heartbeat_timeout_ns)
         latch(Fault::arm_heartbeat_lost, "no message from the arm within its timeout", now);
     if (state.operating_state == hal::OperatingState::fault) latch(Fault::arm_fault_state, "the controller reports FAULT", now);
+    if (state.bus_off) latch(Fault::link_bus_off, "the CAN link to the arm is bus-off", now);
+}
+
+void SafetySupervisor::camera_frame(hal::FrameStatus status, hal::Timestamp now) noexcept {
+    if (status == hal::FrameStatus::ok) {
+        bad_frames_ = 0;
+        return;
+    }
+    if (status == hal::FrameStatus::device_fault) {
+        latch(Fault::camera_fault, "the camera reports a device fault", now);
+        return;
+    }
+    if (++bad_frames_ > limits_.max_bad_frames) latch(Fault::camera_fault, "too many camera frames in a row failed", now);
 }
 
 void SafetySupervisor::require_perception(bool required, hal::Timestamp now) noexcept {

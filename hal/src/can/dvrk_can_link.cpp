@@ -44,6 +44,7 @@ LinkState DvrkCanLink::poll(Timestamp now) noexcept {
             break;
         }
     }
+    state_.bus_off = transport_.bus_state() == BusState::bus_off;
     return state_;
 }
 

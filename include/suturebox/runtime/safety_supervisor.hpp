@@ -27,6 +27,7 @@
 #include <Eigen/Geometry>
 
 #include "suturebox/hal/robot_link.hpp"
+#include "suturebox/hal/stereo_camera.hpp"
 #include "suturebox/runtime/fixed_rate_loop.hpp"
 
 namespace sb::rt {
@@ -44,6 +45,8 @@ enum class Fault : std::uint8_t {
     command_too_fast,
     command_step_too_large,
     command_not_finite,
+    link_bus_off,         ///< the CAN link to the arm is bus-off
+    camera_fault,         ///< the camera is gone, or too many frames in a row failed
 };
 const char* to_string(Fault f) noexcept;
 
@@ -56,6 +59,7 @@ struct SafetyLimits {
     Eigen::AlignedBox3d workspace;                ///< commands must lie inside (the link's units)
     double max_speed = 50.0;                      ///< link units per second between commands
     double max_step = 1.0;                        ///< link units between consecutive commands
+    int max_bad_frames = 5;                       ///< camera frames in a row that may fail (timeout, drop, corrupt)
 };
 
 struct LatchedFault {
@@ -85,6 +89,9 @@ public:
     void require_perception(bool required, hal::Timestamp now) noexcept;
     void perception_delivered(hal::Timestamp now) noexcept;
     void check_perception(hal::Timestamp now) noexcept;
+    /// The outcome of every camera grab (perception group): a device fault
+    /// latches at once, more than max_bad_frames failed grabs in a row too.
+    void camera_frame(hal::FrameStatus status, hal::Timestamp now) noexcept;
 
     /// Checks a command before it is sent; false (and the fault latched)
     /// when it may not be sent, or while a stop is latched.
@@ -122,6 +129,7 @@ private:
     bool cycle_complete_ = false;
     // Perception:
     bool perception_required_ = false;
+    int bad_frames_ = 0; ///< camera grabs in a row that failed (perception group's thread)
     hal::Timestamp perception_since_{};
     // Commands:
     bool have_command_ = false;

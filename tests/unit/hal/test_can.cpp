@@ -254,8 +254,22 @@ TEST_CASE("the dVRK CAN link: status, heartbeat and emergency frames drive the s
     state = link.poll(Timestamp{7'000'000});
     CHECK(state.operating_state == OperatingState::fault);
     CHECK(link.counters().last_emergency.code == 0x5000);
+    CHECK_FALSE(state.bus_off);
     // A silent arm: last_message_at stops moving, for the supervisor's consumer timeout.
     state = link.poll(Timestamp{50'000'000});
     CHECK(state.last_message_at == Timestamp{7'000'000});
     CHECK(link.servo_cp(pose_at(std::nan(""), 0, 0)).error().code == sb::Errc::invalid_argument);
+}
+
+TEST_CASE("the dVRK CAN link reports a bus-off transport in its state") {
+    Bus bus;
+    DvrkCanLink link(*bus.transport, 3, sb::LengthUnit::mm);
+    canfd_frame err{};
+    err.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
+    err.len = CAN_ERR_DLC;
+    bus.put(err, CAN_MTU);
+    CHECK(link.poll(Timestamp{1}).bus_off);
+    err.can_id = CAN_ERR_FLAG | CAN_ERR_RESTARTED;
+    bus.put(err, CAN_MTU);
+    CHECK_FALSE(link.poll(Timestamp{2}).bus_off);
 }

@@ -276,3 +276,52 @@ TEST_CASE("safety: the first fault is the one latched; a persisting cause latche
     REQUIRE(rig.supervisor->stopped()); // the arm is still in FAULT
     CHECK(rig.supervisor->latched().fault == Fault::arm_fault_state);
 }
+
+TEST_CASE("safety: a bus-off link latches the stop in the same cycle") {
+    Rig rig;
+    rig.run(10);
+    struct BusOffLink final : sb::hal::RobotLink {
+        sb::hal::FakeRobotLink* inner;
+        sb::LengthUnit units() const noexcept override { return inner->units(); }
+        sb::Status open() override { return {}; }
+        void close() noexcept override {}
+        sb::hal::LinkState poll(Timestamp now) noexcept override {
+            auto s = inner->poll(now);
+            s.bus_off = true;
+            return s;
+        }
+        sb::Status enable() noexcept override { return {}; }
+        sb::Status disable() noexcept override { return {}; }
+        sb::Status servo_cp(const sb::hal::Pose& g) noexcept override { return inner->servo_cp(g); }
+        sb::Status servo_jaw(double) noexcept override { return {}; }
+        sb::hal::MeasuredPose measured_cp() const noexcept override { return inner->measured_cp(); }
+        sb::Status heartbeat(Timestamp now) noexcept override { return inner->heartbeat(now); }
+    } bus_off;
+    bus_off.inner = &rig.link;
+    rig.context.link = &bus_off;
+    const std::int64_t injected = rig.clock.now().ns;
+    rig.run(1);
+    REQUIRE(rig.supervisor->stopped());
+    CHECK(rig.supervisor->latched().fault == Fault::link_bus_off);
+    CHECK(rig.latched_after_ns(injected) <= kMs);
+    rig.context.link = &rig.link;
+}
+
+TEST_CASE("safety: camera faults: a device fault at once, failed frames after more than the limit in a row") {
+    Rig rig;
+    rig.run(10);
+    auto& s = *rig.supervisor;
+    const Timestamp now = rig.clock.now();
+    for (int i = 0; i < rig.limits.max_bad_frames; ++i) s.camera_frame(sb::hal::FrameStatus::timeout, now);
+    CHECK_FALSE(s.stopped());
+    s.camera_frame(sb::hal::FrameStatus::ok, now); // a good frame resets the count
+    for (int i = 0; i < rig.limits.max_bad_frames; ++i) s.camera_frame(sb::hal::FrameStatus::corrupt, now);
+    CHECK_FALSE(s.stopped());
+    s.camera_frame(sb::hal::FrameStatus::dropped, now);
+    REQUIRE(s.stopped());
+    CHECK(s.latched().fault == Fault::camera_fault);
+    s.operator_reset(now);
+    s.camera_frame(sb::hal::FrameStatus::device_fault, now);
+    CHECK(s.latched().fault == Fault::camera_fault);
+    CHECK(std::string(s.latched().detail) == "the camera reports a device fault");
+}

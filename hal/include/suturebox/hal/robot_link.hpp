@@ -53,6 +53,7 @@ struct LinkState {
     bool is_busy = false;                ///< a state transition is in progress
     Timestamp last_message_at{};         ///< last message from the controller
     std::uint32_t messages_dropped = 0;  ///< sequence gaps seen since start
+    bool bus_off = false;                ///< the link itself is down (CAN bus-off); nothing can reach the arm
 };
 
 class RobotLink {
