@@ -7,6 +7,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "suturebox/geometry/segment_distance.hpp"
+
 namespace sb::eval {
 
 namespace {
@@ -15,15 +17,6 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 double ratio(double num, double den) noexcept { return den > 0.0 ? num / den : kNaN; }
-
-template <class Vec>
-double segment_distance_impl(const Vec& p, const Vec& a, const Vec& b) noexcept {
-    const Vec ab = b - a;
-    const double len2 = ab.squaredNorm();
-    if (!(len2 > 0.0)) return (p - a).norm();
-    const double t = std::clamp((p - a).dot(ab) / len2, 0.0, 1.0);
-    return (a + t * ab - p).norm();
-}
 
 /// Clips the segment [a, b] to the box [lo, hi] (Liang-Barsky); false when
 /// nothing of it is inside.
@@ -53,11 +46,11 @@ bool clip_segment(Eigen::Vector2d& a, Eigen::Vector2d& b, const Eigen::Vector2d&
 } // namespace
 
 double segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) noexcept {
-    return segment_distance_impl(p, a, b);
+    return geo::segment_distance(p, a, b);
 }
 
 double segment_distance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) noexcept {
-    return segment_distance_impl(p, a, b);
+    return geo::segment_distance(p, a, b);
 }
 
 double polyline_distance(const Eigen::Vector3d& p, const Eigen::MatrixX3d& line) noexcept {

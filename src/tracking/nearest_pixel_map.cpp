@@ -19,7 +19,7 @@ Result<std::unique_ptr<NearestPixelMap>> NearestPixelMap::create(int max_width, 
     return std::unique_ptr<NearestPixelMap>(new NearestPixelMap(max_width, max_height));
 }
 
-Result<int> NearestPixelMap::compute(ImageView map, int threshold, PixelBox roi) noexcept {
+Result<int> NearestPixelMap::compute(ImageView map, int threshold, PixelRect roi) noexcept {
     roi_ = {};
     mask_pixels_ = 0;
     if (map.empty() || map.format != PixelFormat::gray8) return fail(Errc::invalid_argument, "nearest-pixel map: the map must be gray8");

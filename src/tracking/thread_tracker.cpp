@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "suturebox/geometry/segment_distance.hpp"
 #include "suturebox/nurbs/fit.hpp"
 #include "suturebox/tracking/fixed_parameter_fit.hpp"
 #include "suturebox/tracking/nearest_pixel_map.hpp"
@@ -47,13 +48,6 @@ struct MeasuredPolyline {
         return points[i - 1] + a * (points[i] - points[i - 1]);
     }
 };
-
-double segment_distance(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b) noexcept {
-    const Eigen::Vector2d ab = b - a;
-    const double len2 = ab.squaredNorm();
-    const double t = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-    return (a + t * ab - p).norm();
-}
 
 template <class... Args>
 void set_reason(TrackingReport& r, const char* format, Args... args) noexcept {
@@ -414,7 +408,7 @@ void ThreadTracker::observe(ImageView left_probability, ImageView right_probabil
         }
         const double m = p.roi_margin_px;
         const auto clampi = [](double v, int hi) { return static_cast<int>(std::clamp(v, 0.0, static_cast<double>(hi))); };
-        const PixelBox box{clampi(std::floor(x0 - m), ws.width), clampi(std::floor(y0 - m), ws.height),
+        const PixelRect box{clampi(std::floor(x0 - m), ws.width), clampi(std::floor(y0 - m), ws.height),
                            clampi(std::ceil(x1 + m) + 1, ws.width), clampi(std::ceil(y1 + m) + 1, ws.height)};
         if (!ws.mask[c]->compute(c == 0 ? left_probability : right_probability, p.probability_threshold, box)) {
             set_reason(report, "the detection map is unusable");
@@ -511,7 +505,7 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
                             for (int side = 0; side < (step == 0 ? 1 : 2); ++side) {
                                 const int i = side == 0 ? start + step : start - step;
                                 if (i < 0 || i >= segments) continue;
-                                best = std::min(best, segment_distance(q, pr.points[static_cast<std::size_t>(i)],
+                                best = std::min(best, geo::segment_distance(q, pr.points[static_cast<std::size_t>(i)],
                                                                        pr.points[static_cast<std::size_t>(i + 1)]));
                             }
                         }

@@ -20,6 +20,16 @@ enum class PixelFormat : std::uint8_t {
 constexpr int channels_of(PixelFormat f) noexcept { return f == PixelFormat::gray8 ? 1 : 3; }
 
 /// Non-owning view of an 8-bit image with a row stride in bytes.
+/// A half-open pixel rectangle [x0, x1) x [y0, y1).
+struct PixelRect {
+    int x0 = 0;
+    int y0 = 0;
+    int x1 = 0;
+    int y1 = 0;
+    bool contains(int x, int y) const noexcept { return x >= x0 && x < x1 && y >= y0 && y < y1; }
+    bool empty() const noexcept { return x1 <= x0 || y1 <= y0; }
+};
+
 struct ImageView {
     std::uint8_t* data = nullptr;
     int width = 0;

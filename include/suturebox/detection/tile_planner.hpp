@@ -33,6 +33,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "suturebox/core/image.hpp"
 #include "suturebox/core/result.hpp"
 
 namespace sb::detect {
@@ -50,14 +51,7 @@ struct TileOrigin {
     int y = 0;
 };
 
-/// A half-open pixel rectangle [x0, x1) x [y0, y1).
-struct PixelRect {
-    int x0 = 0;
-    int y0 = 0;
-    int x1 = 0;
-    int y1 = 0;
-    bool contains(int x, int y) const noexcept { return x >= x0 && x < x1 && y >= y0 && y < y1; }
-};
+using PixelRect = ::sb::PixelRect; ///< core/image.hpp
 
 /// How well the last along-polyline plan covered the polyline.
 struct AlongPlanReport {

@@ -25,16 +25,6 @@
 
 namespace sb::track {
 
-/// A half-open pixel rectangle [x0, x1) x [y0, y1).
-struct PixelBox {
-    int x0 = 0;
-    int y0 = 0;
-    int x1 = 0;
-    int y1 = 0;
-    bool contains(int x, int y) const noexcept { return x >= x0 && x < x1 && y >= y0 && y < y1; }
-    bool empty() const noexcept { return x1 <= x0 || y1 <= y0; }
-};
-
 struct NearestPixel {
     bool found = false;           ///< false: outside the rectangle, or no mask pixel in it
     Eigen::Vector2d pixel{0, 0};  ///< centre of the nearest mask pixel (x, y)
@@ -50,7 +40,7 @@ public:
     /// image): mask = value >= threshold. Returns the number of mask pixels
     /// in the rectangle. Errors: invalid_argument (not gray8, larger than
     /// the create() size, threshold outside 1..255).
-    Result<int> compute(ImageView map, int threshold, PixelBox roi) noexcept;
+    Result<int> compute(ImageView map, int threshold, PixelRect roi) noexcept;
 
     /// The nearest mask pixel to the pixel containing (x, y), from the last
     /// compute(); nearest pixels are searched inside the rectangle only.
@@ -60,14 +50,14 @@ public:
     /// of the rectangle, or a negative number where none is known.
     double squared_distance_at(int x, int y) const noexcept;
 
-    const PixelBox& roi() const noexcept { return roi_; }
+    const PixelRect& roi() const noexcept { return roi_; }
     int mask_pixels() const noexcept { return mask_pixels_; }
 
 private:
     NearestPixelMap(int max_width, int max_height);
     int max_width_;
     int max_height_;
-    PixelBox roi_{};
+    PixelRect roi_{};
     int mask_pixels_ = 0;
     // Per pixel of the rectangle (row-major, the rectangle's width):
     std::vector<std::int32_t> column_row_;   ///< pass 1: nearest mask row in the column, -1 for none

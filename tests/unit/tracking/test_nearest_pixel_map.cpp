@@ -8,13 +8,13 @@
 #include "suturebox/tracking/nearest_pixel_map.hpp"
 
 using sb::track::NearestPixelMap;
-using sb::track::PixelBox;
+using sb::PixelRect;
 
 namespace {
 
 // Brute force: squared distance from (x, y) to the nearest pixel of the box
 // at or above the threshold, -1 for none.
-double brute_force(const sb::ImageBuffer& img, int threshold, const PixelBox& box, int x, int y) {
+double brute_force(const sb::ImageBuffer& img, int threshold, const PixelRect& box, int x, int y) {
     double best = -1.0;
     for (int v = box.y0; v < box.y1; ++v)
         for (int u = box.x0; u < box.x1; ++u)
@@ -37,7 +37,7 @@ TEST_CASE("the nearest-pixel map is the exact Euclidean distance transform, with
         for (int i = 0; i < w * h; ++i) img.data()[i] = u01(rng) < density ? 200 : static_cast<std::uint8_t>(u01(rng) * 100);
         auto map = NearestPixelMap::create(w, h);
         REQUIRE(map.has_value());
-        const PixelBox box = trial % 2 == 0 ? PixelBox{0, 0, w, h} : PixelBox{3, 2, w - 5, h - 4};
+        const PixelRect box = trial % 2 == 0 ? PixelRect{0, 0, w, h} : PixelRect{3, 2, w - 5, h - 4};
         auto count = (*map)->compute(img.view(), 150, box);
         REQUIRE(count.has_value());
         int expected_count = 0;
