@@ -16,4 +16,5 @@ add_subdirectory(unit)
 
 if(SUTUREBOX_WITH_OPENCV)
   add_subdirectory(cli)
+  add_subdirectory(kernel)
 endif()

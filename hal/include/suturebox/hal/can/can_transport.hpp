@@ -39,7 +39,10 @@ struct TransportStats {
     std::uint64_t bus_off_events = 0;
     std::uint64_t restarts = 0;
     std::uint64_t controller_overflows = 0; ///< error frames reporting a controller RX overflow
-    std::uint32_t rx_queue_drops = 0;  ///< the kernel's SO_RXQ_OVFL counter (cumulative)
+    /// The kernel's SO_RXQ_OVFL counter (cumulative). The kernel attaches it
+    /// to each frame it queues, so drops show here with the first frame
+    /// received after them (checked on a real kernel: tests/kernel).
+    std::uint32_t rx_queue_drops = 0;
 };
 
 class CanTransport {
