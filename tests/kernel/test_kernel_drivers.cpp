@@ -24,6 +24,8 @@
 #include "suturebox/camera/v4l2_source.hpp"
 #include "suturebox/camera/yuyv.hpp"
 #include "suturebox/hal/can/can_transport.hpp"
+#include "suturebox/hal/can/dvrk_can_link.hpp"
+#include "suturebox/hal/can/dvrk_protocol.hpp"
 #include "suturebox/hal/clock.hpp"
 #include "suturebox/hal/linux_watchdog.hpp"
 
@@ -181,6 +183,71 @@ TEST_CASE("kernel CAN: a receiver that falls behind loses frames to the kernel's
     // Nothing is lost silently: every frame sent was received or counted.
     CHECK(receiver->stats().rx_queue_drops > 0);
     CHECK(static_cast<std::uint64_t>(received) + receiver->stats().rx_queue_drops == sent);
+}
+
+TEST_CASE("kernel CAN: the dVRK link and a simulated arm node talk over vcan, through the kernel's filters") {
+    using namespace sb::hal::can;
+    using sb::hal::OperatingState;
+    constexpr int kNode = 3;
+    constexpr canid_t kExact = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
+    const can_filter host_filters[] = {{kStatus + kNode, kExact}, {kHeartbeat + kNode, kExact}, {kEmergency + kNode, kExact}};
+    const can_filter arm_filters[] = {{kServoCp + kNode, kExact}, {kStateCommand + kNode, kExact}, {kHostHeartbeat, kExact}};
+    auto host = open_can(host_filters);
+    auto arm = open_can(arm_filters);
+    DvrkCanLink link(*host, kNode, sb::LengthUnit::mm);
+    REQUIRE(link.open());
+
+    // The arm: heartbeat, then status frames 1, 2 and 4 (3 lost), and a
+    // status of another node that the host's filters keep out.
+    REQUIRE(arm->send(encode_heartbeat(kNode, OperatingState::enabled)));
+    ArmStatus status;
+    status.state = OperatingState::enabled;
+    status.homed = true;
+    status.pose.position = Eigen::Vector3d(10.0, -5.0, 120.0);
+    for (std::uint16_t seq : {1, 2, 4}) {
+        status.sequence = seq;
+        REQUIRE(arm->send(encode_status(kNode, status)));
+    }
+    REQUIRE(arm->send(encode_status(kNode + 1, status)));
+    auto state = link.poll(now());
+    CHECK(state.operating_state == OperatingState::enabled);
+    CHECK(state.is_homed);
+    CHECK(state.messages_dropped == 1);
+    CHECK(link.counters().status_frames == 3);
+    CHECK(link.counters().heartbeat_frames == 1);
+    CHECK(link.counters().foreign_frames == 0); // filtered by the kernel
+    const auto measured = link.measured_cp();
+    CHECK(measured.is_fresh);
+    CHECK((measured.pose.position - Eigen::Vector3d(10.0, -5.0, 120.0)).norm() < 1e-4);
+
+    // The host: a set-point, a hold and a heartbeat reach the arm intact.
+    sb::hal::Pose goal;
+    goal.position = Eigen::Vector3d(10.0, -5.0, 121.0);
+    REQUIRE(link.servo_cp(goal));
+    REQUIRE(link.hold());
+    REQUIRE(link.heartbeat(now()));
+    ReceivedFrame rx;
+    auto r = arm->receive(rx);
+    REQUIRE((r.has_value() && *r));
+    const auto servo = decode_servo_cp(rx.frame); // the CRC is checked here
+    REQUIRE(servo.has_value());
+    CHECK(servo->sequence == 0);
+    CHECK(std::abs(servo->goal.position.z() - 121.0) < 1e-4);
+    r = arm->receive(rx);
+    REQUIRE((r.has_value() && *r));
+    const auto hold = decode_state_command(rx.frame);
+    REQUIRE(hold.has_value());
+    CHECK(hold->request == StateRequest::hold);
+    CHECK(hold->sequence == 1);
+    r = arm->receive(rx);
+    REQUIRE((r.has_value() && *r));
+    CHECK(classify(rx.frame, kNode) == FrameKind::host_heartbeat);
+
+    // An emergency from the arm puts the link in FAULT.
+    REQUIRE(arm->send(encode_emergency(kNode, {0x5000, 0x01, OperatingState::fault, 7})));
+    state = link.poll(now());
+    CHECK(state.operating_state == OperatingState::fault);
+    CHECK(link.counters().last_emergency.detail == 7u);
 }
 
 TEST_CASE("kernel CAN: an interface that does not exist is refused by name") {
