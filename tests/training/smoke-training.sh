@@ -28,4 +28,12 @@ seq="$out/data/test/tiers-300000"
 "$bin" check-seq "$out/detected" | grep -q "recorded detections: 4 frames"
 "$bin" eval detection "$seq" --json "$out/eval.json" --config "$out/detector.yml"
 grep -q '"network"' "$out/eval.json"
+
+# The half-resolution architecture (tools/train/unet.py, --arch halfres):
+# trained, exported, checked against OpenCV dnn and run by the C++ detector.
+SMOKE_ARCH=halfres bash "$here/tools/train/smoke.sh" "$out/data" "$out/model-halfres"
+grep -q '^arch: halfres' "$out/model-halfres/thread-unet.yml"
+sed 's|model/thread-unet.yml|model-halfres/thread-unet.yml|' "$out/detector.yml" > "$out/detector-halfres.yml"
+"$bin" detect "$seq" --out "$out/detected-halfres" --config "$out/detector-halfres.yml"
+"$bin" check-seq "$out/detected-halfres" | grep -q "recorded detections: 4 frames"
 echo "smoke-training: OK ($out)"

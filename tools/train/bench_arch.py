@@ -23,10 +23,10 @@ import torch
 import torch.nn as nn
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from unet import UNet, WithSigmoid, count_params  # noqa: E402
+from unet import HalfResUNet, WithSigmoid, build_model, count_params  # noqa: E402
 from export import onnx_bytes  # noqa: E402
 
-DEFAULT_CANDIDATES = ("8,16,32,64,128;8,16,32,64;8,16,16,16;8,12,16,24;6,12,16,16;6,8,16,32;"
+DEFAULT_CANDIDATES = ("halfres:12,16,32,32;halfres:8,16,32,32;8,16,32,64,128;8,16,32,64;8,16,16,16;8,12,16,24;6,12,16,16;6,8,16,32;"
                       "4,8,16,32;4,8,16,32,32;4,8,16,16;4,8,8,16")
 
 
@@ -41,6 +41,14 @@ def macs_per_pixel(chans, levels, cin=3):
         total += 4 * chans[i + 1] * chans[i] / 4 ** (i + 1)  # ConvTranspose 2x2 s2
         total += 9 * (2 * chans[i] * chans[i] + chans[i] * chans[i]) / 4 ** i
     return total + chans[0]
+
+
+def macs_per_pixel_arch(arch, chans, levels):
+    if arch != "halfres":
+        return macs_per_pixel(chans, levels)
+    fine = HalfResUNet.FINE
+    body = macs_per_pixel(chans, levels, cin=chans[0]) - chans[0]  # no 1x1 head in the body
+    return (4 * 3 * chans[0] + body) / 4 + chans[0] * fine + 9 * (fine + 3) * fine + fine
 
 
 def time_opencv(model, batch, tile, reps):
@@ -85,7 +93,8 @@ def time_train_step(model, batch, tile, reps):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--candidates", default=DEFAULT_CANDIDATES, help="';'-separated channel lists")
+    p.add_argument("--candidates", default=DEFAULT_CANDIDATES,
+                   help="';'-separated [arch:]channel lists, e.g. 'unet:4,8,16,32;halfres:12,16,32,32'")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--tile", type=int, default=64)
     p.add_argument("--batch", type=int, default=16, help="OpenCV forward batch (product: 16)")
@@ -101,8 +110,12 @@ def main():
     px = args.batch * args.tile * args.tile
     print(f"torch {torch.__version__}, OpenCV {cv2.__version__}, {args.threads} threads, "
           f"OpenCV batch {args.batch}x3x{args.tile}x{args.tile}, train batch {args.train_batch}")
-    cands = [[int(c) for c in cand.split(",")] for cand in args.candidates.split(";")]
-    nets = [UNet(ch, len(ch) - 1) for ch in cands]
+    archs, cands = [], []
+    for cand in args.candidates.split(";"):  # "[arch:]w0,w1,..."
+        arch, _, widths = cand.rpartition(":")
+        archs.append(arch or "unet")
+        cands.append([int(c) for c in widths.split(",")])
+    nets = [build_model(a, ch, len(ch) - 1) for a, ch in zip(archs, cands)]
     cv_ms = [[] for _ in cands]
     tr_ms = [[] for _ in cands]
     for r in range(args.rounds):  # interleaved rounds; the minimum resists load spikes
@@ -110,14 +123,14 @@ def main():
             cv_ms[i].append(time_opencv(model, args.batch, args.tile, args.reps))
             tr_ms[i].append(time_train_step(model, args.train_batch, args.tile, args.train_reps))
         print(f"round {r + 1}/{args.rounds} done, load average {os.getloadavg()[0]:.2f}", flush=True)
-    print("| channels | levels | params | MAC/px | OpenCV ms/batch (min / median of rounds) | us/px "
+    print("| arch | channels | levels | params | MAC/px | OpenCV ms/batch (min / median of rounds) | us/px "
           "| frame ms (300 tiles) | <= budget | train ms/step (min / median) | steps/h |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for ch, model, cvs, trs in zip(cands, nets, cv_ms, tr_ms):
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for arch, ch, model, cvs, trs in zip(archs, cands, nets, cv_ms, tr_ms):
         levels = len(ch) - 1
         cv_min, tr_min = min(cvs), min(trs)
-        print(f"| {','.join(map(str, ch))} | {levels} | {count_params(model)} "
-              f"| {macs_per_pixel(ch, levels):.0f} | {cv_min:.2f} / {np.median(cvs):.2f} "
+        print(f"| {arch} | {','.join(map(str, ch))} | {levels} | {count_params(model)} "
+              f"| {macs_per_pixel_arch(arch, ch, levels):.0f} | {cv_min:.2f} / {np.median(cvs):.2f} "
               f"| {cv_min * 1000 / px:.3f} | {cv_min * 300 / args.batch:.0f} "
               f"| {'yes' if cv_min <= args.budget_ms else 'NO'} "
               f"| {tr_min:.0f} / {np.median(trs):.0f} | {3600e3 / tr_min:.0f} |", flush=True)

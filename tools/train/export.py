@@ -23,7 +23,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data as D  # noqa: E402
-from unet import UNet, WithSigmoid, channels_str  # noqa: E402
+from unet import WithSigmoid, build_model, channels_str, tile_multiple  # noqa: E402
 
 ALLOWED_OPS = {"Conv", "BatchNormalization", "Relu", "MaxPool", "ConvTranspose", "Concat", "Sigmoid"}
 INPUT_NAME = "image"
@@ -165,9 +165,10 @@ def main(argv=None):
     ck = torch.load(args.checkpoint, map_location="cpu")
     targs = ck["args"]
     chans, levels = targs["channels_list"], targs["levels"]
-    if args.tile % (2 ** levels):
-        fail(f"--tile {args.tile} is not a multiple of 2^levels = {2 ** levels}")
-    net = UNet(chans, levels)
+    arch = targs.get("arch", "unet")  # checkpoints from before --arch are unet
+    if args.tile % tile_multiple(arch, levels):
+        fail(f"--tile {args.tile} is not a multiple of {tile_multiple(arch, levels)} for arch {arch}")
+    net = build_model(arch, chans, levels)
     net.load_state_dict(ck["state_dict"])
     model = WithSigmoid(net).eval()
 
@@ -252,6 +253,7 @@ def main(argv=None):
     fs.write("output_name", OUTPUT_NAME)
     fs.write("input_scale", 1.0 / 255.0)
     fs.write("channel_order", "RGB")
+    fs.write("arch", arch)
     fs.write("channels", channels_str(chans))
     fs.write("levels", int(levels))
     fs.write("max_abs_diff_opencv", max_diff)

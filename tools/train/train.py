@@ -22,7 +22,7 @@ import torch.nn as nn
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import data as D  # noqa: E402
-from unet import UNet, resolve_arch, channels_str, count_params  # noqa: E402
+from unet import ARCHS, build_model, resolve_arch, channels_str, count_params, tile_multiple  # noqa: E402
 
 DEFAULT_CHANNELS = "4,8,16,32"
 
@@ -33,6 +33,8 @@ def parse_args(argv=None):
     p.add_argument("--out", required=True, help="output folder (checkpoint.pt, train-log.json, train.log)")
     p.add_argument("--label-source", choices=["label", "gt"], default="label",
                    help="training targets: self-supervised label_* masks (default) or exact gt_mask_*")
+    p.add_argument("--arch", choices=ARCHS, default="unet",
+                   help="unet (full resolution, default) or halfres (the U-Net at half resolution; unet.py)")
     p.add_argument("--channels", default=DEFAULT_CHANNELS,
                    help="widths per resolution level incl. bottleneck (default %(default)s)")
     p.add_argument("--levels", type=int, default=0,
@@ -57,8 +59,8 @@ def parse_args(argv=None):
     a = p.parse_args(argv)
     a.channels_list, a.levels = resolve_arch(a.channels, a.levels)
     a.channels = channels_str(a.channels_list)
-    if a.tile % (2 ** a.levels):
-        p.error(f"--tile {a.tile} must be a multiple of 2^levels = {2 ** a.levels}")
+    if a.tile % tile_multiple(a.arch, a.levels):
+        p.error(f"--tile {a.tile} must be a multiple of {tile_multiple(a.arch, a.levels)} for --arch {a.arch}")
     return a
 
 
@@ -146,8 +148,8 @@ def main(argv=None):
     log(f"data loaded in {time.time() - t_load:.1f} s; {args.val_crops} val crops "
         f"(label fraction {val_label_frac:.4f}, gt {'yes' if val[2] is not None else 'no'})")
 
-    model = UNet(args.channels_list, args.levels)
-    log(f"model: channels {args.channels}, levels {args.levels}, {count_params(model)} parameters")
+    model = build_model(args.arch, args.channels_list, args.levels)
+    log(f"model: {args.arch}, channels {args.channels}, levels {args.levels}, {count_params(model)} parameters")
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     loss_fn = nn.BCEWithLogitsLoss()  # plain BCE, no positive-class weighting
     rng = np.random.default_rng(args.seed)

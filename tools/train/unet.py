@@ -8,10 +8,23 @@ Conv, BatchNormalization, Relu, MaxPool, ConvTranspose, Concat, Sigmoid.
 No normalisation layer other than BatchNorm is needed: the input is RGB
 pixel/255 in [0, 1] and the first Conv + BatchNorm absorb any scale/offset.
 
+Two architectures (``--arch``):
+
+- ``unet``: the U-Net at full resolution (``UNet``).
+- ``halfres``: the same U-Net run at half resolution (``HalfResUNet``): a
+  2x2 stride-2 convolution takes each 2x2 block of pixels into
+  ``channels[0]`` features (learned space-to-depth: nothing is thrown away
+  when ``channels[0]`` >= 12), the U-Net works on those, a 2x2 stride-2
+  transposed convolution brings ``FINE`` features back to full resolution,
+  and one 3x3 convolution over them and the input image, then a 1x1 head,
+  give the full-resolution logits. On the rig's CPU the full-resolution
+  levels cost most of the time; at half resolution the same time buys about
+  three times the parameters and one more level of context.
+
 Shape convention: ``channels`` has ``levels + 1`` entries. ``channels[i]``
 is the width of resolution level i (i = 0 full resolution); the last entry
 is the bottleneck after ``levels`` MaxPool(2) steps. The tile side must be a
-multiple of ``2 ** levels``.
+multiple of ``2 ** levels`` (``unet``) or ``2 ** (levels + 1)`` (``halfres``).
 """
 
 import math
@@ -98,6 +111,50 @@ class UNet(nn.Module):
             x = torch.cat([x, skips.pop()], dim=1)
             x = dec(x)
         return self.head(x)
+
+
+class HalfResUNet(nn.Module):
+    """The U-Net at half resolution; see the module docstring (``halfres``)."""
+
+    FINE = 4
+
+    def __init__(self, channels=(12, 16, 32, 32), levels=None, in_channels=3, prior=0.01):
+        super().__init__()
+        chans, levels = resolve_arch(channels, levels)
+        self.channels = chans
+        self.levels = levels
+        c0 = chans[0]
+        self.stem = nn.Sequential(nn.Conv2d(in_channels, c0, 2, stride=2, bias=False), nn.BatchNorm2d(c0),
+                                  nn.ReLU(inplace=True))
+        self.body = UNet(chans, levels, in_channels=c0, prior=0)
+        self.body.head = nn.Identity()  # the body's last features, not logits
+        self.up = nn.ConvTranspose2d(c0, self.FINE, kernel_size=2, stride=2)
+        self.fine = nn.Sequential(nn.Conv2d(self.FINE + in_channels, self.FINE, 3, padding=1, bias=False),
+                                  nn.BatchNorm2d(self.FINE), nn.ReLU(inplace=True))
+        self.head = nn.Conv2d(self.FINE, 1, kernel_size=1)
+        if prior:
+            nn.init.constant_(self.head.bias, math.log(prior / (1.0 - prior)))
+
+    def forward(self, x):
+        y = self.up(self.body(self.stem(x)))
+        return self.head(self.fine(torch.cat([y, x], dim=1)))
+
+
+ARCHS = ("unet", "halfres")
+
+
+def build_model(arch, channels, levels):
+    """The network of ``arch`` (one of ARCHS) with these widths."""
+    if arch == "unet":
+        return UNet(channels, levels)
+    if arch == "halfres":
+        return HalfResUNet(channels, levels)
+    raise ValueError(f"unknown architecture {arch!r} (one of {', '.join(ARCHS)})")
+
+
+def tile_multiple(arch, levels):
+    """The tile side must be a multiple of this."""
+    return 2 ** (levels + 1) if arch == "halfres" else 2 ** levels
 
 
 class WithSigmoid(nn.Module):
