@@ -384,8 +384,10 @@ TEST_CASE("runtime perception: a camera that stops delivering trips the percepti
     // docs/safety.md: 500 ms + one perception period.
     CHECK(latched.at - last > 500'000'000);
     CHECK(latched.at - last <= 500'000'000 + kCameraPeriod);
+    // In lockstep: the fifth late grab (500 ms after the last model) waits
+    // its 2 ms on the one CPU, and the next fast tick latches: 502 ms.
     INFO("tripped " << (latched.at - last) / 1e6 << " ms after the last model");
-    CHECK(latched.at - last <= 500'000'000 + 2'000'000 + kTick);
+    CHECK(latched.at - last == 502'000'000);
 }
 
 TEST_CASE("runtime perception: a camera that goes dead latches the camera fault at the failing grab") {
