@@ -24,6 +24,7 @@ int run_detect(const Args& args);
 int run_reconstruct(const Args& args);
 int run_track(const Args& args);
 int run_jitter(const Args& args);
+int run_run(const Args& args);
 int run_eval(const Args& args);
 /// `eval reconstruction` (cmd_eval_reconstruction.cpp); run_eval dispatches to it.
 int run_eval_reconstruction(const Args& args);

@@ -1,9 +1,9 @@
 // suturebox: the rig application's entry point.
 //
-// One binary, several subcommands (the table below). The fixed-rate control
-// loop (`run`) and the simulator (`sim`) are added by later work; today the
-// binary checks calibrations and recordings, runs the synthetic end-to-end
-// demonstration and the benchmarks.
+// One binary, several subcommands (the table below): calibration and
+// recording checks, the simulator (`sim`), the perception modules over
+// recordings, the evaluations, the benchmarks, and the control loop in
+// lockstep against the simulated rig (`run`).
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
@@ -46,6 +46,9 @@ constexpr CommandEntry kCommands[] = {
      "of result.yml (reconstruction, Table II; tracking: the same and the tracker's states)",
      sb::app::run_eval},
     {"bench", "bench [--ci]", "time the numerical kernels of the cycle and print JSON", sb::app::run_bench},
+    {"run", "run [--seconds N] [--scenario NAME] [--json F]",
+     "the control loop in lockstep against the simulated rig: both rate groups, U-Net + tracker; JSON statistics",
+     sb::app::run_run},
     {"jitter", "jitter [--seconds N] [--no-cyclictest]", "the loop's wake-up latency beside cyclictest's, as JSON", sb::app::run_jitter},
     {"version", "version", "print the version", sb::app::run_version},
 };

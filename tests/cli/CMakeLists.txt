@@ -11,7 +11,7 @@ function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
-foreach(cmd calib check-seq demo sim label detect reconstruct track eval bench jitter version)
+foreach(cmd calib check-seq demo sim label detect reconstruct track eval bench jitter run version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
 endforeach()
@@ -302,3 +302,29 @@ set_tests_properties(cli:track_network_oneloop_states cli:track_network_oneloop_
 # bad values are refused.
 sb_cli_test(jitter_short 0 "\"ours\": \\{\"samples\": [1-9][0-9]+, \"p50_us\": [0-9]+" ${SB_BIN} jitter --seconds 0.3 --no-cyclictest)
 sb_cli_test(jitter_bad_interval 2 "--interval-us in \\[100, 10000\\]" ${SB_BIN} jitter --interval-us 5)
+
+# run (issue 7): the control loop in lockstep against the simulated rig, the
+# U-Net and the tracker in the perception group. Two runs give the same
+# JSON bit for bit; the thread is tracked (every frame after the first),
+# the supervisor stays clear, the fast group ran every tick.
+set(SB_RUN_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DETECTOR})
+sb_cli_test(run_bad_seconds 2 "--seconds must be a whole number in \\[1, 3600\\]" ${SB_BIN} run --seconds 0 ${SB_RUN_CONFIG})
+sb_cli_test(run_bad_scenario 2 "--scenario must be tailshorten, tracking-noloop or tracking-oneloop" ${SB_BIN} run --scenario tiers ${SB_RUN_CONFIG})
+sb_cli_test(run_bad_period 2 "--period-ms must be a whole number in \\[10, 1000\\]" ${SB_BIN} run --period-ms 5 ${SB_RUN_CONFIG})
+sb_cli_test(run_missing_detector_file 2 "no-such-detector\\.yml" ${SB_BIN} run --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DATA}/config/no-such-detector.yml)
+foreach(r a b)
+  sb_cli_test(run_lockstep_${r} 0 "\"fault\": \"none\"" ${SB_BIN} run --seconds 2 --json ${SB_OUT}/run_${r}.json ${SB_RUN_CONFIG})
+  set_tests_properties(cli:run_lockstep_${r} PROPERTIES FIXTURES_SETUP run_${r})
+endforeach()
+add_test(NAME cli:run_lockstep_is_bit_identical
+         COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/run_a.json ${SB_OUT}/run_b.json)
+set_tests_properties(cli:run_lockstep_is_bit_identical PROPERTIES FIXTURES_REQUIRED "run_a;run_b")
+# 2 s at 5 Hz: 10 frames, the first initialises, the other nine are tracked;
+# 2,000 fast ticks, none slipped, every one kicked the watchdog.
+add_test(NAME cli:run_lockstep_tracks
+         COMMAND ${SB_EXPECT} 0 "\"init\": 1, \"tracked\": 9, \"reinit\": 0, \"lost\": 0, \"models_delivered\": 10"
+                 -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/run_a.json)
+add_test(NAME cli:run_lockstep_fast_group_every_tick
+         COMMAND ${SB_EXPECT} 0 "\"name\": \"fast\", \"period_ns\": 1000000, \"activations\": 2000, \"slips\": 0"
+                 -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/run_a.json)
+set_tests_properties(cli:run_lockstep_tracks cli:run_lockstep_fast_group_every_tick PROPERTIES FIXTURES_REQUIRED run_a)

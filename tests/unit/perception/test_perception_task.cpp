@@ -247,6 +247,18 @@ TEST_CASE("runtime perception: 10,000 lockstep ticks of the fast group and the U
     REQUIRE(p.counters().tracked >= 3);
     const auto before = p.counters();
 
+    // What one bare forward of OpenCV dnn allocates from the heap (0 with
+    // the pool), measured as tests/unit/detection does.
+    sb::detect::NetworkDetector& det = *shared().detector;
+    REQUIRE(det.forward_allocation_probe());
+    std::uint64_t per_forward = 0;
+    {
+        sb::diag::AllocCounterScope probe;
+        const bool probed = det.forward_allocation_probe().has_value();
+        per_forward = probe.thread_allocations();
+        REQUIRE(probed);
+    }
+    const std::uint64_t forwards_before = det.forwards();
     std::uint64_t thread_allocs = 0, process_allocs = 0, overflows = 0, pooled = 0;
     bool ran = false;
     {
@@ -259,11 +271,12 @@ TEST_CASE("runtime perception: 10,000 lockstep ticks of the fast group and the U
         pooled = scope.pool_allocations();
     }
     REQUIRE(ran);
+    const std::uint64_t forwards = det.forwards() - forwards_before;
     const auto& k = p.counters();
     const std::uint64_t frames = k.activations - before.activations;
     INFO("perception: " << frames << " activations, tracked " << k.tracked - before.tracked << ", reinit "
                         << k.reinit - before.reinit << ", lost " << k.lost - before.lost << ", detector forwards "
-                        << shared().detector->forwards());
+                        << forwards);
     if (sb::diag::pool_supported()) {
         CHECK(thread_allocs == 0);
         CHECK(process_allocs == 0);
@@ -271,11 +284,17 @@ TEST_CASE("runtime perception: 10,000 lockstep ticks of the fast group and the U
         CHECK(pooled > 0); // OpenCV dnn's forwards ran inside the scope, served by the pool
     } else {
         // Sanitizer builds have no allocation pool: OpenCV dnn's forward
-        // allocates from the heap there (tests/unit/detection covers its
-        // exact counts). Only this check is skipped; the rest of the test runs.
-        WARN("no allocation pool in this build (sanitizer): " << thread_allocs
-                                                               << " heap allocations, OpenCV dnn's forward; not checked");
+        // allocates from the heap there, so the zero check is skipped. What
+        // is still checked: every heap allocation is one of the forwards'
+        // own (a fixed count per forward), nothing else in the cycle allocates.
+        WARN("no allocation pool in this build (sanitizer): the zero-allocation check is skipped; "
+             << thread_allocs << " heap allocations = " << forwards << " forwards x " << per_forward
+             << " (OpenCV dnn's own)");
+        CHECK(per_forward > 0);
+        CHECK(thread_allocs == forwards * per_forward);
+        CHECK(process_allocs == thread_allocs);
     }
+    CHECK(forwards == 100 * 2 * static_cast<std::uint64_t>(det.tracking_batches()));
     // The loop: every fast tick ran and kicked the watchdog, nothing slipped.
     CHECK(b->loop->group_stats(0).activations == 10'600);
     CHECK(b->loop->group_stats(0).slips == 0);

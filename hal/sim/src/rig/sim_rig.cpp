@@ -140,7 +140,7 @@ Status SimRig::render(std::uint64_t frame_number, const RenderTargets& targets) 
 hal::CameraInfo SimStereoCamera::info() const noexcept {
     const StereoCameraRig& c = rig_.config().camera;
     return hal::CameraInfo{c.width, c.height, PixelFormat::rgb8,
-                           static_cast<std::int64_t>(std::llround(c.frame_period_s * 1e9))};
+                           period_ns_ > 0 ? period_ns_ : static_cast<std::int64_t>(std::llround(c.frame_period_s * 1e9))};
 }
 
 Status SimStereoCamera::start() {

@@ -327,7 +327,13 @@ Status ScenarioGenerator::start_scene(int scene_index) {
     return fail(Errc::not_converged, "scenario: no scene met the scenario's condition in kMaxSceneAttempts draws");
 }
 
+std::unique_ptr<SimRig> ScenarioGenerator::take_rig() noexcept {
+    if (rig_) taken_ = true;
+    return std::move(rig_);
+}
+
 Status ScenarioGenerator::next(const RenderTargets& targets, ScenarioFrame& meta) {
+    if (taken_) return fail(Errc::invalid_argument, "scenario: the rig was handed over (take_rig)");
     if (produced_ >= frames_) return fail(Errc::invalid_argument, "scenario: no frames left");
     const bool per_frame_scene = kind_ == ScenarioKind::tiers;
     const int k = per_frame_scene ? 0 : produced_;

@@ -81,6 +81,11 @@ public:
 
     /// The rig of the current scene (after the first next()).
     const SimRig* rig() const noexcept { return rig_.get(); }
+    /// Hands the current scene's rig over (after the first next()), at the
+    /// instant of the last frame produced, its arm's link open, so that a
+    /// control loop can run on from there (`suturebox run`); next() fails
+    /// afterwards. Null before the first next().
+    std::unique_ptr<SimRig> take_rig() noexcept;
 
     struct Scene; ///< a drawn scene (internal)
 
@@ -97,6 +102,7 @@ private:
     std::unique_ptr<SimRig> rig_;
     std::int64_t scene_t0_ns_ = 0; ///< rig time of the scene's first recorded frame
     int scene_attempts_ = 0;
+    bool taken_ = false;
 };
 
 /// Tier of a frame: 1 + (facing up ? 2 : 0) + (crossings > 0 ? 1 : 0).

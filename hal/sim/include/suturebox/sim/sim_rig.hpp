@@ -123,7 +123,10 @@ private:
 /// delivered yet.
 class SimStereoCamera final : public hal::StereoCamera {
 public:
-    explicit SimStereoCamera(SimRig& rig) noexcept : rig_(rig) {}
+    /// `period_ns` > 0 runs the camera at that frame period instead of the
+    /// camera rig's (as a real camera is set to a frame rate), e.g. a whole
+    /// number of the control loop's ticks.
+    explicit SimStereoCamera(SimRig& rig, std::int64_t period_ns = 0) noexcept : rig_(rig), period_ns_(period_ns) {}
     hal::CameraInfo info() const noexcept override;
     Status start() override;
     void stop() noexcept override { running_ = false; }
@@ -135,6 +138,7 @@ public:
 
 private:
     SimRig& rig_;
+    std::int64_t period_ns_ = 0;
     bool running_ = false;
     std::uint64_t frame_number_ = 0;
     hal::Timestamp next_frame_{};
