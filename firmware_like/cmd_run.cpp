@@ -20,7 +20,8 @@
 // (on the lockstep clock: simulated time, so the same run gives the same
 // bytes), the perception counters, the tracking result (the last model
 // against the simulated thread's true centre line) and the supervisor's
-// state. --wall-times adds each task's wall-clock run time (measured with
+// state (with --json FILE: into FILE, and a one-line summary on stdout).
+// --wall-times adds each task's wall-clock run time (measured with
 // the HAL's monotonic clock; not reproducible by nature). Exit code 1 when
 // the supervisor latched a stop.
 #include <algorithm>
@@ -384,9 +385,15 @@ int run_run(const Args& args_in) {
     std::fprintf(out, "  \"safety\": {\"stopped\": %s, \"fault\": \"%s\", \"detail\": \"%s\", \"at_ns\": %lld}\n}\n",
                  supervisor.stopped() ? "true" : "false", rt::to_string(f.fault), f.detail,
                  static_cast<long long>(f.at.ns));
-    if (json_path && std::fclose(out) != 0) {
-        std::fprintf(stderr, "%s: cannot write %s\n", kWho, json_path->c_str());
-        return kExitBadInput;
+    if (json_path) {
+        if (std::fclose(out) != 0) {
+            std::fprintf(stderr, "%s: cannot write %s\n", kWho, json_path->c_str());
+            return kExitBadInput;
+        }
+        std::printf("run: %lld s in lockstep, %llu frames, %llu models (init %llu, tracked %llu, reinit %llu, lost %llu), "
+                    "safety: %s -> %s\n",
+                    *seconds, u(k.activations), u(k.models_delivered), u(k.init), u(k.tracked), u(k.reinit), u(k.lost),
+                    supervisor.stopped() ? rt::to_string(f.fault) : "none", json_path->c_str());
     }
     return supervisor.stopped() ? kExitFailed : kExitOk;
 }

@@ -312,9 +312,11 @@ sb_cli_test(run_bad_seconds 2 "--seconds must be a whole number in \\[1, 3600\\]
 sb_cli_test(run_bad_scenario 2 "--scenario must be tailshorten, tracking-noloop or tracking-oneloop" ${SB_BIN} run --scenario tiers ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_period 2 "--period-ms must be a whole number in \\[10, 1000\\]" ${SB_BIN} run --period-ms 5 ${SB_RUN_CONFIG})
 sb_cli_test(run_missing_detector_file 2 "no-such-detector\\.yml" ${SB_BIN} run --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DATA}/config/no-such-detector.yml)
+add_test(NAME cli:run_out_dir COMMAND ${CMAKE_COMMAND} -E make_directory ${SB_OUT})
+set_tests_properties(cli:run_out_dir PROPERTIES FIXTURES_SETUP run_out_dir)
 foreach(r a b)
-  sb_cli_test(run_lockstep_${r} 0 "\"fault\": \"none\"" ${SB_BIN} run --seconds 2 --json ${SB_OUT}/run_${r}.json ${SB_RUN_CONFIG})
-  set_tests_properties(cli:run_lockstep_${r} PROPERTIES FIXTURES_SETUP run_${r})
+  sb_cli_test(run_lockstep_${r} 0 "run: 2 s in lockstep, 10 frames, 10 models .*safety: none" ${SB_BIN} run --seconds 2 --json ${SB_OUT}/run_${r}.json ${SB_RUN_CONFIG})
+  set_tests_properties(cli:run_lockstep_${r} PROPERTIES FIXTURES_SETUP run_${r} FIXTURES_REQUIRED run_out_dir)
 endforeach()
 add_test(NAME cli:run_lockstep_is_bit_identical
          COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/run_a.json ${SB_OUT}/run_b.json)
