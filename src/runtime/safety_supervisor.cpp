@@ -56,7 +56,7 @@ void SafetySupervisor::operator_reset(hal::Timestamp now) noexcept {
     latched_code_.store(0, std::memory_order_release);
     hold_taken_ = false;
     have_command_ = false; // the next command is measured from the arm, not from before the stop
-    perception_since_ = now;
+    perception_since_ns_.store(now.ns, std::memory_order_release);
 }
 
 void SafetySupervisor::begin_cycle(hal::Timestamp deadline) noexcept {
@@ -114,14 +114,20 @@ void SafetySupervisor::camera_frame(hal::FrameStatus status, hal::Timestamp now)
 }
 
 void SafetySupervisor::require_perception(bool required, hal::Timestamp now) noexcept {
-    if (required && !perception_required_) perception_since_ = now;
-    perception_required_ = required;
+    // The start time first, then the flag (release): a reader that sees the
+    // flag sees the start time.
+    if (required && !perception_required_.load(std::memory_order_relaxed))
+        perception_since_ns_.store(now.ns, std::memory_order_release);
+    perception_required_.store(required, std::memory_order_release);
 }
 
-void SafetySupervisor::perception_delivered(hal::Timestamp now) noexcept { perception_since_ = now; }
+void SafetySupervisor::perception_delivered(hal::Timestamp now) noexcept {
+    perception_since_ns_.store(now.ns, std::memory_order_release);
+}
 
 void SafetySupervisor::check_perception(hal::Timestamp now) noexcept {
-    if (perception_required_ && now - perception_since_ > limits_.perception_timeout_ns)
+    if (!perception_required_.load(std::memory_order_acquire)) return;
+    if (now.ns - perception_since_ns_.load(std::memory_order_acquire) > limits_.perception_timeout_ns)
         latch(Fault::perception_timeout, "no valid thread model within its timeout", now);
 }
 

@@ -127,10 +127,11 @@ private:
     bool in_cycle_ = false;
     bool cycle_ok_ = false;
     bool cycle_complete_ = false;
-    // Perception:
-    bool perception_required_ = false;
+    // Perception: written by the perception group's thread (perception_delivered,
+    // require_perception), read by the fast group's (check_perception), so atomic.
+    std::atomic<bool> perception_required_{false};
     int bad_frames_ = 0; ///< camera grabs in a row that failed (perception group's thread)
-    hal::Timestamp perception_since_{};
+    std::atomic<std::int64_t> perception_since_ns_{0};
     // Commands:
     bool have_command_ = false;
     hal::Pose last_command_{};
