@@ -18,7 +18,7 @@
 //    disparity, no distortion) as `suturebox sim generate` writes it, the
 //    camera's pose in the world for the head end.
 #include "tracing_bench.hpp"
-#include "sim_stereo.hpp"
+#include "suturebox/sim/rectified_stereo_rig.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -372,7 +372,7 @@ std::vector<CaseResult> run_tracing_benchmarks() {
         results.push_back(failed_case(name, sim_error));
         return results;
     }
-    auto stereo = sim_rectified_stereo(cam);
+    auto stereo = sim::rectified_stereo(cam);
     if (!stereo) {
         results.push_back(failed_case(name, std::string("the sim rig's projections: ") + stereo.error().reason));
         return results;

@@ -1,6 +1,6 @@
 // See tracking_bench.hpp.
 #include "tracking_bench.hpp"
-#include "sim_stereo.hpp"
+#include "suturebox/sim/rectified_stereo_rig.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -83,7 +83,7 @@ std::vector<CaseResult> run_tracking_benchmarks() {
         sim::ScenarioFrame meta;
         if (auto st = (*gen)->next(targets, meta); !st) return fail_both("frame " + std::to_string(f) + ": " + st.error().reason);
     }
-    auto stereo = sim_rectified_stereo(cam);
+    auto stereo = sim::rectified_stereo(cam);
     if (!stereo) return fail_both(std::string("the sim rig's projections: ") + stereo.error().reason);
     auto tracker = track::ThreadTracker::create(*stereo, trace::TracerParams{}, recon::ReconstructionParams{}, params, kW, kH,
                                                 Eigen::Matrix4d(cam.T_world_left.matrix()));

@@ -45,6 +45,7 @@
 #include "suturebox/runtime/fast_group.hpp"
 #include "suturebox/runtime/fixed_rate_loop.hpp"
 #include "suturebox/sim/scenarios.hpp"
+#include "suturebox/sim/rectified_stereo_rig.hpp"
 
 namespace sb::app {
 
@@ -222,15 +223,7 @@ int run_run(const Args& args_in) {
         std::fprintf(stderr, "%s: %s\n", kWho, made.error().message().c_str());
         return kExitBadInput;
     }
-    Eigen::Matrix<double, 3, 4> P1 = Eigen::Matrix<double, 3, 4>::Zero();
-    P1(0, 0) = cam.fx;
-    P1(0, 2) = cam.cx;
-    P1(1, 1) = cam.fy;
-    P1(1, 2) = cam.cy;
-    P1(2, 2) = 1.0;
-    Eigen::Matrix<double, 3, 4> P2 = P1;
-    P2(0, 3) = -cam.fx * cam.baseline;
-    auto stereo = RectifiedStereo::from_projections(P1, P2);
+    auto stereo = sim::rectified_stereo(cam);
     if (!stereo) {
         std::fprintf(stderr, "%s: the simulated camera's projections are unusable: %s\n", kWho, stereo.error().reason);
         return kExitInternal;

@@ -21,6 +21,7 @@
 #include "suturebox/perception/perception_task.hpp"
 #include "suturebox/runtime/fast_group.hpp"
 #include "suturebox/sim/scenarios.hpp"
+#include "suturebox/sim/rectified_stereo_rig.hpp"
 
 using sb::hal::FrameStatus;
 using sb::hal::LockstepClock;
@@ -71,15 +72,7 @@ Shared& shared() {
     const sb::sim::StereoCameraRig& cam = (*gen)->camera();
     REQUIRE(cam.width == kW);
     REQUIRE(cam.height == kH);
-    Eigen::Matrix<double, 3, 4> P1 = Eigen::Matrix<double, 3, 4>::Zero();
-    P1(0, 0) = cam.fx;
-    P1(0, 2) = cam.cx;
-    P1(1, 1) = cam.fy;
-    P1(1, 2) = cam.cy;
-    P1(2, 2) = 1.0;
-    Eigen::Matrix<double, 3, 4> P2 = P1;
-    P2(0, 3) = -cam.fx * cam.baseline;
-    auto stereo = sb::RectifiedStereo::from_projections(P1, P2);
+    auto stereo = sb::sim::rectified_stereo(cam);
     REQUIRE(stereo);
     s->stereo = *stereo;
     s->T_world_camera = cam.T_world_left.matrix();

@@ -1,16 +1,17 @@
 #pragma once
 // The simulated rig's rectified stereo geometry, as `suturebox sim generate`
-// writes it into calib.yml (zero disparity at infinity, no distortion): the
-// bench cases that run the tracer, the 3D tracing or the tracker on
-// simulated frames share it.
+// writes it into calib.yml (zero disparity at infinity, no distortion):
+// `suturebox run`, the bench cases and the tests that run the tracer, the 3D
+// tracing or the tracker on simulated frames share it. Header-only: its
+// users link sb::geometry (the simulator itself does not).
 #include <Eigen/Core>
 
 #include "suturebox/geometry/rectified_stereo.hpp"
 #include "suturebox/sim/scenarios.hpp"
 
-namespace sb::bench {
+namespace sb::sim {
 
-inline Result<RectifiedStereo> sim_rectified_stereo(const sim::StereoCameraRig& cam) noexcept {
+inline Result<RectifiedStereo> rectified_stereo(const StereoCameraRig& cam) noexcept {
     Eigen::Matrix<double, 3, 4> P1 = Eigen::Matrix<double, 3, 4>::Zero();
     P1(0, 0) = cam.fx;
     P1(0, 2) = cam.cx;
@@ -22,4 +23,4 @@ inline Result<RectifiedStereo> sim_rectified_stereo(const sim::StereoCameraRig& 
     return RectifiedStereo::from_projections(P1, P2);
 }
 
-} // namespace sb::bench
+} // namespace sb::sim
