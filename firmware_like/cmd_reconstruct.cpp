@@ -79,8 +79,8 @@ int run_reconstruct(const Args& args_in) {
     // ---- the frames ----
     std::printf("reconstruct: %s (%zu frames, detections: %s)\n", seq.sequence_file().c_str(), seq.frame_count(),
                 detections.c_str());
-    std::printf("%6s  %-4s  %4s  %9s %8s %9s  %7s  %8s  %s\n", "frame", "tier", "ok", "segs-drop", "gaps px",
-                "probes k", "matches", "reproj", "note");
+    std::printf("%6s  %-4s  %4s  %9s %8s %9s  %18s  %8s  %s\n", "frame", "tier", "ok", "segs-drop", "gaps px",
+                "probes k", "match-out+row+fill", "reproj", "note");
     ResultFile result;
     result.units = seq.description().units;
     int accepted = 0;
@@ -100,13 +100,13 @@ int run_reconstruct(const Args& args_in) {
         std::snprintf(segs, sizeof segs, "%d-%d/%d-%d", rep.left.segments, rep.left.dropped_segments, rep.right.segments,
                       rep.right.dropped_segments);
         std::snprintf(gaps, sizeof gaps, "%.0f/%.0f", rep.left.gap_px, rep.right.gap_px);
-        std::snprintf(matches, sizeof matches, "%d", rep.model.matches);
+        std::snprintf(matches, sizeof matches, "%d-%d+%d+%d", rep.model.matches, rep.model.disparity_outliers, rep.model.completed, rep.model.filled);
         std::snprintf(reproj, sizeof reproj, "%.3f", rep.model.mean_reprojection_error_px);
         std::string note;
         if (rep.failed_stage[0] != '\0') note = std::string(rep.failed_stage) + ": " + rep.error.reason;
         else if (!rep.model.accepted) note = std::string("rejected: ") + rep.model.rejection;
         if ((rep.left.caps_hit | rep.right.caps_hit) != 0) note += (note.empty() ? "" : "; ") + std::string("tracer cap hit");
-        std::printf("%6d  %-4s  %4s  %9s %8s %9s  %7s  %8s  %s\n", f.index, f.tier > 0 ? std::to_string(f.tier).c_str() : "-",
+        std::printf("%6d  %-4s  %4s  %9s %8s %9s  %18s  %8s  %s\n", f.index, f.tier > 0 ? std::to_string(f.tier).c_str() : "-",
                     ok ? "yes" : "no", segs, gaps, probes, matches, reproj, note.c_str());
         if (!ok) {
             result.frames.push_back(rf);

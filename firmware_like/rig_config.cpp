@@ -25,6 +25,9 @@ LoadResult<RigConfig> load_rig_config(const std::string& path) {
     c.align_parameters = align != 0;
     SB_READ(c.max_alignment_shift, cfg.real("stereo.max_alignment_shift", 0.0, 1.0));
     SB_READ(c.disparity_band, cfg.real("stereo.disparity_band", 0.01, 10.0));
+    int complete = 1;
+    SB_READ(complete, cfg.integer("stereo.complete_along_rows", 0, 1));
+    c.complete_along_rows = complete != 0;
     return c;
 }
 
@@ -35,6 +38,7 @@ recon::ReconstructionParams reconstruction_params(const RigConfig& c) {
     p.match.max_alignment_shift = c.max_alignment_shift;
     p.match.disparity_band = c.disparity_band;
     p.align_parameters = c.align_parameters;
+    p.complete_along_rows = c.complete_along_rows;
     p.control_points = c.control_points;
     p.smoothing = c.smoothing;
     p.trace_samples = c.trace_samples;

@@ -29,6 +29,7 @@ struct RigConfig {
     // alignment by rows, how far it may shift t, and the disparity band
     // around the median (a thread's depth range).
     bool align_parameters = true;
+    bool complete_along_rows = true;
     double max_alignment_shift = 0.2;
     double disparity_band = 0.25;
 };

@@ -16,6 +16,10 @@ stereo:
   # thread's depth range: +-25% of the working distance; raise it for a
   # thread that spans more depth).
   disparity_band: 0.25
+  # 1: left samples without a match (a stretch the traces order differently,
+  # the ends) take the disparity of the right spline where it crosses their
+  # row, followed from their matched neighbours (depth is continuous).
+  complete_along_rows: 1
 nurbs:
   # The paper's thread model: a cubic NURBS with 32 control points.
   control_points: 32

@@ -13,6 +13,26 @@ namespace sb::recon {
 
 namespace {
 using TraceFitter = nurbs::CurveFitter2d<kThreadControlPoints, kMaxTracePoints>;
+
+// The disparity profile (disparity_profile below).
+constexpr int kProfileCandidates = 6;    // row crossings kept per left sample
+constexpr int kProfileWindow = 40;       // samples with candidates a transition may skip
+constexpr double kProfileSigmaPx = 1.0;  // disparity change per sample, 1 sigma
+constexpr double kProfileJumpPx = 2.0;   // continuity: |dd| <= jump + jump_slope * gap ...
+constexpr double kProfileJumpSlopePx = 0.5;
+constexpr double kProfileBreakCost = 12.0; // ... beyond it a break: the left trace switched strands
+constexpr double kProfileSkipCost = 1.0;        // a steep sample with candidates left out
+constexpr double kProfileSkipEmptyCost = 0.3;   // a steep sample without any
+constexpr double kProfileMatchBonus = 0.5;      // a candidate within 1 px of the parameter match
+constexpr double kProfileMatchAgreePx = 1.0;
+
+struct ProfileNode {
+    double disparity = 0.0; // l.x - r.x
+    double cost = 0.0;
+    int back_sample = -1;
+    int back_candidate = -1;
+};
+
 } // namespace
 
 struct ThreadReconstructor::Workspace {
@@ -34,6 +54,11 @@ struct ThreadReconstructor::Workspace {
     std::array<double, kMaxSplineSamples> disparities{};
     std::array<int, kMaxSplineSamples> point_left{};         // left sample of each point
     std::array<Eigen::Vector3d, kMaxSplineSamples> filled{}; // points with the holes filled
+    std::array<double, kMaxSplineSamples> sample_prior{};     // per left sample: the match's disparity (NaN: none)
+    std::array<double, kMaxSplineSamples> sample_disparity{}; // per left sample: the profile's (NaN: none)
+    std::array<ProfileNode, kMaxSplineSamples * kProfileCandidates> profile{};
+    std::array<int, kMaxSplineSamples> profile_counts{};
+    std::array<double, kMaxSplineSamples + 1> skip_prefix{};
 };
 
 ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
@@ -201,6 +226,160 @@ void fill_offsets(std::span<double> offset) noexcept {
     }
 }
 
+/// The disparity profile along the left trace (our addition,
+/// docs/reconstruction.md). Where the two traces order a stretch of the
+/// thread differently (a loop traced in another order, a crossing or a gap
+/// bridged the other way), the monotone parameter matching pairs it with the
+/// wrong strand or not at all; where the thread runs along the rows, equal
+/// parameters slide along it and give no depth. Rectified geometry needs no
+/// order: wherever the left thread crosses rows steeply, its partner is one
+/// of the places where the right spline crosses the same row. Of those
+/// candidates a dynamic programme over the left samples picks, per sample,
+/// the one that keeps disparity continuous along the thread (depth is),
+/// preferring the parameter matches' own disparities, skipping samples
+/// whose candidates all break continuity (occluded in the right view), and
+/// breaking the chain only where a long stretch on both sides pays for it
+/// (the left trace went on along another strand at a crossing: depth does
+/// jump there).
+/// Samples along the rows get the disparity interpolated between their
+/// steep neighbours. Bounded: m x kProfileWindow x kProfileCandidates^2.
+/// Fills `disparity[i]` (NaN where none) for the m left samples; `prior[i]`
+/// is the parameter match's disparity (NaN: none). Returns the number of
+/// samples given a disparity by a row crossing (the rest are interpolated).
+int disparity_profile(std::span<const SplineSample2d> left, std::span<const SplineSample2d> right,
+                      std::span<const double> prior, double band_lo, double band_hi, const StereoMatchParams& match,
+                      int max_fill, std::span<ProfileNode> nodes, std::span<int> counts, std::span<double> skip_prefix,
+                      std::span<double> disparity) noexcept {
+    const int m = static_cast<int>(left.size());
+    // Candidates: the right spline's steep crossings of each steep left row.
+    for (int i = 0; i < m; ++i) {
+        int& n = counts[static_cast<std::size_t>(i)];
+        n = 0;
+        const Eigen::Vector2d tangent = left[static_cast<std::size_t>(std::min(m - 1, i + 1))].px -
+                                        left[static_cast<std::size_t>(std::max(0, i - 1))].px;
+        const bool steep = std::abs(tangent.y()) >= kMinRowCrossingSlope * tangent.norm();
+        skip_prefix[static_cast<std::size_t>(i + 1)] = skip_prefix[static_cast<std::size_t>(i)];
+        if (!steep) continue;
+        const Eigen::Vector2d& l = left[static_cast<std::size_t>(i)].px;
+        const double p = prior[static_cast<std::size_t>(i)];
+        ProfileNode* cand = &nodes[static_cast<std::size_t>(i) * kProfileCandidates];
+        for (std::size_t k = 0; k + 1 < right.size(); ++k) {
+            const Eigen::Vector2d& a = right[k].px;
+            const Eigen::Vector2d& b = right[k + 1].px;
+            const Eigen::Vector2d seg = b - a;
+            if (std::abs(seg.y()) < kMinRowCrossingSlope * seg.norm()) continue;
+            if ((a.y() <= l.y()) == (b.y() <= l.y())) continue;
+            const double d = l.x() - (a.x() + (l.y() - a.y()) / seg.y() * seg.x());
+            const double signed_d = match.baseline_sign * (d - match.principal_offset_px);
+            if (signed_d < band_lo || signed_d > band_hi) continue;
+            const double unary = !std::isnan(p) && std::abs(d - p) <= kProfileMatchAgreePx ? -kProfileMatchBonus : 0.0;
+            if (n < kProfileCandidates) {
+                cand[n++] = ProfileNode{d, unary, -1, -1};
+                continue;
+            }
+            // Full: keep the candidates nearest to the prior (or the first found).
+            if (std::isnan(p)) continue;
+            int worst = 0;
+            for (int c = 1; c < n; ++c)
+                if (std::abs(cand[c].disparity - p) > std::abs(cand[worst].disparity - p)) worst = c;
+            if (std::abs(d - p) < std::abs(cand[worst].disparity - p)) cand[worst] = ProfileNode{d, unary, -1, -1};
+        }
+        skip_prefix[static_cast<std::size_t>(i + 1)] += n > 0 ? kProfileSkipCost : kProfileSkipEmptyCost;
+    }
+    // Forward pass: the cheapest continuous chain ending at each candidate.
+    int best_i = -1, best_c = -1;
+    double best_total = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < m; ++i) {
+        ProfileNode* cand = &nodes[static_cast<std::size_t>(i) * kProfileCandidates];
+        const double own_skip = skip_prefix[static_cast<std::size_t>(i + 1)] - skip_prefix[static_cast<std::size_t>(i)];
+        for (int c = 0; c < counts[static_cast<std::size_t>(i)]; ++c) {
+            ProfileNode& node = cand[c];
+            // Starting here leaves out every steep sample before it.
+            double best = skip_prefix[static_cast<std::size_t>(i)];
+            int bj = -1, bc = -1;
+            // Back over at most kProfileWindow samples with candidates (any
+            // number along the rows between them: a loop's flat bottom).
+            for (int j = i - 1, visited = 0; j >= 0 && visited < kProfileWindow; --j) {
+                if (counts[static_cast<std::size_t>(j)] == 0) continue;
+                ++visited;
+                const ProfileNode* prev = &nodes[static_cast<std::size_t>(j) * kProfileCandidates];
+                const int gap = i - j;
+                const double skipped = skip_prefix[static_cast<std::size_t>(i)] - skip_prefix[static_cast<std::size_t>(j + 1)];
+                for (int q = 0; q < counts[static_cast<std::size_t>(j)]; ++q) {
+                    const double dd = node.disparity - prev[q].disparity;
+                    const bool jump = std::abs(dd) > kProfileJumpPx + kProfileJumpSlopePx * gap;
+                    const double cost = prev[q].cost + skipped +
+                                        (jump ? kProfileBreakCost : dd * dd / (kProfileSigmaPx * kProfileSigmaPx * gap));
+                    if (cost < best) {
+                        best = cost;
+                        bj = j;
+                        bc = q;
+                    }
+                }
+            }
+            node.cost += best;
+            node.back_sample = bj;
+            node.back_candidate = bc;
+            // Ending here leaves out every steep sample after it.
+            const double total = node.cost + skip_prefix[static_cast<std::size_t>(m)] - skip_prefix[static_cast<std::size_t>(i)] - own_skip;
+            if (total < best_total) {
+                best_total = total;
+                best_i = i;
+                best_c = c;
+            }
+        }
+    }
+    for (int i = 0; i < m; ++i) disparity[static_cast<std::size_t>(i)] = std::numeric_limits<double>::quiet_NaN();
+    if (best_i < 0) return 0;
+    int chosen = 0;
+    int last = best_i, first = best_i;
+    for (int i = best_i, c = best_c; i >= 0;) {
+        const ProfileNode& node = nodes[static_cast<std::size_t>(i) * kProfileCandidates + static_cast<std::size_t>(c)];
+        disparity[static_cast<std::size_t>(i)] = node.disparity;
+        ++chosen;
+        first = i;
+        const int bi = node.back_sample;
+        c = node.back_candidate;
+        i = bi;
+    }
+    // Between chosen samples: interpolated; beyond the first and the last:
+    // held, up to max_fill samples.
+    for (int i = first, prev = first; i <= last; ++i) {
+        if (std::isnan(disparity[static_cast<std::size_t>(i)])) continue;
+        for (int q = prev + 1; q < i; ++q) {
+            const double w = static_cast<double>(q - prev) / (i - prev);
+            disparity[static_cast<std::size_t>(q)] =
+                (1.0 - w) * disparity[static_cast<std::size_t>(prev)] + w * disparity[static_cast<std::size_t>(i)];
+        }
+        prev = i;
+    }
+    // Beyond the first and the last chosen sample (the right spline ends
+    // sooner, or crosses those rows only flat), the thread goes on with the
+    // parameter matches' disparities where they continue the profile, and
+    // holds its disparity over samples along the rows; a steep sample with
+    // neither ends it (it is not seen, or not this strand, in the right view).
+    const auto along_rows = [&](int q) {
+        return skip_prefix[static_cast<std::size_t>(q + 1)] == skip_prefix[static_cast<std::size_t>(q)];
+    };
+    const auto extend = [&](int from, int step) {
+        double current = disparity[static_cast<std::size_t>(from)];
+        int held = 0;
+        for (int q = from + step, gap = 1; q >= 0 && q < m; q += step, ++gap) {
+            const double p = prior[static_cast<std::size_t>(q)];
+            if (!std::isnan(p) && std::abs(p - current) <= kProfileJumpPx + kProfileJumpSlopePx * gap) {
+                disparity[static_cast<std::size_t>(q)] = current = p;
+                gap = 0;
+                continue;
+            }
+            if (!along_rows(q) || ++held > max_fill) break;
+            disparity[static_cast<std::size_t>(q)] = current;
+        }
+    };
+    extend(first, -1);
+    extend(last, +1);
+    return chosen;
+}
+
 } // namespace
 
 Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Eigen::Vector2d> left_trace,
@@ -308,6 +487,32 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         report.disparity_outliers += n_points - n_kept;
         n_points = n_kept;
     }
+    if (params_.complete_along_rows && n_points > 0) {
+        const auto prior = std::span<double>(ws.sample_prior.data(), m_size);
+        std::fill(prior.begin(), prior.end(), std::numeric_limits<double>::quiet_NaN());
+        for (int k = 0; k < n_points; ++k)
+            prior[static_cast<std::size_t>(ws.point_left[static_cast<std::size_t>(k)])] = ws.disparities[static_cast<std::size_t>(k)];
+        const auto disparity = std::span<double>(ws.sample_disparity.data(), m_size);
+        report.completed = disparity_profile(std::span<const SplineSample2d>(ws.left_samples.data(), m_size), right_samples,
+                                             prior, band_lo, band_hi, params_.match,
+                                             static_cast<int>(kMaxFillFraction * m),
+                                             std::span<ProfileNode>(ws.profile.data(), m_size * kProfileCandidates),
+                                             std::span<int>(ws.profile_counts.data(), m_size),
+                                             std::span<double>(ws.skip_prefix.data(), m_size + 1), disparity);
+        // The whole profile replaces the matches: every left sample with a
+        // disparity is triangulated, in order along the left trace.
+        n_points = 0;
+        for (int i = 0; i < m; ++i) {
+            const double d = disparity[static_cast<std::size_t>(i)];
+            if (std::isnan(d)) continue;
+            const Eigen::Vector2d& l = ws.left_samples[static_cast<std::size_t>(i)].px;
+            auto tri = stereo_.triangulate(RectifiedMatch{l.x(), l.y(), l.x() - d});
+            if (!tri) continue;
+            ws.points[static_cast<std::size_t>(n_points)] = tri->point;
+            ws.point_left[static_cast<std::size_t>(n_points)] = i;
+            ws.disparities[static_cast<std::size_t>(n_points++)] = d;
+        }
+    } else {
     // Depth continuity also fills the holes: left samples between two kept
     // matches (unmatched, or dropped above) get the disparity interpolated
     // along the thread and are triangulated from the left image alone, where
@@ -336,6 +541,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         }
         std::copy(ws.filled.begin(), ws.filled.begin() + n_filled, ws.points.begin());
         n_points = n_filled;
+    }
     }
     report.triangulated = n_points;
     if (report.match_fraction < params_.min_match_fraction) {

@@ -47,6 +47,9 @@ def parse_args(argv=None):
     p.add_argument("--lr", type=float, default=2e-3, help="Adam peak LR, cosine decay to 5%% (default 2e-3)")
     p.add_argument("--p-thread", type=float, default=0.75,
                    help="probability a crop is centred near a label-thread pixel (default 0.75)")
+    p.add_argument("--init", default="",
+                   help="start from this checkpoint's weights (same --arch/--channels), e.g. to train on "
+                        "with a fresh LR schedule")
     p.add_argument("--seed", type=int, default=1, help="seed for python, numpy, torch (default 1)")
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
     p.add_argument("--log-every", type=int, default=50, help="log step/loss/elapsed every N steps")
@@ -150,6 +153,10 @@ def main(argv=None):
 
     model = build_model(args.arch, args.channels_list, args.levels)
     log(f"model: {args.arch}, channels {args.channels}, levels {args.levels}, {count_params(model)} parameters")
+    if args.init:
+        init = torch.load(args.init, map_location="cpu")
+        model.load_state_dict(init["state_dict"])  # refuses a checkpoint of another shape
+        log(f"initialised from {args.init} (its step {init.get('step')})")
     opt = torch.optim.Adam(model.parameters(), lr=args.lr)
     loss_fn = nn.BCEWithLogitsLoss()  # plain BCE, no positive-class weighting
     rng = np.random.default_rng(args.seed)

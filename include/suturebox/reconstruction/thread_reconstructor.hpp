@@ -47,6 +47,11 @@ struct ReconstructionParams {
     /// Align the left samples' parameters to the right spline by rows before
     /// matching (align_stereo_samples); false: the paper's matching alone.
     bool align_parameters = true;
+    /// Left samples the parameter matching leaves without a point (a stretch
+    /// the two traces order differently, the ends) get their disparity from
+    /// the right spline's crossings of their row, followed outwards from the
+    /// matched neighbours (complete_along_rows); false: the matches alone.
+    bool complete_along_rows = true;
 };
 
 struct ReconstructionReport {
@@ -58,6 +63,7 @@ struct ReconstructionReport {
     int triangulated = 0; ///< matches with positive disparity, less the disparity outliers
     int disparity_outliers = 0; ///< matches dropped because their disparity left their neighbours' 
     int filled = 0;             ///< left samples between matches triangulated with interpolated disparity
+    int completed = 0;          ///< left samples given a point by a row crossing (complete_along_rows)
     double match_fraction = 0.0;
     TraceOrientation orientation = TraceOrientation::same;
     double mean_reprojection_error_px = 0.0; ///< over both images

@@ -17,6 +17,7 @@ stereo:
   # thread's depth range: +-25% of the working distance; raise it for a
   # thread that spans more depth).
   disparity_band: 0
+  complete_along_rows: 1
 nurbs:
   # The paper's thread model: a cubic NURBS with 32 control points.
   control_points: 32

@@ -168,3 +168,36 @@ TEST_CASE("reconstruct allocates nothing after creation") {
     CHECK(report->accepted);
     CHECK(allocations == 0);
 }
+
+TEST_CASE("a stretch the right trace runs in the other order still gets its depth from the row crossings") {
+    // The two 2D tracers may order a stretch differently (a crossing taken
+    // the other way, a gap bridged to another strand): here the right trace
+    // runs its middle third backwards. The monotone parameter matching
+    // cannot pair that stretch; the disparity profile along the left trace
+    // finds its partners where the right spline crosses the same rows.
+    const auto stereo = zed_mini();
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.0, 11, left, right);
+    std::reverse(right.begin() + 200, right.begin() + 400);
+    auto run = [&](bool profile, double& worst, int& triangulated) {
+        sb::recon::ReconstructionParams p;
+        p.complete_along_rows = profile;
+        auto recon = ThreadReconstructor::create(stereo, p);
+        REQUIRE(recon.has_value());
+        auto model = std::make_unique<ThreadModel>();
+        auto report = (*recon)->reconstruct(left, right, *model);
+        REQUIRE(report.has_value());
+        REQUIRE(report->accepted);
+        worst = max_distance_to_ground_truth(*model);
+        triangulated = report->triangulated;
+    };
+    double worst_on = 0.0, worst_off = 0.0;
+    int tri_on = 0, tri_off = 0;
+    run(true, worst_on, tri_on);
+    run(false, worst_off, tri_off);
+    // Measured: 0.75 mm with the profile, 85 mm without (the middle paired
+    // with the wrong part of the right trace).
+    CHECK(worst_on < 2.0);
+    CHECK(tri_on >= 190); // of the 200 left samples
+    CHECK(worst_off > 10.0);
+}
