@@ -69,6 +69,8 @@ struct ChainLink {
     int segment = 0;
     bool reversed = false;
 };
+/// The merge's chains: chain c is links [0, chain_len[c]) of row c.
+using ChainTable = std::array<std::array<ChainLink, kMaxSegments>, kMaxSegments>;
 
 double wrap_angle(double a) noexcept {
     while (a > kPi) a -= 2.0 * kPi;
@@ -282,8 +284,8 @@ private:
     void erase_disc(const Eigen::Vector2d& c, double r) noexcept;
     Eigen::Vector2d end_direction(const Eigen::Vector2d* pts, int n, bool at_back) const noexcept;
     int extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen::Vector2d* out, int capacity) const noexcept;
-    int splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain,
-                     int segment_total) noexcept;
+    int splice_loops(Eigen::Vector2d* v, int nv, int vcap, const ChainTable& chains,
+                     const std::array<int, kMaxSegments>& chain_len, int chain_count, int keep) noexcept;
 
     const TracerParams& p_;
     ThreadTracer::Workspace& w_;
@@ -974,8 +976,12 @@ int TraceRun::extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen
 /// the chain there, in the orientation that continues the chain's
 /// directions on both sides (a crossing is passed straight). Returns the
 /// new vertex count.
-int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::array<bool, kMaxSegments>& in_chain,
-                           int segment_total) noexcept {
+/// Loops longer than this many step vertices are not searched for a
+/// crossing in their middle (a small loop has a few dozen).
+constexpr int kMaxLoopVertices = 48;
+
+int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const ChainTable& chains,
+                           const std::array<int, kMaxSegments>& chain_len, int chain_count, int keep) noexcept {
     const double step0 = steps_px_[0];
     const double attach = 1.5 * step0 + erase_r_;
     const auto nearest = [&](const Eigen::Vector2d& q, double& dist) {
@@ -997,14 +1003,53 @@ int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const std::arra
         const double n = d.norm();
         return n > 1e-9 ? Eigen::Vector2d(d / n) : Eigen::Vector2d(1.0, 0.0);
     };
-    for (int sgi = 0; sgi < segment_total; ++sgi) {
-        if (in_chain[static_cast<std::size_t>(sgi)] || nv < 3) continue;
-        const Segment& sg = w_.segments[static_cast<std::size_t>(sgi)];
-        const Eigen::Vector2d* sp = w_.segment_points.data() + sg.begin;
+    // A loop may have been traced in pieces that the merge joined (the two
+    // sides of a teardrop, joined at its tip): every chain left out of the
+    // thread is a candidate, its points gathered in the output buffer
+    // (unused until the densification after this).
+    Eigen::Vector2d* const sp = w_.out.data();
+    const int sp_cap = static_cast<int>(w_.out.size());
+    for (int c = 0; c < chain_count; ++c) {
+        if (c == keep || nv < 3) continue;
+        struct {
+            int count = 0;
+            double length = 0.0;
+        } sg;
+        for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k) {
+            const ChainLink l = chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)];
+            const Segment& part = w_.segments[static_cast<std::size_t>(l.segment)];
+            const Eigen::Vector2d* pp = w_.segment_points.data() + part.begin;
+            for (int i = 0; i < part.count && sg.count < sp_cap; ++i) {
+                const Eigen::Vector2d q = l.reversed ? pp[part.count - 1 - i] : pp[i];
+                if (sg.count > 0) sg.length += (q - sp[sg.count - 1]).norm();
+                sp[sg.count++] = q;
+            }
+        }
         if (sg.count < 3 || sg.length < 3.0 * step0) continue;
-        const Eigen::Vector2d e0 = sp[0], e1 = sp[sg.count - 1];
-        if ((e0 - e1).norm() > 0.5 * sg.length) continue; // not a loop
+        if ((sp[0] - sp[sg.count - 1]).norm() > 0.5 * sg.length) continue; // not a loop
         double d0 = 0.0, d1 = 0.0;
+        (void)nearest(sp[0], d0);
+        (void)nearest(sp[sg.count - 1], d1);
+        if (d0 > attach || d1 > attach) {
+            // The pieces may have been joined at the crossing instead of
+            // round the loop (the smaller gap wins the merge): then the
+            // loop touches the chain in its middle. Close it and open it
+            // there instead. Bounded: kMaxLoopVertices x the chain's.
+            if (sg.count > kMaxLoopVertices) continue;
+            int at = -1;
+            double best = attach;
+            for (int i = 1; i + 1 < sg.count; ++i) {
+                double d = 0.0;
+                (void)nearest(sp[i], d);
+                if (d <= best) {
+                    best = d;
+                    at = i;
+                }
+            }
+            if (at < 0) continue;
+            std::rotate(sp, sp + at, sp + sg.count);
+        }
+        const Eigen::Vector2d e0 = sp[0], e1 = sp[sg.count - 1];
         const double p0 = nearest(e0, d0), p1 = nearest(e1, d1);
         if (d0 > attach || d1 > attach) continue;
         const int k0 = static_cast<int>(std::floor(std::min(p0, p1)));
@@ -1046,7 +1091,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     const auto seg_pts = [&](int s) { return base + w_.segments[static_cast<std::size_t>(s)].begin; };
     // Chains: chain c holds links [chain_begin[c], chain_begin[c+1]) in order.
     // Kept as small arrays and rebuilt on every merge (at most 32 x 32).
-    std::array<std::array<ChainLink, kMaxSegments>, kMaxSegments> chains{};
+    ChainTable chains{};
     std::array<int, kMaxSegments> chain_len{};
     int nc = ns;
     for (int s = 0; s < ns; ++s) {
@@ -1291,6 +1336,14 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             std::fprintf(stderr, "\n");
         }
         std::fprintf(stderr, "chains %d keep %d len %d\n", nc, keep, chain_len[static_cast<std::size_t>(keep)]);
+        for (int c = 0; c < nc; ++c) {
+            std::fprintf(stderr, " chain %d:", c);
+            for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k) {
+                const ChainLink l = chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)];
+                std::fprintf(stderr, " %d%s", l.segment, l.reversed ? "r" : "");
+            }
+            std::fprintf(stderr, "\n");
+        }
     }
 #endif
     // Chain vertices, with the two ends extended along the mask.
@@ -1313,13 +1366,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             }
         }
     }
-    {
-        std::array<bool, kMaxSegments> in_chain{};
-        const auto& ch = chains[static_cast<std::size_t>(keep)];
-        for (int k = 0; k < chain_len[static_cast<std::size_t>(keep)]; ++k)
-            in_chain[static_cast<std::size_t>(ch[static_cast<std::size_t>(k)].segment)] = true;
-        nv = splice_loops(v, nv, vcap, in_chain, segment_total);
-    }
+    nv = splice_loops(v, nv, vcap, chains, chain_len, nc, keep);
     int nh = 0;
     if (nv >= 2) {
         const Eigen::Vector2d dh = end_direction(v, nv, false);

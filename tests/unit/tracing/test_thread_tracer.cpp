@@ -375,3 +375,44 @@ TEST_CASE("a small curl on a long thread is spliced back in, not cut across") {
     // (75 px round) is in.
     CHECK(r->stats.length_px > 668.0 + 40.0);
 }
+
+TEST_CASE("a teardrop loop traced in two pieces is spliced back in at its crossing") {
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    // The thread comes down to a crossing X, runs out along the upper side
+    // of a narrow teardrop to its tip, comes back along the lower side,
+    // crosses itself at X and goes on to the left (tiers-300004 frame 3 has
+    // one). The tracer takes the short turn at X and traces the two sides
+    // as pieces of their own; the merge joins them where they nearly touch,
+    // at X, not round the tip, so the joined piece touches the thread only
+    // in its middle.
+    std::vector<Eigen::Vector2d> truth = sample_curve([](double t) { return Eigen::Vector2d(600.0, 120.0 + 240.0 * t); }, 120);
+    const auto upper = sample_curve([](double t) {
+        return Eigen::Vector2d(600.0 + 100.0 * t, 360.0 - 3.0 * std::sin(M_PI * t) - 3.0 * t);
+    }, 100);
+    truth.insert(truth.end(), upper.begin() + 1, upper.end());
+    const auto tip = sample_curve([](double t) {
+        const double a = -M_PI / 2.0 + M_PI * t;
+        return Eigen::Vector2d(700.0 + 3.5 * std::cos(a), 360.5 + 3.5 * std::sin(a));
+    }, 30);
+    truth.insert(truth.end(), tip.begin() + 1, tip.end());
+    const auto lower = sample_curve([](double t) {
+        return Eigen::Vector2d(700.0 - 100.0 * t, 364.0 + 4.0 * std::sin(M_PI * t) - 4.0 * t);
+    }, 100);
+    truth.insert(truth.end(), lower.begin() + 1, lower.end());
+    const auto rest = sample_curve([](double t) { return Eigen::Vector2d(600.0 - 300.0 * t, 360.0 - 1.0 * t); }, 150);
+    truth.insert(truth.end(), rest.begin() + 1, rest.end());
+    draw(img, truth, 1.5);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const TraceCheck k = check(truth, r->points);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " coverage " << k.coverage << " length " << r->stats.length_px);
+    // Measured: 3 segments, 2 merges, coverage 0.978; without the splice
+    // at the loop's middle the teardrop was dropped (coverage 0.536).
+    CHECK(r->stats.dropped_segments == 0);
+    CHECK(k.coverage > 0.95);
+    // Not checked: the direction round the teardrop. Its two sides meet X
+    // almost parallel, so the angles there do not tell which side the
+    // thread took first (here the splice runs it the other way round).
+}
