@@ -1181,6 +1181,15 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     const bool ib = e != 0;
                     Eigen::Vector2d pa, da;
                     chain_end(i, ib, pa, da);
+                    // A long chain may cut off a longer stub than a short
+                    // one (up to 30% of its own length, at most 10 steps):
+                    // what it brings outweighs the stub it drops (a tail
+                    // that ends where it enters a small loop, the loop
+                    // traced from the other side; tiers-300004 frame 3).
+                    double length_i = 0.0;
+                    for (int k = 0; k < chain_len[static_cast<std::size_t>(i)]; ++k)
+                        length_i += w_.segments[static_cast<std::size_t>(chains[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)].segment)].length;
+                    const double stub_limit = std::clamp(0.3 * length_i, max_stub, 10.0 * step0);
                     for (int j = 0; j < nc; ++j) {
                         if (j == i) continue;
                         const auto& ch = chains[static_cast<std::size_t>(j)];
@@ -1203,7 +1212,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                                 const double stub = std::min(front_len, back_len);
                                 // A stub is short (the overlap at the wound, a fold);
                                 // a longer side is a strand crossing, not a junction.
-                                if (stub < 1e-9 || stub > max_stub) continue;
+                                if (stub < 1e-9 || stub > stub_limit) continue;
                                 // Direction along j from the vertex into the kept side.
                                 const Eigen::Vector2d nxt = keep_back ? at_q(q + 1) : at_q(q - 1);
                                 Eigen::Vector2d dj = nxt - vq;

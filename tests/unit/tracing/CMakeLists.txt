@@ -1,1 +1,4 @@
-sb_add_test(test_tracing SOURCES test_thread_tracer.cpp LIBS sb::tracing)
+sb_add_test(test_tracing SOURCES test_thread_tracer.cpp LIBS sb::tracing sb::io)
+# Recorded probability maps (crops of the learned detector's output on the
+# generated test set, tools/eval/reconstruction-table.sh).
+target_compile_definitions(test_tracing PRIVATE SB_TRACING_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/data/tracing")

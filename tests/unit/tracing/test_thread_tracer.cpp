@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/io/pnm.hpp"
 #include "suturebox/tracing/thread_tracer.hpp"
 
 using sb::trace::ThreadTracer;
@@ -415,4 +416,32 @@ TEST_CASE("a teardrop loop traced in two pieces is spliced back in at its crossi
     // Not checked: the direction round the teardrop. Its two sides meet X
     // almost parallel, so the angles there do not tell which side the
     // thread took first (here the splice runs it the other way round).
+}
+
+TEST_CASE("a long tail that stops short of a small loop joins it, even where the stub it cuts is long") {
+    // The learned detector's map of tiers-300004 frame 3 (left), around the
+    // thread, pasted where it was in the 1280x720 image (the tracer's pixel
+    // quantities scale with the image width). A tail comes up to a small
+    // loop, which is traced from its far side; the tail's end lies next to
+    // the inside of the loop's segment, 45 px of loop from that segment's
+    // end: longer than the stub a T-join could cut before (5 steps), so the
+    // 186 px tail was dropped. A long chain may now cut a stub of up to 30%
+    // of its own length.
+    auto crop = sb::read_pnm(std::string(SB_TRACING_TEST_DIR) + "/tail_meets_loop_611_269.pgm", sb::PnmAccept::gray_only);
+    REQUIRE(crop.has_value());
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    for (int y = 0; y < crop->height(); ++y)
+        for (int x = 0; x < crop->width(); ++x)
+            img.data()[static_cast<std::size_t>(269 + y) * img.stride() + 611 + x] =
+                crop->data()[static_cast<std::size_t>(y) * crop->stride() + x];
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " length " << r->stats.length_px);
+    // The tail's far end (about (649, 590)) is in the trace.
+    double nearest = 1e300;
+    for (const auto& q : r->points) nearest = std::min(nearest, (q - Eigen::Vector2d(649.0, 590.0)).norm());
+    CHECK(nearest < 5.0);
+    CHECK(r->stats.length_px > 400.0);
 }
