@@ -32,5 +32,6 @@ nurbs:
 reconstruction:
   # A reconstruction whose mean reprojection error exceeds this is rejected.
   max_reprojection_error_px: 2.0
-  # ... as is one where fewer left samples than this fraction found a match.
+  # ... as is one where fewer left samples than this fraction found a match
+  # (with stereo.complete_along_rows: a depth from the disparity profile).
   min_match_fraction: 0.5

@@ -544,6 +544,11 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
     }
     }
     report.triangulated = n_points;
+    // With the profile, a left sample is matched when the right image gives
+    // it a depth consistent with its neighbours', whatever the order of the
+    // right trace: the fraction of samples the profile triangulated. (The
+    // parameter matches' own fraction stays in report.matches.)
+    if (params_.complete_along_rows) report.match_fraction = static_cast<double>(n_points) / m;
     if (report.match_fraction < params_.min_match_fraction) {
         report.rejection = "match fraction below min_match_fraction";
         return report;

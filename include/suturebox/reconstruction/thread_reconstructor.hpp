@@ -43,7 +43,9 @@ struct ReconstructionParams {
     double smoothing = 1e-6;                   ///< lambda of nurbs::FitOptions
     int trace_samples = 200;                   ///< samples of each 2D spline, <= kMaxSplineSamples
     double max_mean_reprojection_error_px = 2.0;
-    double min_match_fraction = 0.5; ///< matches / trace_samples
+    /// matches / trace_samples; with complete_along_rows, the samples the
+    /// disparity profile triangulated / trace_samples
+    double min_match_fraction = 0.5;
     /// Align the left samples' parameters to the right spline by rows before
     /// matching (align_stereo_samples); false: the paper's matching alone.
     bool align_parameters = true;
@@ -64,7 +66,7 @@ struct ReconstructionReport {
     int disparity_outliers = 0; ///< matches dropped because their disparity left their neighbours' 
     int filled = 0;             ///< left samples between matches triangulated with interpolated disparity
     int completed = 0;          ///< left samples given a point by a row crossing (complete_along_rows)
-    double match_fraction = 0.0;
+    double match_fraction = 0.0; ///< what min_match_fraction is checked against
     TraceOrientation orientation = TraceOrientation::same;
     double mean_reprojection_error_px = 0.0; ///< over both images
     double max_reprojection_error_px = 0.0;
