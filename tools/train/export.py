@@ -262,6 +262,8 @@ def main(argv=None):
     fs.write("train_checkpoint_step", int(ck.get("step", -1)))
     fs.write("train_label_source", str(targs.get("label_source", "")))
     fs.write("train_seed", int(targs.get("seed", -1)))
+    if targs.get("init"):  # trained on from another checkpoint (train.py --init)
+        fs.write("train_init", str(targs["init"]))
     tlog = os.path.join(os.path.dirname(os.path.abspath(args.checkpoint)), "train-log.json")
     if os.path.isfile(tlog):
         with open(tlog) as f:
