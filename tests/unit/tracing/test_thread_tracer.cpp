@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <initializer_list>
 #include <random>
 #include <vector>
 
@@ -21,6 +22,14 @@ std::vector<Eigen::Vector2d> sample_curve(const Curve& c, int n, double t0 = 0.0
     std::vector<Eigen::Vector2d> pts;
     for (int k = 0; k < n; ++k) pts.push_back(c(t0 + (t1 - t0) * k / (n - 1)));
     return pts;
+}
+
+/// One centre line from consecutive pieces, each starting where the one
+/// before ends (its first point is dropped).
+std::vector<Eigen::Vector2d> join_pieces(std::initializer_list<std::vector<Eigen::Vector2d>> pieces) {
+    std::vector<Eigen::Vector2d> line;
+    for (const auto& piece : pieces) line.insert(line.end(), piece.begin() + (line.empty() ? 0 : 1), piece.end());
+    return line;
 }
 
 /// Draws a thread of `width` px along the polyline into `img` as a
@@ -353,14 +362,14 @@ TEST_CASE("a small curl on a long thread is spliced back in, not cut across") {
     // and spliced back. Its stretch next to the strand lies in the strand's
     // erase corridor, so part of it is covered by the strand only.
     constexpr double kR = 12.0;
-    std::vector<Eigen::Vector2d> truth = sample_curve([](double t) { return Eigen::Vector2d(300.0 + 330.0 * t, 360.0); }, 150);
-    const auto loop = sample_curve([](double t) {
-        const double a = -M_PI / 2.0 + 2.0 * M_PI * t;
-        return Eigen::Vector2d(630.0 + kR * std::cos(a) + 8.0 * t, 360.0 + kR + kR * std::sin(a));
-    }, 100);
-    truth.insert(truth.end(), loop.begin() + 1, loop.end());
-    const auto rest = sample_curve([](double t) { return Eigen::Vector2d(638.0 + 330.0 * t, 360.0); }, 150);
-    truth.insert(truth.end(), rest.begin() + 1, rest.end());
+    const auto truth = join_pieces({
+        sample_curve([](double t) { return Eigen::Vector2d(300.0 + 330.0 * t, 360.0); }, 150),
+        sample_curve([](double t) {
+            const double a = -M_PI / 2.0 + 2.0 * M_PI * t;
+            return Eigen::Vector2d(630.0 + kR * std::cos(a) + 8.0 * t, 360.0 + kR + kR * std::sin(a));
+        }, 100),
+        sample_curve([](double t) { return Eigen::Vector2d(638.0 + 330.0 * t, 360.0); }, 150),
+    });
     draw(img, truth, 1.0);
     auto tracer = make_tracer();
     auto r = tracer->trace(img.view());
@@ -386,29 +395,26 @@ TEST_CASE("a teardrop loop traced in two pieces is spliced back in at its crossi
     // as pieces of their own; the merge joins them where they nearly touch,
     // at X, not round the tip, so the joined piece touches the thread only
     // in its middle.
-    std::vector<Eigen::Vector2d> truth = sample_curve([](double t) { return Eigen::Vector2d(600.0, 120.0 + 240.0 * t); }, 120);
-    const auto upper = sample_curve([](double t) {
-        return Eigen::Vector2d(600.0 + 100.0 * t, 360.0 - 3.0 * std::sin(M_PI * t) - 3.0 * t);
-    }, 100);
-    truth.insert(truth.end(), upper.begin() + 1, upper.end());
-    const auto tip = sample_curve([](double t) {
-        const double a = -M_PI / 2.0 + M_PI * t;
-        return Eigen::Vector2d(700.0 + 3.5 * std::cos(a), 360.5 + 3.5 * std::sin(a));
-    }, 30);
-    truth.insert(truth.end(), tip.begin() + 1, tip.end());
-    const auto lower = sample_curve([](double t) {
-        return Eigen::Vector2d(700.0 - 100.0 * t, 364.0 + 4.0 * std::sin(M_PI * t) - 4.0 * t);
-    }, 100);
-    truth.insert(truth.end(), lower.begin() + 1, lower.end());
-    const auto rest = sample_curve([](double t) { return Eigen::Vector2d(600.0 - 300.0 * t, 360.0 - 1.0 * t); }, 150);
-    truth.insert(truth.end(), rest.begin() + 1, rest.end());
+    const auto truth = join_pieces({
+        sample_curve([](double t) { return Eigen::Vector2d(600.0, 120.0 + 240.0 * t); }, 120), // down to X
+        sample_curve([](double t) { // the upper side
+            return Eigen::Vector2d(600.0 + 100.0 * t, 360.0 - 3.0 * std::sin(M_PI * t) - 3.0 * t);
+        }, 100),
+        sample_curve([](double t) { // round the tip
+            const double a = -M_PI / 2.0 + M_PI * t;
+            return Eigen::Vector2d(700.0 + 3.5 * std::cos(a), 360.5 + 3.5 * std::sin(a));
+        }, 30),
+        sample_curve([](double t) { // the lower side, back to X
+            return Eigen::Vector2d(700.0 - 100.0 * t, 364.0 + 4.0 * std::sin(M_PI * t) - 4.0 * t);
+        }, 100),
+        sample_curve([](double t) { return Eigen::Vector2d(600.0 - 300.0 * t, 360.0 - 1.0 * t); }, 150),
+    });
     draw(img, truth, 1.5);
-    auto tracer = make_tracer();
-    auto r = tracer->trace(img.view());
+    auto r = make_tracer()->trace(img.view());
     REQUIRE(r);
     const TraceCheck k = check(truth, r->points);
     INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
-                     << " coverage " << k.coverage << " length " << r->stats.length_px);
+                     << " coverage " << k.coverage);
     // Measured: 3 segments, 2 merges, coverage 0.978; without the splice
     // at the loop's middle the teardrop was dropped (coverage 0.536).
     CHECK(r->stats.dropped_segments == 0);
