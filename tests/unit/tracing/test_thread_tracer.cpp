@@ -410,7 +410,8 @@ TEST_CASE("a teardrop loop traced in two pieces is spliced back in at its crossi
         sample_curve([](double t) { return Eigen::Vector2d(600.0 - 300.0 * t, 360.0 - 1.0 * t); }, 150),
     });
     draw(img, truth, 1.5);
-    auto r = make_tracer()->trace(img.view());
+    auto tracer = make_tracer(); // the trace's points live in its workspace
+    auto r = tracer->trace(img.view());
     REQUIRE(r);
     const TraceCheck k = check(truth, r->points);
     INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
