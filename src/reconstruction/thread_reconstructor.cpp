@@ -342,8 +342,7 @@ int disparity_profile(std::span<const SplineSample2d> left, std::span<const Spli
         c = node.back_candidate;
         i = bi;
     }
-    // Between chosen samples: interpolated; beyond the first and the last:
-    // held, up to max_fill samples.
+    // Between chosen samples: interpolated.
     for (int i = first, prev = first; i <= last; ++i) {
         if (std::isnan(disparity[static_cast<std::size_t>(i)])) continue;
         for (int q = prev + 1; q < i; ++q) {
@@ -513,12 +512,11 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             ws.disparities[static_cast<std::size_t>(n_points++)] = d;
         }
     } else {
-    // Depth continuity also fills the holes: left samples between two kept
-    // matches (unmatched, or dropped above) get the disparity interpolated
-    // along the thread and are triangulated from the left image alone, where
-    // the hole spans at most kMaxFillFraction of the trace. Without them the
-    // 3D fit bridges a hole straight, away from the thread in both images.
-    {
+        // Depth continuity also fills the holes: left samples between two kept
+        // matches (unmatched, or dropped above) get the disparity interpolated
+        // along the thread and are triangulated from the left image alone, where
+        // the hole spans at most kMaxFillFraction of the trace. Without them the
+        // 3D fit bridges a hole straight, away from the thread in both images.
         const int max_fill = static_cast<int>(kMaxFillFraction * m);
         int n_filled = 0;
         for (int k = 0; k < n_points; ++k) {
@@ -541,7 +539,6 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         }
         std::copy(ws.filled.begin(), ws.filled.begin() + n_filled, ws.points.begin());
         n_points = n_filled;
-    }
     }
     report.triangulated = n_points;
     // With the profile, a left sample is matched when the right image gives
