@@ -969,6 +969,10 @@ int TraceRun::extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen
     return n;
 }
 
+/// Loops longer than this many step vertices are not searched for a
+/// crossing in their middle (a small loop has a few dozen).
+constexpr int kMaxLoopVertices = 48;
+
 /// A small loop of the thread: where the thread crosses itself and curls
 /// round tighter than the steps can follow, the tracer goes straight across
 /// the crossing and traces the loop as a segment of its own, whose two ends
@@ -976,10 +980,6 @@ int TraceRun::extend_end(const Eigen::Vector2d& from, Eigen::Vector2d dir, Eigen
 /// the chain there, in the orientation that continues the chain's
 /// directions on both sides (a crossing is passed straight). Returns the
 /// new vertex count.
-/// Loops longer than this many step vertices are not searched for a
-/// crossing in their middle (a small loop has a few dozen).
-constexpr int kMaxLoopVertices = 48;
-
 int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const ChainTable& chains,
                            const std::array<int, kMaxSegments>& chain_len, int chain_count, int keep) noexcept {
     const double step0 = steps_px_[0];
@@ -1004,7 +1004,7 @@ int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const ChainTabl
         return n > 1e-9 ? Eigen::Vector2d(d / n) : Eigen::Vector2d(1.0, 0.0);
     };
     // A loop may have been traced in pieces that the merge joined (the two
-    // sides of a teardrop, joined at its tip): every chain left out of the
+    // sides of a teardrop): every chain left out of the
     // thread is a candidate, its points gathered in the output buffer
     // (unused until the densification after this).
     Eigen::Vector2d* const sp = w_.out.data();
@@ -1107,6 +1107,12 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         pt = seg_back ? seg_pts(l.segment)[sg.count - 1] : seg_pts(l.segment)[0];
         dir = end_direction(seg_pts(l.segment), sg.count, seg_back);
     };
+    const auto chain_length = [&](int c) {
+        double length = 0.0;
+        for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k)
+            length += w_.segments[static_cast<std::size_t>(chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)].segment)].length;
+        return length;
+    };
     const double step0 = steps_px_[0];
     const double max_gap = p_.max_gap_px * scale_;
     const double max_turn = p_.max_merge_turn_deg * kDeg;
@@ -1186,16 +1192,13 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // what it brings outweighs the stub it drops (a tail
                     // that ends where it enters a small loop, the loop
                     // traced from the other side; tiers-300004 frame 3).
-                    double length_i = 0.0;
-                    for (int k = 0; k < chain_len[static_cast<std::size_t>(i)]; ++k)
-                        length_i += w_.segments[static_cast<std::size_t>(chains[static_cast<std::size_t>(i)][static_cast<std::size_t>(k)].segment)].length;
-                    const double stub_limit = std::clamp(0.3 * length_i, max_stub, 10.0 * step0);
+                    const double stub_limit = std::clamp(0.3 * chain_length(i), max_stub, 10.0 * step0);
                     for (int j = 0; j < nc; ++j) {
                         if (j == i) continue;
                         const auto& ch = chains[static_cast<std::size_t>(j)];
                         const int lj = chain_len[static_cast<std::size_t>(j)];
-                        double along = 0.0, total = 0.0;
-                        for (int k = 0; k < lj; ++k) total += w_.segments[static_cast<std::size_t>(ch[static_cast<std::size_t>(k)].segment)].length;
+                        double along = 0.0;
+                        const double total = chain_length(j);
                         for (int k = 0; k < lj; ++k) {
                             const ChainLink l = ch[static_cast<std::size_t>(k)];
                             const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
@@ -1325,9 +1328,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     int keep = 0;
     double keep_len = -1.0;
     for (int c = 0; c < nc; ++c) {
-        double len = 0.0;
-        for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k)
-            len += w_.segments[static_cast<std::size_t>(chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)].segment)].length;
+        const double len = chain_length(c);
         if (len > keep_len) {
             keep_len = len;
             keep = c;
