@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <functional>
 #include <initializer_list>
 #include <random>
 #include <vector>
 
 #include "suturebox/diagnostics/alloc_counter.hpp"
-#include "suturebox/io/pnm.hpp"
 #include "suturebox/tracing/thread_tracer.hpp"
 
 using sb::trace::ThreadTracer;
@@ -434,13 +434,23 @@ TEST_CASE("a long tail that stops short of a small loop joins it, even where the
     // end: longer than the stub a T-join could cut before (5 steps), so the
     // 186 px tail was dropped. A long chain may now cut a stub of up to 30%
     // of its own length.
-    auto crop = sb::read_pnm(std::string(SB_TRACING_TEST_DIR) + "/tail_meets_loop_611_269.pgm", sb::PnmAccept::gray_only);
-    REQUIRE(crop.has_value());
+    // A binary PGM (P5, maxval 255, no comments) as tools write it.
+    std::ifstream in(std::string(SB_TRACING_TEST_DIR) + "/tail_meets_loop_611_269.pgm", std::ios::binary);
+    std::string magic;
+    int width = 0, height = 0, maxval = 0;
+    in >> magic >> width >> height >> maxval;
+    in.get(); // the one whitespace byte before the pixels
+    REQUIRE(in.good());
+    REQUIRE(magic == "P5");
+    REQUIRE(maxval == 255);
+    std::vector<char> crop(static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+    in.read(crop.data(), static_cast<std::streamsize>(crop.size()));
+    REQUIRE(in.gcount() == static_cast<std::streamsize>(crop.size()));
     sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
-    for (int y = 0; y < crop->height(); ++y)
-        for (int x = 0; x < crop->width(); ++x)
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x)
             img.data()[static_cast<std::size_t>(269 + y) * img.stride() + 611 + x] =
-                crop->data()[static_cast<std::size_t>(y) * crop->stride() + x];
+                static_cast<std::uint8_t>(crop[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)]);
     auto tracer = make_tracer();
     auto r = tracer->trace(img.view());
     REQUIRE(r);
