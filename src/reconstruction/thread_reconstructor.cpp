@@ -125,6 +125,13 @@ Status fit_and_sample(TraceFitter& fitter, std::span<const Eigen::Vector2d> trac
 constexpr double kMinRowCrossingSlope = 0.2; // |dv| / |ds| of ~11 degrees
 constexpr double kCrossingSlackPx = 1.0;     // fit noise allowed on top of the expected move
 
+/// Whether the sampled spline's segment a-b crosses `row` steeply enough for
+/// the crossing to be a defined point (along the rows it is not).
+bool crosses_row_steeply(const Eigen::Vector2d& a, const Eigen::Vector2d& b, double row) noexcept {
+    const Eigen::Vector2d seg = b - a;
+    return std::abs(seg.y()) >= kMinRowCrossingSlope * seg.norm() && (a.y() <= row) != (b.y() <= row);
+}
+
 double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, std::span<const SplineSample2d> samples,
                      int j, double row, int window) noexcept {
     const int m = static_cast<int>(samples.size());
@@ -133,9 +140,7 @@ double refine_on_row(const ThreadCurve2d& curve, const ThreadArcLength2d& arc, s
     for (int d = 0; d <= window && best < 0; ++d) {
         for (const int k : {j - d, j + d - 1}) { // segments [k, k+1] nearest to j first
             if (k < 0 || k + 1 >= m) continue;
-            const Eigen::Vector2d seg = samples[static_cast<std::size_t>(k + 1)].px - samples[static_cast<std::size_t>(k)].px;
-            if (std::abs(seg.y()) < kMinRowCrossingSlope * seg.norm()) continue;
-            if ((v(k) <= 0.0) != (v(k + 1) <= 0.0)) {
+            if (crosses_row_steeply(samples[static_cast<std::size_t>(k)].px, samples[static_cast<std::size_t>(k + 1)].px, row)) {
                 best = k;
                 break;
             }
@@ -266,9 +271,8 @@ int disparity_profile(std::span<const SplineSample2d> left, std::span<const Spli
         for (std::size_t k = 0; k + 1 < right.size(); ++k) {
             const Eigen::Vector2d& a = right[k].px;
             const Eigen::Vector2d& b = right[k + 1].px;
+            if (!crosses_row_steeply(a, b, l.y())) continue;
             const Eigen::Vector2d seg = b - a;
-            if (std::abs(seg.y()) < kMinRowCrossingSlope * seg.norm()) continue;
-            if ((a.y() <= l.y()) == (b.y() <= l.y())) continue;
             const double d = l.x() - (a.x() + (l.y() - a.y()) / seg.y() * seg.x());
             const double signed_d = match.baseline_sign * (d - match.principal_offset_px);
             if (signed_d < band_lo || signed_d > band_hi) continue;
