@@ -59,7 +59,7 @@ sb_cli_test(sim_unknown_subcommand 2 "unknown subcommand 'fly'" ${SB_BIN} sim fl
 # release build (the simulator's floating point does not depend on the
 # optimisation level), so a change that alters what the simulator produces
 # shows here, and its commit must say why and pin the new digest.
-sb_cli_test(sim_tiers_a 0 "digest 00e97bdf61e7c8a6" ${SB_BIN} sim generate --scenario tiers --seed 2 --frames 4 --out ${SB_OUT}/sim_a)
+sb_cli_test(sim_tiers_a 0 "digest 6df6201817ae03b1" ${SB_BIN} sim generate --scenario tiers --seed 2 --frames 4 --out ${SB_OUT}/sim_a)
 sb_cli_test(sim_tiers_b 0 "tier 4  facing_up" ${SB_BIN} sim generate --scenario tiers --seed 2 --frames 4 --out ${SB_OUT}/sim_b)
 set_tests_properties(cli:sim_tiers_a PROPERTIES FIXTURES_SETUP sim_a)
 set_tests_properties(cli:sim_tiers_b PROPERTIES FIXTURES_SETUP sim_b)

@@ -286,6 +286,41 @@ TEST_CASE("the thread's shadow darkens the surface next to it") {
     }
 }
 
+TEST_CASE("a thread on the table behind the pad casts no shadow on the pad's top") {
+    // Seen from the camera's side, the pad hides a strip of table behind its
+    // back edge; a thread lying there is hidden, and so is its shadow. (The
+    // shadow was once drawn wherever it projected, so a hidden tail showed as
+    // a thread-shaped line on the pad that the masks did not have.)
+    const StereoCameraRig rig = small_rig();
+    StereoRenderer r(rig);
+    const RenderScene scene = plain_scene(PhantomSide::reversed);
+    REQUIRE(r.prepare(scene).has_value());
+    const double r_thread = FrameState{}.thread_radius_mm;
+    const double y_behind = 0.5 * scene.phantom.size_y + 2.0;
+    const auto nodes = line({-30.0, y_behind, r_thread}, {30.0, y_behind, r_thread}, 1.0);
+    FrameState with = frame_of(nodes, 9);
+    FrameState without = with;
+    without.node_count = 0;
+    test::TestImages a(rig), b(rig);
+    REQUIRE(r.render(with, a.all()).has_value());
+    REQUIRE(r.render(without, b.all()).has_value());
+    // The thread projects inside the window, onto the pad's top.
+    const Eigen::Vector2d q = project(rig, Eigen::Vector3d(0.0, y_behind, r_thread), 0);
+    REQUIRE(q.x() > 10.0);
+    REQUIRE(q.x() < rig.width - 10.0);
+    REQUIRE(q.y() > 10.0);
+    REQUIRE(q.y() < rig.height - 10.0);
+    int mask_pixels = 0, darker = 0;
+    for (int y = 0; y < rig.height; ++y)
+        for (int x = 0; x < rig.width; ++x) {
+            mask_pixels += at(a.mask_left, x, y) != 0;
+            darker += at(a.left, x, y) + 8 < at(b.left, x, y);
+        }
+    CHECK(mask_pixels == 0);
+    CHECK(darker == 0);
+    CHECK(fnv1a(a.left) == fnv1a(b.left));
+}
+
 TEST_CASE("rendering is deterministic and the frame seed changes only the noise") {
     const StereoCameraRig rig = small_rig();
     const RenderScene scene = test::test_scene(PhantomSide::facing_up);

@@ -34,6 +34,7 @@ using Vec3 = Eigen::Vector3d;
 using render::kTile;
 
 constexpr double kNear = 5.0;           ///< mm, near clipping plane
+constexpr float kShadowHiddenMm = 1.0f;  ///< a shadow point this far behind the visible surface is hidden
 constexpr int kNoiseLen = 1 << 18;      ///< sensor noise table (int8, Q4 sigma 1)
 constexpr int kNeedleSegments = 24;
 constexpr int kMaxGripperParts = 4;
@@ -296,7 +297,13 @@ struct StereoRenderer::Impl {
         return true;
     }
 
-    void cast_shadow(const render::Camera& cam, const Vec3& a, const Vec3& b, double r, double strength) noexcept {
+    /// Darkens the static surface under the shadow of segment a-b (cast
+    /// along the frame's light onto the pad's top or the table), only where
+    /// that receiving point is what the camera sees: the shadow of a thread
+    /// lying on the table behind the pad falls on the table, hidden by the
+    /// pad, and must not show on the pad's top in front of it.
+    void cast_shadow(const render::Camera& cam, const render::CameraBuffers& receiver, const Vec3& a, const Vec3& b,
+                     double r, double strength) noexcept {
         Vec3 qa, qb;
         double ha = 0.0, hb = 0.0;
         const bool oka = shadow_point(a, qa, ha), okb = shadow_point(b, qb, hb);
@@ -308,6 +315,10 @@ struct StereoRenderer::Impl {
         const double za = std::max(kNear, to_cam(cam, qa).z()), zb = std::max(kNear, to_cam(cam, qb).z());
         const double pen = h * kPenumbra * rig.fx / (0.5 * (za + zb));
         raster(cam, qa, qb, r, r, pen + 1.0, [&](const PixelHit& p) {
+            // The receiving surface lies in one plane along the shadow's
+            // axis, so its depth there matches the visible surface's within
+            // a fraction of a millimetre; the pad is several mm thick.
+            if (p.z_axis > receiver.surface_z[p.i] + kShadowHiddenMm) return;
             const double outer = p.r + 0.5 + pen;
             const double profile = std::clamp((outer - p.d) / (1.0 + 2.0 * pen), 0.0, 1.0);
             const double peak = (p.r + 0.5) / (p.r + 0.5 + pen);
@@ -457,10 +468,10 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
     // Shadows on the static surface (visible light only).
     if (do_vis) {
         for (int k = 0; k + 1 < f.node_count; ++k)
-            cast_shadow(cam, f.thread_nodes[k], f.thread_nodes[k + 1], f.thread_radius_mm, 0.42);
+            cast_shadow(cam, b, f.thread_nodes[k], f.thread_nodes[k + 1], f.thread_radius_mm, 0.42);
         if (f.needle.visible)
             for (int k = 0; k < kNeedleSegments; k += 2)
-                cast_shadow(cam, needle_pts[static_cast<std::size_t>(k)], needle_pts[static_cast<std::size_t>(k + 2)],
+                cast_shadow(cam, b, needle_pts[static_cast<std::size_t>(k)], needle_pts[static_cast<std::size_t>(k + 2)],
                             f.needle.wire_radius_mm, 0.40);
         for (int p = 0; p < part_count; ++p) {
             const Capsule& cap = parts[static_cast<std::size_t>(p)];
@@ -468,7 +479,7 @@ void StereoRenderer::Impl::render_camera(int c, const FrameState& f, ImageView v
             for (int k = 0; k < pieces; ++k) {
                 const Vec3 a = cap.a + (cap.b - cap.a) * (static_cast<double>(k) / pieces);
                 const Vec3 e = cap.a + (cap.b - cap.a) * (static_cast<double>(k + 1) / pieces);
-                cast_shadow(cam, a, e, 0.5 * (cap.ra + cap.rb), 0.55);
+                cast_shadow(cam, b, a, e, 0.5 * (cap.ra + cap.rb), 0.55);
             }
         }
         for (int k = 0; k < touched_count; ++k) {
