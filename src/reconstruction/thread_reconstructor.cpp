@@ -25,6 +25,10 @@ constexpr double kProfileSkipCost = 1.0;        // a steep sample with candidate
 constexpr double kProfileSkipEmptyCost = 0.3;   // a steep sample without any
 constexpr double kProfileMatchBonus = 0.5;      // a candidate within 1 px of the parameter match
 constexpr double kProfileMatchAgreePx = 1.0;
+constexpr double kProfileMapCost = 0.25;        // a candidate from the right map only (not on the right trace)
+constexpr double kProfileMapSeparationPx = 1.5; // a map crossing this near a trace crossing is that one
+constexpr int kProfileMapMaxRunPx = 12;         // a longer run of thread pixels along the row is no crossing
+constexpr double kMapSearchRadiusPx = 3.0;      // the reprojection check's search of the right map
 
 struct ProfileNode {
     double disparity = 0.0; // l.x - r.x
@@ -251,9 +255,67 @@ void fill_offsets(std::span<double> offset) noexcept {
 /// Fills `disparity[i]` (NaN where none) for the m left samples; `prior[i]`
 /// is the parameter match's disparity (NaN: none). Returns the number of
 /// samples given a disparity by a row crossing (the rest are interpolated).
+/// Adds the right map's crossings of row `l.y()` within the disparity band
+/// to `cand` (up to kProfileCandidates in all): each run of thread pixels
+/// along the row, at its probability-weighted centre, unless a trace
+/// crossing is already there.
+void add_map_candidates(const RightDetection& map, const Eigen::Vector2d& l, double prior, double band_lo,
+                        double band_hi, const StereoMatchParams& match, ProfileNode* cand, int& n) noexcept {
+    const ImageView& img = map.probability;
+    const long y = std::lround(l.y());
+    if (y < 0 || y >= img.height) return;
+    // signed_d = sign * (d - offset) in [lo, hi], d = l.x - r.x.
+    const double d_a = match.principal_offset_px + match.baseline_sign * band_lo;
+    const double d_b = match.principal_offset_px + match.baseline_sign * std::min(band_hi, 4.0 * img.width);
+    const double x_lo = std::max(0.0, std::ceil(l.x() - std::max(d_a, d_b)));
+    const double x_hi = std::min(img.width - 1.0, std::floor(l.x() - std::min(d_a, d_b)));
+    if (x_hi < x_lo) return;
+    const std::uint8_t* row = img.row(static_cast<int>(y));
+    const auto thr = static_cast<std::uint8_t>(map.threshold);
+    const int n_trace = n;
+    for (int x = static_cast<int>(x_lo); x <= static_cast<int>(x_hi) && n < kProfileCandidates;) {
+        if (row[x] < thr) {
+            ++x;
+            continue;
+        }
+        double sum_w = 0.0, sum_wx = 0.0;
+        const int start = x;
+        for (; x <= static_cast<int>(x_hi) && row[x] >= thr; ++x) {
+            sum_w += row[x];
+            sum_wx += static_cast<double>(row[x]) * x;
+        }
+        if (x - start > kProfileMapMaxRunPx) continue;
+        const double d = l.x() - sum_wx / sum_w;
+        bool known = false;
+        for (int c = 0; c < n_trace && !known; ++c) known = std::abs(cand[c].disparity - d) <= kProfileMapSeparationPx;
+        if (known) continue;
+        const double unary = !std::isnan(prior) && std::abs(d - prior) <= kProfileMatchAgreePx ? -kProfileMatchBonus : kProfileMapCost;
+        cand[n++] = ProfileNode{d, unary, -1, -1};
+    }
+}
+
+/// Distance from `p` to the nearest thread pixel (centre) of the map within
+/// kMapSearchRadiusPx; infinity if none.
+double map_distance(const RightDetection& map, const Eigen::Vector2d& p) noexcept {
+    const ImageView& img = map.probability;
+    double best2 = std::numeric_limits<double>::infinity();
+    if (img.empty() || !p.allFinite()) return best2;
+    const auto thr = static_cast<std::uint8_t>(map.threshold);
+    const int x0 = static_cast<int>(std::max(0.0, std::ceil(p.x() - kMapSearchRadiusPx)));
+    const int x1 = static_cast<int>(std::min(img.width - 1.0, std::floor(p.x() + kMapSearchRadiusPx)));
+    const int y0 = static_cast<int>(std::max(0.0, std::ceil(p.y() - kMapSearchRadiusPx)));
+    const int y1 = static_cast<int>(std::min(img.height - 1.0, std::floor(p.y() + kMapSearchRadiusPx)));
+    for (int y = y0; y <= y1; ++y) {
+        const std::uint8_t* row = img.row(y);
+        for (int x = x0; x <= x1; ++x)
+            if (row[x] >= thr) best2 = std::min(best2, (Eigen::Vector2d(x, y) - p).squaredNorm());
+    }
+    return std::sqrt(best2);
+}
+
 int disparity_profile(std::span<const SplineSample2d> left, std::span<const SplineSample2d> right,
                       std::span<const double> prior, double band_lo, double band_hi, const StereoMatchParams& match,
-                      int max_fill, std::span<ProfileNode> nodes, std::span<int> counts, std::span<double> skip_prefix,
+                      const RightDetection& map, int max_fill, std::span<ProfileNode> nodes, std::span<int> counts, std::span<double> skip_prefix,
                       std::span<double> disparity) noexcept {
     const int m = static_cast<int>(left.size());
     // Candidates: the right spline's steep crossings of each steep left row.
@@ -288,6 +350,7 @@ int disparity_profile(std::span<const SplineSample2d> left, std::span<const Spli
                 if (std::abs(cand[c].disparity - p) > std::abs(cand[worst].disparity - p)) worst = c;
             if (std::abs(d - p) < std::abs(cand[worst].disparity - p)) cand[worst] = ProfileNode{d, unary, -1, -1};
         }
+        if (!map.probability.empty() && n < kProfileCandidates) add_map_candidates(map, l, p, band_lo, band_hi, match, cand, n);
         skip_prefix[static_cast<std::size_t>(i + 1)] += n > 0 ? kProfileSkipCost : kProfileSkipEmptyCost;
     }
     // Forward pass: the cheapest continuous chain ending at each candidate.
@@ -387,8 +450,11 @@ int disparity_profile(std::span<const SplineSample2d> left, std::span<const Spli
 
 Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Eigen::Vector2d> left_trace,
                                                               std::span<const Eigen::Vector2d> right_trace,
-                                                              ThreadModel& model) noexcept {
+                                                              ThreadModel& model, const RightDetection& right_map) noexcept {
     Workspace& ws = *ws_;
+    if (!right_map.probability.empty() &&
+        (right_map.probability.format != PixelFormat::gray8 || right_map.threshold < 1 || right_map.threshold > 255))
+        return fail(Errc::invalid_argument, "the right detection map must be gray8 with a threshold in [1, 255]");
     nurbs::FitOptions fit_options;
     fit_options.num_control_points = params_.control_points;
     fit_options.smoothing = params_.smoothing;
@@ -496,12 +562,27 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         for (int k = 0; k < n_points; ++k)
             prior[static_cast<std::size_t>(ws.point_left[static_cast<std::size_t>(k)])] = ws.disparities[static_cast<std::size_t>(k)];
         const auto disparity = std::span<double>(ws.sample_disparity.data(), m_size);
-        report.completed = disparity_profile(std::span<const SplineSample2d>(ws.left_samples.data(), m_size), right_samples,
-                                             prior, band_lo, band_hi, params_.match,
-                                             static_cast<int>(kMaxFillFraction * m),
-                                             std::span<ProfileNode>(ws.profile.data(), m_size * kProfileCandidates),
-                                             std::span<int>(ws.profile_counts.data(), m_size),
-                                             std::span<double>(ws.skip_prefix.data(), m_size + 1), disparity);
+        const auto profile = [&](const RightDetection& map) {
+            return disparity_profile(std::span<const SplineSample2d>(ws.left_samples.data(), m_size), right_samples,
+                                     prior, band_lo, band_hi, params_.match, map,
+                                     static_cast<int>(kMaxFillFraction * m),
+                                     std::span<ProfileNode>(ws.profile.data(), m_size * kProfileCandidates),
+                                     std::span<int>(ws.profile_counts.data(), m_size),
+                                     std::span<double>(ws.skip_prefix.data(), m_size + 1), disparity);
+        };
+        report.completed = profile(RightDetection{});
+        if (!right_map.probability.empty()) {
+            // The map's crossings only complete what the traces established:
+            // only when the traces' own profile would pass
+            // min_match_fraction. Otherwise a map whose rows do not match
+            // the left image's (a wrong calibration) could give a model on
+            // the map's thread pixels that passes the reprojection check.
+            int found = 0;
+            for (const double d : disparity) found += std::isnan(d) ? 0 : 1;
+            if (found >= params_.min_match_fraction * m && found > params_.control_points) {
+                report.completed = profile(right_map);
+            }
+        }
         // The whole profile replaces the matches: every left sample with a
         // disparity is triangulated, in order along the left trace.
         n_points = 0;
@@ -566,7 +647,9 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
     if (Status s = model.arc_length.build(model.curve); !s) return Unexpected<Error>{s.error()};
 
     // Reprojection check: the 3D model sampled at the trace sampling, each
-    // sample projected into both images and measured against the 2D spline.
+    // sample projected into both images and measured against the 2D spline
+    // (in the right image, or the right map's nearest thread pixel where the
+    // profile took a stretch from the map that the right trace lacks).
     if (Status s = ws.left_projector.build(model.left); !s) return Unexpected<Error>{s.error()};
     if (Status s = ws.right_projector.build(model.right); !s) return Unexpected<Error>{s.error()};
     double sum = 0.0;
@@ -580,7 +663,8 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             return report;
         }
         const double dl = ws.left_projector.project(model.left, px->left).distance;
-        const double dr = ws.right_projector.project(model.right, px->right).distance;
+        const double dr = std::min(ws.right_projector.project(model.right, px->right).distance,
+                                   map_distance(right_map, px->right));
         sum += dl + dr;
         worst = std::max({worst, dl, dr});
         measured += 2;

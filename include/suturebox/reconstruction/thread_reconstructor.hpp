@@ -20,6 +20,7 @@
 
 #include <Eigen/Core>
 
+#include "suturebox/core/image.hpp"
 #include "suturebox/core/result.hpp"
 #include "suturebox/geometry/rectified_stereo.hpp"
 #include "suturebox/nurbs/arc_length.hpp"
@@ -82,6 +83,15 @@ struct ThreadModel {
     ThreadCurve2d right;
 };
 
+/// The right image's detection map, for the disparity profile: where the
+/// right trace left a stretch of the thread out (the merge dropped it, or
+/// took another strand), the thresholded map still shows the thread where it
+/// crosses the left sample's row. Empty: the right trace alone.
+struct RightDetection {
+    ImageView probability{}; ///< gray8, 255 = certain thread, the rectified right image's size
+    int threshold = 77;      ///< thread where probability >= threshold (the tracer's)
+};
+
 class ThreadReconstructor {
 public:
     /// Start-up: checks the parameters and allocates the workspaces.
@@ -95,8 +105,12 @@ public:
     /// the rejection checks (only an accepted model may be used). Errors:
     /// invalid_argument / capacity_exceeded for bad traces, singular for
     /// degenerate geometry.
+    /// `right_map`, when given, adds its row crossings as candidates to the
+    /// disparity profile (complete_along_rows); a map of another size or
+    /// format is invalid_argument.
     Result<ReconstructionReport> reconstruct(std::span<const Eigen::Vector2d> left_trace,
-                                             std::span<const Eigen::Vector2d> right_trace, ThreadModel& model) noexcept;
+                                             std::span<const Eigen::Vector2d> right_trace, ThreadModel& model,
+                                             const RightDetection& right_map = {}) noexcept;
 
     const ReconstructionParams& params() const noexcept { return params_; }
 

@@ -201,3 +201,65 @@ TEST_CASE("a stretch the right trace runs in the other order still gets its dept
     CHECK(tri_on >= 190); // of the 200 left samples
     CHECK(worst_off > 10.0);
 }
+
+TEST_CASE("a stretch the right trace lacks gets its depth from the right detection map") {
+    // The right tracer's merge may leave a strand out that its map shows:
+    // here the right trace stops at 55% of the thread. The disparity profile
+    // takes the map's crossings of each left row as candidates, so the rest
+    // of the left trace still gets its depth.
+    const auto stereo = zed_mini();
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.0, 12, left, right);
+    // The right map: the thread's true projection, 255 on its axis falling
+    // to 0 two pixels to either side along each row it crosses.
+    sb::ImageBuffer map(1280, 720, sb::PixelFormat::gray8);
+    std::fill(map.data(), map.data() + map.size_bytes(), std::uint8_t{0});
+    const sb::ImageView view = map.view();
+    const auto gt = ground_truth(3000);
+    for (std::size_t k = 0; k + 1 < gt.size(); ++k) {
+        const Eigen::Vector2d a = stereo.project(gt[k])->right, b = stereo.project(gt[k + 1])->right;
+        for (int y = static_cast<int>(std::ceil(std::min(a.y(), b.y()))); y <= static_cast<int>(std::floor(std::max(a.y(), b.y()))); ++y) {
+            if (a.y() == b.y()) continue;
+            const double xc = a.x() + (y - a.y()) / (b.y() - a.y()) * (b.x() - a.x());
+            for (int x = static_cast<int>(std::floor(xc)) - 2; x <= static_cast<int>(std::ceil(xc)) + 2; ++x) {
+                const double w = std::max(0.0, 1.0 - std::abs(x - xc) / 2.0);
+                std::uint8_t& v = view.row(y)[x];
+                v = std::max(v, static_cast<std::uint8_t>(std::lround(255.0 * w)));
+            }
+        }
+    }
+    right.resize(right.size() * 55 / 100);
+    auto run = [&](bool with_map, double& worst, int& triangulated, bool& accepted) {
+        auto recon = ThreadReconstructor::create(stereo, {});
+        REQUIRE(recon.has_value());
+        auto model = std::make_unique<ThreadModel>();
+        const sb::recon::RightDetection detection{with_map ? view : sb::ImageView{}, 77};
+        auto report = (*recon)->reconstruct(left, right, *model, detection);
+        REQUIRE(report.has_value());
+        accepted = report->accepted;
+        worst = accepted ? max_distance_to_ground_truth(*model) : -1.0;
+        triangulated = report->triangulated;
+    };
+    double worst_map = 0.0, worst_trace = 0.0;
+    int tri_map = 0, tri_trace = 0;
+    bool ok_map = false, ok_trace = false;
+    run(true, worst_map, tri_map, ok_map);
+    run(false, worst_trace, tri_trace, ok_trace);
+    INFO("with the map: " << tri_map << " samples, worst " << worst_map << " mm; trace alone: " << tri_trace << ", "
+                          << worst_trace << " mm");
+    // Measured: 198 samples and 1.09 mm with the map; the trace alone gives
+    // 147 samples, and that model is rejected (its reprojection error).
+    REQUIRE(ok_map);
+    CHECK(tri_map >= 190); // of the 200 left samples
+    CHECK(worst_map < 2.0);
+    CHECK(tri_trace < 160);
+
+    // A map that is not gray8 is refused, not read.
+    sb::ImageBuffer rgb(1280, 720, sb::PixelFormat::rgb8);
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    auto model = std::make_unique<ThreadModel>();
+    auto refused = (*recon)->reconstruct(left, right, *model, sb::recon::RightDetection{rgb.view(), 77});
+    REQUIRE_FALSE(refused.has_value());
+    CHECK(refused.error().code == sb::Errc::invalid_argument);
+}
