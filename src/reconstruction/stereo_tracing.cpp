@@ -58,7 +58,7 @@ Status reverse_in_place(CurveT& curve, TableT* table, CurveT& scratch) noexcept 
 StereoTracingReport StereoThreadTracing::trace(ImageView left_probability, ImageView right_probability,
                                                ThreadModel& model) noexcept {
     StereoTracingReport report = trace_images(left_probability, right_probability);
-    if (report.failed_stage[0] == '\0') reconstruct_traces(report, model, right_probability);
+    if (report.failed_stage[0] == '\0') reconstruct_traces(report, model, left_probability, right_probability);
     return report;
 }
 
@@ -87,11 +87,11 @@ StereoTracingReport StereoThreadTracing::trace_images(ImageView left_probability
     return report;
 }
 
-void StereoThreadTracing::reconstruct_traces(StereoTracingReport& report, ThreadModel& model,
+void StereoThreadTracing::reconstruct_traces(StereoTracingReport& report, ThreadModel& model, ImageView left_probability,
                                              ImageView right_probability) noexcept {
     Workspace& ws = *ws_;
-    const RightDetection right_map{right_probability, tracer_->params().probability_threshold};
-    auto rec = reconstructor_->reconstruct(left_trace(), ws.right, model, right_map);
+    const DetectionMaps maps{left_probability, right_probability, tracer_->params().probability_threshold};
+    auto rec = reconstructor_->reconstruct(left_trace(), ws.right, model, maps);
     if (!rec) {
         report.failed_stage = "reconstruct";
         report.error = rec.error();

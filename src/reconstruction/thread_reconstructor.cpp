@@ -25,10 +25,13 @@ constexpr double kProfileSkipCost = 1.0;        // a steep sample with candidate
 constexpr double kProfileSkipEmptyCost = 0.3;   // a steep sample without any
 constexpr double kProfileMatchBonus = 0.5;      // a candidate within 1 px of the parameter match
 constexpr double kProfileMatchAgreePx = 1.0;
-constexpr double kProfileMapCost = 0.25;        // a candidate from the right map only (not on the right trace)
+constexpr double kProfileMapCost = 0.25;        // a candidate from the other image's map only (not on its trace)
 constexpr double kProfileMapSeparationPx = 1.5; // a map crossing this near a trace crossing is that one
 constexpr int kProfileMapMaxRunPx = 12;         // a longer run of thread pixels along the row is no crossing
-constexpr double kMapSearchRadiusPx = 3.0;      // the reprojection check's search of the right map
+constexpr double kMapSearchRadiusPx = 3.0;      // the reprojection check's search of the maps
+constexpr double kBaseSwitchGain = 1.1;         // the right trace is the base when its model explains 10% more trace
+constexpr double kSupportPx = 2.0;              // a projected model sample this near a map's thread is explained
+constexpr int kRepeatGapSamples = 5;            // ... unless an earlier sample (this many back or more) was as near it
 
 struct ProfileNode {
     double disparity = 0.0; // l.x - r.x
@@ -57,6 +60,13 @@ struct ThreadReconstructor::Workspace {
     std::array<Eigen::Vector3d, kMaxSplineSamples> points{};
     std::array<double, kMaxSplineSamples> disparities{};
     std::array<int, kMaxSplineSamples> point_left{};         // left sample of each point
+    std::array<int, kMaxSplineSamples> point_right{};        // right sample of each match's point
+    std::array<double, kMaxSplineSamples> sample_prior_right{};     // per right sample: the match's disparity
+    std::array<double, kMaxSplineSamples> sample_disparity_right{}; // per right sample: the profile's
+    std::array<Eigen::Vector3d, kMaxSplineSamples> points_alt{};     // the right-based profile's points
+    ThreadCurve3d alt_curve{};                                      // scratch fit for choosing the base
+    std::array<std::array<Eigen::Vector2d, kMaxSplineSamples>, 2> projected{}; // its projections (left, right)
+    ThreadArcLength3d alt_arc{};
     std::array<Eigen::Vector3d, kMaxSplineSamples> filled{}; // points with the holes filled
     std::array<double, kMaxSplineSamples> sample_prior{};     // per left sample: the match's disparity (NaN: none)
     std::array<double, kMaxSplineSamples> sample_disparity{}; // per left sample: the profile's (NaN: none)
@@ -255,23 +265,26 @@ void fill_offsets(std::span<double> offset) noexcept {
 /// Fills `disparity[i]` (NaN where none) for the m left samples; `prior[i]`
 /// is the parameter match's disparity (NaN: none). Returns the number of
 /// samples given a disparity by a row crossing (the rest are interpolated).
-/// Adds the right map's crossings of row `l.y()` within the disparity band
-/// to `cand` (up to kProfileCandidates in all): each run of thread pixels
-/// along the row, at its probability-weighted centre, unless a trace
-/// crossing is already there.
-void add_map_candidates(const RightDetection& map, const Eigen::Vector2d& l, double prior, double band_lo,
-                        double band_hi, const StereoMatchParams& match, ProfileNode* cand, int& n) noexcept {
-    const ImageView& img = map.probability;
-    const long y = std::lround(l.y());
+/// Adds the other image's map crossings of row `base.y()` within the
+/// disparity band to `cand` (up to kProfileCandidates in all): each run of
+/// thread pixels along the row, at its probability-weighted centre, unless
+/// a trace crossing is already there. `base_is_left`: the base sample is in
+/// the left image and the map is the right one's (else the reverse).
+void add_map_candidates(ImageView img, int threshold, bool base_is_left, const Eigen::Vector2d& base, double prior,
+                        double band_lo, double band_hi, const StereoMatchParams& match, ProfileNode* cand,
+                        int& n) noexcept {
+    const long y = std::lround(base.y());
     if (y < 0 || y >= img.height) return;
-    // signed_d = sign * (d - offset) in [lo, hi], d = l.x - r.x.
+    // signed_d = sign * (d - offset) in [lo, hi], d = x_left - x_right.
     const double d_a = match.principal_offset_px + match.baseline_sign * band_lo;
     const double d_b = match.principal_offset_px + match.baseline_sign * std::min(band_hi, 4.0 * img.width);
-    const double x_lo = std::max(0.0, std::ceil(l.x() - std::max(d_a, d_b)));
-    const double x_hi = std::min(img.width - 1.0, std::floor(l.x() - std::min(d_a, d_b)));
+    const double d_min = std::min(d_a, d_b), d_max = std::max(d_a, d_b);
+    // The other image's x of disparity d: base.x - d (base left) or base.x + d.
+    const double x_lo = std::max(0.0, std::ceil(base_is_left ? base.x() - d_max : base.x() + d_min));
+    const double x_hi = std::min(img.width - 1.0, std::floor(base_is_left ? base.x() - d_min : base.x() + d_max));
     if (x_hi < x_lo) return;
     const std::uint8_t* row = img.row(static_cast<int>(y));
-    const auto thr = static_cast<std::uint8_t>(map.threshold);
+    const auto thr = static_cast<std::uint8_t>(threshold);
     const int n_trace = n;
     for (int x = static_cast<int>(x_lo); x <= static_cast<int>(x_hi) && n < kProfileCandidates;) {
         if (row[x] < thr) {
@@ -285,7 +298,8 @@ void add_map_candidates(const RightDetection& map, const Eigen::Vector2d& l, dou
             sum_wx += static_cast<double>(row[x]) * x;
         }
         if (x - start > kProfileMapMaxRunPx) continue;
-        const double d = l.x() - sum_wx / sum_w;
+        const double xc = sum_wx / sum_w;
+        const double d = base_is_left ? base.x() - xc : xc - base.x();
         bool known = false;
         for (int c = 0; c < n_trace && !known; ++c) known = std::abs(cand[c].disparity - d) <= kProfileMapSeparationPx;
         if (known) continue;
@@ -296,11 +310,10 @@ void add_map_candidates(const RightDetection& map, const Eigen::Vector2d& l, dou
 
 /// Distance from `p` to the nearest thread pixel (centre) of the map within
 /// kMapSearchRadiusPx; infinity if none.
-double map_distance(const RightDetection& map, const Eigen::Vector2d& p) noexcept {
-    const ImageView& img = map.probability;
+double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noexcept {
     double best2 = std::numeric_limits<double>::infinity();
     if (img.empty() || !p.allFinite()) return best2;
-    const auto thr = static_cast<std::uint8_t>(map.threshold);
+    const auto thr = static_cast<std::uint8_t>(threshold);
     const int x0 = static_cast<int>(std::max(0.0, std::ceil(p.x() - kMapSearchRadiusPx)));
     const int x1 = static_cast<int>(std::min(img.width - 1.0, std::floor(p.x() + kMapSearchRadiusPx)));
     const int y0 = static_cast<int>(std::max(0.0, std::ceil(p.y() - kMapSearchRadiusPx)));
@@ -313,29 +326,30 @@ double map_distance(const RightDetection& map, const Eigen::Vector2d& p) noexcep
     return std::sqrt(best2);
 }
 
-int disparity_profile(std::span<const SplineSample2d> left, std::span<const SplineSample2d> right,
+int disparity_profile(std::span<const SplineSample2d> base, std::span<const SplineSample2d> other, bool base_is_left,
                       std::span<const double> prior, double band_lo, double band_hi, const StereoMatchParams& match,
-                      const RightDetection& map, int max_fill, std::span<ProfileNode> nodes, std::span<int> counts, std::span<double> skip_prefix,
-                      std::span<double> disparity) noexcept {
-    const int m = static_cast<int>(left.size());
-    // Candidates: the right spline's steep crossings of each steep left row.
+                      ImageView other_map, int map_threshold, int max_fill, std::span<ProfileNode> nodes,
+                      std::span<int> counts, std::span<double> skip_prefix, std::span<double> disparity) noexcept {
+    const int m = static_cast<int>(base.size());
+    // Candidates: the other spline's steep crossings of each steep base row.
     for (int i = 0; i < m; ++i) {
         int& n = counts[static_cast<std::size_t>(i)];
         n = 0;
-        const Eigen::Vector2d tangent = left[static_cast<std::size_t>(std::min(m - 1, i + 1))].px -
-                                        left[static_cast<std::size_t>(std::max(0, i - 1))].px;
+        const Eigen::Vector2d tangent = base[static_cast<std::size_t>(std::min(m - 1, i + 1))].px -
+                                        base[static_cast<std::size_t>(std::max(0, i - 1))].px;
         const bool steep = std::abs(tangent.y()) >= kMinRowCrossingSlope * tangent.norm();
         skip_prefix[static_cast<std::size_t>(i + 1)] = skip_prefix[static_cast<std::size_t>(i)];
         if (!steep) continue;
-        const Eigen::Vector2d& l = left[static_cast<std::size_t>(i)].px;
+        const Eigen::Vector2d& l = base[static_cast<std::size_t>(i)].px;
         const double p = prior[static_cast<std::size_t>(i)];
         ProfileNode* cand = &nodes[static_cast<std::size_t>(i) * kProfileCandidates];
-        for (std::size_t k = 0; k + 1 < right.size(); ++k) {
-            const Eigen::Vector2d& a = right[k].px;
-            const Eigen::Vector2d& b = right[k + 1].px;
+        for (std::size_t k = 0; k + 1 < other.size(); ++k) {
+            const Eigen::Vector2d& a = other[k].px;
+            const Eigen::Vector2d& b = other[k + 1].px;
             if (!crosses_row_steeply(a, b, l.y())) continue;
             const Eigen::Vector2d seg = b - a;
-            const double d = l.x() - (a.x() + (l.y() - a.y()) / seg.y() * seg.x());
+            const double x_other = a.x() + (l.y() - a.y()) / seg.y() * seg.x();
+            const double d = base_is_left ? l.x() - x_other : x_other - l.x();
             const double signed_d = match.baseline_sign * (d - match.principal_offset_px);
             if (signed_d < band_lo || signed_d > band_hi) continue;
             const double unary = !std::isnan(p) && std::abs(d - p) <= kProfileMatchAgreePx ? -kProfileMatchBonus : 0.0;
@@ -350,7 +364,8 @@ int disparity_profile(std::span<const SplineSample2d> left, std::span<const Spli
                 if (std::abs(cand[c].disparity - p) > std::abs(cand[worst].disparity - p)) worst = c;
             if (std::abs(d - p) < std::abs(cand[worst].disparity - p)) cand[worst] = ProfileNode{d, unary, -1, -1};
         }
-        if (!map.probability.empty() && n < kProfileCandidates) add_map_candidates(map, l, p, band_lo, band_hi, match, cand, n);
+        if (!other_map.empty() && n < kProfileCandidates)
+            add_map_candidates(other_map, map_threshold, base_is_left, l, p, band_lo, band_hi, match, cand, n);
         skip_prefix[static_cast<std::size_t>(i + 1)] += n > 0 ? kProfileSkipCost : kProfileSkipEmptyCost;
     }
     // Forward pass: the cheapest continuous chain ending at each candidate.
@@ -450,11 +465,13 @@ int disparity_profile(std::span<const SplineSample2d> left, std::span<const Spli
 
 Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Eigen::Vector2d> left_trace,
                                                               std::span<const Eigen::Vector2d> right_trace,
-                                                              ThreadModel& model, const RightDetection& right_map) noexcept {
+                                                              ThreadModel& model, const DetectionMaps& maps) noexcept {
     Workspace& ws = *ws_;
-    if (!right_map.probability.empty() &&
-        (right_map.probability.format != PixelFormat::gray8 || right_map.threshold < 1 || right_map.threshold > 255))
-        return fail(Errc::invalid_argument, "the right detection map must be gray8 with a threshold in [1, 255]");
+    for (const ImageView* map : {&maps.left, &maps.right})
+        if (!map->empty() && map->format != PixelFormat::gray8)
+            return fail(Errc::invalid_argument, "a detection map must be gray8");
+    if ((!maps.left.empty() || !maps.right.empty()) && (maps.threshold < 1 || maps.threshold > 255))
+        return fail(Errc::invalid_argument, "the detection maps' threshold must be in [1, 255]");
     nurbs::FitOptions fit_options;
     fit_options.num_control_points = params_.control_points;
     fit_options.smoothing = params_.smoothing;
@@ -526,6 +543,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         }
         ws.disparities[static_cast<std::size_t>(n_points)] = l.x() - r.x();
         ws.point_left[static_cast<std::size_t>(n_points)] = mt.left;
+        ws.point_right[static_cast<std::size_t>(n_points)] = mt.right;
         ws.points[static_cast<std::size_t>(n_points++)] = tri->point;
     }
     // Depth is continuous along the thread, so is disparity: a match whose
@@ -550,51 +568,129 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             if (!std::isnan(kept[static_cast<std::size_t>(k)])) {
                 ws.points[static_cast<std::size_t>(n_kept)] = ws.points[static_cast<std::size_t>(k)];
                 ws.point_left[static_cast<std::size_t>(n_kept)] = ws.point_left[static_cast<std::size_t>(k)];
+                ws.point_right[static_cast<std::size_t>(n_kept)] = ws.point_right[static_cast<std::size_t>(k)];
                 ws.disparities[static_cast<std::size_t>(n_kept)] = ws.disparities[static_cast<std::size_t>(k)];
                 ++n_kept;
             }
         report.disparity_outliers += n_points - n_kept;
         n_points = n_kept;
     }
+    if (Status s = ws.left_projector.build(model.left); !s) return Unexpected<Error>{s.error()};
+    if (Status s = ws.right_projector.build(model.right); !s) return Unexpected<Error>{s.error()};
     if (params_.complete_along_rows && n_points > 0) {
-        const auto prior = std::span<double>(ws.sample_prior.data(), m_size);
-        std::fill(prior.begin(), prior.end(), std::numeric_limits<double>::quiet_NaN());
-        for (int k = 0; k < n_points; ++k)
-            prior[static_cast<std::size_t>(ws.point_left[static_cast<std::size_t>(k)])] = ws.disparities[static_cast<std::size_t>(k)];
-        const auto disparity = std::span<double>(ws.sample_disparity.data(), m_size);
-        const auto profile = [&](const RightDetection& map) {
-            return disparity_profile(std::span<const SplineSample2d>(ws.left_samples.data(), m_size), right_samples,
-                                     prior, band_lo, band_hi, params_.match, map,
+        const auto left_samples = std::span<const SplineSample2d>(ws.left_samples.data(), m_size);
+        // One profile along the trace of `base_is_left`'s image, with the
+        // other image's map or without. Returns the samples the row
+        // crossings gave a disparity.
+        const auto profile = [&](bool base_is_left, std::span<double> disparity, bool with_map) {
+            const auto prior = std::span<double>(base_is_left ? ws.sample_prior.data() : ws.sample_prior_right.data(), m_size);
+            std::fill(prior.begin(), prior.end(), std::numeric_limits<double>::quiet_NaN());
+            for (int k = 0; k < n_points; ++k) {
+                const int at = base_is_left ? ws.point_left[static_cast<std::size_t>(k)] : ws.point_right[static_cast<std::size_t>(k)];
+                prior[static_cast<std::size_t>(at)] = ws.disparities[static_cast<std::size_t>(k)];
+            }
+            return disparity_profile(base_is_left ? left_samples : right_samples, base_is_left ? right_samples : left_samples,
+                                     base_is_left, prior, band_lo, band_hi, params_.match,
+                                     with_map ? (base_is_left ? maps.right : maps.left) : ImageView{}, maps.threshold,
                                      static_cast<int>(kMaxFillFraction * m),
                                      std::span<ProfileNode>(ws.profile.data(), m_size * kProfileCandidates),
                                      std::span<int>(ws.profile_counts.data(), m_size),
                                      std::span<double>(ws.skip_prefix.data(), m_size + 1), disparity);
         };
-        report.completed = profile(RightDetection{});
-        if (!right_map.probability.empty()) {
-            // The map's crossings only complete what the traces established:
-            // only when the traces' own profile would pass
-            // min_match_fraction. Otherwise a map whose rows do not match
-            // the left image's (a wrong calibration) could give a model on
-            // the map's thread pixels that passes the reprojection check.
-            int found = 0;
-            for (const double d : disparity) found += std::isnan(d) ? 0 : 1;
-            if (found >= params_.min_match_fraction * m && found > params_.control_points) {
-                report.completed = profile(right_map);
-            }
+        const auto found = [](std::span<const double> disparity) {
+            int n = 0;
+            for (const double d : disparity) n += std::isnan(d) ? 0 : 1;
+            return n;
+        };
+        const auto disparity_left = std::span<double>(ws.sample_disparity.data(), m_size);
+        const auto disparity_right = std::span<double>(ws.sample_disparity_right.data(), m_size);
+        int chosen_left = profile(true, disparity_left, false);
+        int chosen_right = profile(false, disparity_right, false);
+        // The maps' crossings only complete what the traces established:
+        // only when the traces' own profile, along either trace, passes
+        // min_match_fraction. Otherwise a map whose rows do not match the
+        // other image's (a wrong calibration) could make a model of its own
+        // that passes the reprojection check on the map's thread pixels.
+        const auto passes = [&](int n) { return n >= params_.min_match_fraction * m && n > params_.control_points; };
+        if (passes(found(disparity_left)) || passes(found(disparity_right))) {
+            if (!maps.right.empty()) chosen_left = profile(true, disparity_left, true);
+            if (!maps.left.empty()) chosen_right = profile(false, disparity_right, true);
         }
-        // The whole profile replaces the matches: every left sample with a
-        // disparity is triangulated, in order along the left trace.
-        n_points = 0;
-        for (int i = 0; i < m; ++i) {
-            const double d = disparity[static_cast<std::size_t>(i)];
-            if (std::isnan(d)) continue;
-            const Eigen::Vector2d& l = ws.left_samples[static_cast<std::size_t>(i)].px;
-            auto tri = stereo_.triangulate(RectifiedMatch{l.x(), l.y(), l.x() - d});
-            if (!tri) continue;
-            ws.points[static_cast<std::size_t>(n_points)] = tri->point;
-            ws.point_left[static_cast<std::size_t>(n_points)] = i;
-            ws.disparities[static_cast<std::size_t>(n_points++)] = d;
+        // The whole profile replaces the matches: every base sample with a
+        // disparity is triangulated, in order along the base trace; the 3D
+        // curve runs the way the left trace does, whichever the base.
+        const auto triangulate_base = [&](bool base_is_left, std::span<const double> disparity, Eigen::Vector3d* out) {
+            const SplineSample2d* base = base_is_left ? ws.left_samples.data() : ws.right_samples.data();
+            int n = 0;
+            for (int i = 0; i < m; ++i) {
+                const double d = disparity[static_cast<std::size_t>(i)];
+                if (std::isnan(d)) continue;
+                const Eigen::Vector2d& q = base[i].px;
+                auto tri = stereo_.triangulate(base_is_left ? RectifiedMatch{q.x(), q.y(), q.x() - d}
+                                                            : RectifiedMatch{q.x() + d, q.y(), q.x()});
+                if (tri) out[n++] = tri->point;
+            }
+            if (!base_is_left && matched->orientation == TraceOrientation::reversed) std::reverse(out, out + n);
+            return n;
+        };
+        n_points = triangulate_base(true, disparity_left, ws.points.data());
+        const int n_right = triangulate_base(false, disparity_right, ws.points_alt.data());
+        // Along whichever trace gives the model that explains more of both
+        // traces (our addition): where the left tracer left a strand out
+        // that the right one kept, the model follows the right trace; where
+        // the right trace took a shortcut or a wrong order, it stays left.
+        // How much of the two maps the 3D fit to `points` explains: the
+        // length (px) of its projection into each image that lies within
+        // kSupportPx of the map's thread pixels, summed over both images,
+        // each stretch counted once (a fit that runs over a stretch twice,
+        // as one along a trace with a stretch in the wrong order does,
+        // explains it once; a bridge over no thread explains nothing); 0
+        // when there is too little to fit or the fit would be rejected below.
+        const auto explained_length = [&](const Eigen::Vector3d* points, int n) {
+            if (n <= params_.control_points) return 0.0;
+            if (!ws.fitter3d.fit(std::span<const Eigen::Vector3d>(points, static_cast<std::size_t>(n)), fit_options, ws.alt_curve) ||
+                !ws.alt_arc.build(ws.alt_curve))
+                return 0.0;
+            double sum = 0.0;
+            for (int i = 0; i < m; ++i) {
+                const double t = i + 1 == m ? 1.0 : static_cast<double>(i) / (m - 1);
+                auto px = stereo_.project(ws.alt_arc.point_at_arclength(ws.alt_curve, t));
+                if (!px) return 0.0;
+                ws.projected[0][static_cast<std::size_t>(i)] = px->left;
+                ws.projected[1][static_cast<std::size_t>(i)] = px->right;
+                sum += std::min(ws.left_projector.project(model.left, px->left).distance,
+                                map_distance(maps.left, maps.threshold, px->left)) +
+                       std::min(ws.right_projector.project(model.right, px->right).distance,
+                                map_distance(maps.right, maps.threshold, px->right));
+            }
+            // A model the reprojection check below would reject is no choice.
+            if (sum / (2 * m) > params_.max_mean_reprojection_error_px) return 0.0;
+            double explained = 0.0;
+            for (int c = 0; c < 2; ++c) {
+                const ImageView map = c == 0 ? maps.left : maps.right;
+                const auto& proj = ws.projected[static_cast<std::size_t>(c)];
+                for (int j = 1; j < m; ++j) {
+                    const Eigen::Vector2d& q = proj[static_cast<std::size_t>(j)];
+                    if (map_distance(map, maps.threshold, q) > kSupportPx) continue;
+                    bool repeat = false;
+                    for (int i = 0; i + kRepeatGapSamples < j && !repeat; ++i)
+                        repeat = (proj[static_cast<std::size_t>(i)] - q).squaredNorm() <= kSupportPx * kSupportPx;
+                    if (!repeat) explained += (q - proj[static_cast<std::size_t>(j - 1)]).norm();
+                }
+            }
+            return explained;
+        };
+        // Only the maps can arbitrate: a trace with a stretch in the wrong
+        // order explains its own jumps.
+        if (!maps.left.empty() && !maps.right.empty()) {
+            const double explained_left = explained_length(ws.points.data(), n_points);
+            const double explained_right = explained_length(ws.points_alt.data(), n_right);
+            report.right_based = explained_right > kBaseSwitchGain * explained_left;
+        }
+        report.completed = report.right_based ? chosen_right : chosen_left;
+        if (report.right_based) {
+            std::copy(ws.points_alt.begin(), ws.points_alt.begin() + n_right, ws.points.begin());
+            n_points = n_right;
         }
     } else {
         // Depth continuity also fills the holes: left samples between two kept
@@ -648,10 +744,8 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
 
     // Reprojection check: the 3D model sampled at the trace sampling, each
     // sample projected into both images and measured against the 2D spline
-    // (in the right image, or the right map's nearest thread pixel where the
-    // profile took a stretch from the map that the right trace lacks).
-    if (Status s = ws.left_projector.build(model.left); !s) return Unexpected<Error>{s.error()};
-    if (Status s = ws.right_projector.build(model.right); !s) return Unexpected<Error>{s.error()};
+    // (or the map's nearest thread pixel, where the profile took a stretch
+    // from a map that the image's trace lacks).
     double sum = 0.0;
     double worst = 0.0;
     int measured = 0;
@@ -662,9 +756,10 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             report.rejection = "3D model passes behind the camera";
             return report;
         }
-        const double dl = ws.left_projector.project(model.left, px->left).distance;
+        const double dl = std::min(ws.left_projector.project(model.left, px->left).distance,
+                                   map_distance(maps.left, maps.threshold, px->left));
         const double dr = std::min(ws.right_projector.project(model.right, px->right).distance,
-                                   map_distance(right_map, px->right));
+                                   map_distance(maps.right, maps.threshold, px->right));
         sum += dl + dr;
         worst = std::max({worst, dl, dr});
         measured += 2;

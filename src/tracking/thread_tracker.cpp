@@ -1,6 +1,7 @@
 #include "suturebox/tracking/thread_tracker.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -306,11 +307,11 @@ struct ThreadTracker::Workspace {
     TrackingReport pending{};
     bool observation_lost = false; ///< the model could not be projected, or a map was unusable
     bool traces_tabulated = false; ///< both traces were tabulated
-    /// A copy of the last observed right map, for a fresh reconstruction in
-    /// update() (the caller's map need not outlive observe()); empty view
-    /// when that map was not gray8 of the tracker's size.
-    ImageBuffer right_map;
-    ImageView right_map_view{};
+    /// Copies of the last observed maps, for a fresh reconstruction in
+    /// update() (the caller's maps need not outlive observe()); an empty
+    /// view where a map was not gray8 of the tracker's size.
+    std::array<ImageBuffer, 2> map_copy;
+    std::array<ImageView, 2> map_view{};
 
     /// The tracked model from a fresh reconstruction (head end first).
     bool start_from(const recon::ThreadModel& model) noexcept {
@@ -354,7 +355,7 @@ Result<std::unique_ptr<ThreadTracker>> ThreadTracker::create(const RectifiedSter
     }
     ws.width = width;
     ws.height = height;
-    ws.right_map = ImageBuffer(width, height, PixelFormat::gray8);
+    for (ImageBuffer& copy : ws.map_copy) copy = ImageBuffer(width, height, PixelFormat::gray8);
     return t;
 }
 
@@ -396,13 +397,14 @@ void ThreadTracker::observe(ImageView left_probability, ImageView right_probabil
     ws.traces_tabulated = false;
     if (p.mode == CorrectionMode::none) ws.tracking = false;
     report.tracing = ws.tracing->trace_images(left_probability, right_probability);
-    ws.right_map_view = {};
-    if (right_probability.format == PixelFormat::gray8 && right_probability.width == ws.width &&
-        right_probability.height == ws.height && right_probability.data != nullptr) {
-        const ImageView copy = ws.right_map.view();
-        for (int y = 0; y < ws.height; ++y)
-            std::memcpy(copy.row(y), right_probability.row(y), static_cast<std::size_t>(ws.width));
-        ws.right_map_view = copy;
+    for (int c = 0; c < 2; ++c) {
+        const ImageView& map = c == 0 ? left_probability : right_probability;
+        ws.map_view[static_cast<std::size_t>(c)] = {};
+        if (map.format != PixelFormat::gray8 || map.width != ws.width || map.height != ws.height || map.data == nullptr)
+            continue;
+        const ImageView copy = ws.map_copy[static_cast<std::size_t>(c)].view();
+        for (int y = 0; y < ws.height; ++y) std::memcpy(copy.row(y), map.row(y), static_cast<std::size_t>(ws.width));
+        ws.map_view[static_cast<std::size_t>(c)] = copy;
     }
     report.traced = report.tracing.failed_stage[0] == '\0';
     if (!ws.tracking) return;
@@ -451,7 +453,7 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
     // fallback when tracking is lost.
     const auto fresh_model = [&](TrackState success_state) {
         ws.tracking = false;
-        ws.tracing->reconstruct_traces(report.tracing, ws.fresh, ws.right_map_view);
+        ws.tracing->reconstruct_traces(report.tracing, ws.fresh, ws.map_view[0], ws.map_view[1]);
         if (report.tracing.failed_stage[0] != '\0' || !report.tracing.model.accepted) {
             const char* why = report.tracing.failed_stage[0] != '\0' ? report.tracing.error.reason : report.tracing.model.rejection;
             const std::size_t used = std::strlen(report.reason.data());

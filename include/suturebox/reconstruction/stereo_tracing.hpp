@@ -61,10 +61,11 @@ public:
     /// `model` and completes `report` exactly as trace() would.
     /// Precondition of reconstruct_traces: the last trace_images() succeeded.
     StereoTracingReport trace_images(ImageView left_probability, ImageView right_probability) noexcept;
-    /// `right_probability`: the map the right trace came from (the disparity
-    /// profile reads its row crossings where the trace left thread out);
-    /// empty: the traces alone.
-    void reconstruct_traces(StereoTracingReport& report, ThreadModel& model, ImageView right_probability = {}) noexcept;
+    /// `left_probability`, `right_probability`: the maps the traces came
+    /// from (the disparity profile reads their row crossings where a trace
+    /// left thread out); empty: the traces alone.
+    void reconstruct_traces(StereoTracingReport& report, ThreadModel& model, ImageView left_probability = {},
+                            ImageView right_probability = {}) noexcept;
 
     /// The last trace() call's ordered 2D traces (for overlays and tests).
     std::span<const Eigen::Vector2d> left_trace() const noexcept;

@@ -66,7 +66,8 @@ struct ReconstructionReport {
     int triangulated = 0; ///< matches with positive disparity, less the disparity outliers
     int disparity_outliers = 0; ///< matches dropped because their disparity left their neighbours' 
     int filled = 0;             ///< left samples between matches triangulated with interpolated disparity
-    int completed = 0;          ///< left samples given a point by a row crossing (complete_along_rows)
+    int completed = 0;          ///< samples given a point by a row crossing (complete_along_rows)
+    bool right_based = false;   ///< the profile ran along the right trace (it covered more thread)
     double match_fraction = 0.0; ///< what min_match_fraction is checked against
     TraceOrientation orientation = TraceOrientation::same;
     double mean_reprojection_error_px = 0.0; ///< over both images
@@ -83,13 +84,15 @@ struct ThreadModel {
     ThreadCurve2d right;
 };
 
-/// The right image's detection map, for the disparity profile: where the
-/// right trace left a stretch of the thread out (the merge dropped it, or
-/// took another strand), the thresholded map still shows the thread where it
-/// crosses the left sample's row. Empty: the right trace alone.
-struct RightDetection {
-    ImageView probability{}; ///< gray8, 255 = certain thread, the rectified right image's size
-    int threshold = 77;      ///< thread where probability >= threshold (the tracer's)
+/// The detection maps the traces came from, for the disparity profile:
+/// where one image's trace left a stretch of the thread out (its merge
+/// dropped a strand, or took another one), that image's thresholded map
+/// still shows the thread where it crosses the other image's row. Empty
+/// views: the traces alone.
+struct DetectionMaps {
+    ImageView left{};  ///< gray8, 255 = certain thread, the rectified left image's size
+    ImageView right{}; ///< the same for the right image
+    int threshold = 77; ///< thread where probability >= threshold (the tracer's)
 };
 
 class ThreadReconstructor {
@@ -105,12 +108,12 @@ public:
     /// the rejection checks (only an accepted model may be used). Errors:
     /// invalid_argument / capacity_exceeded for bad traces, singular for
     /// degenerate geometry.
-    /// `right_map`, when given, adds its row crossings as candidates to the
-    /// disparity profile (complete_along_rows); a map of another size or
-    /// format is invalid_argument.
+    /// `maps`, when given, add their row crossings as candidates to the
+    /// disparity profile (complete_along_rows); a map that is not gray8 or
+    /// a threshold outside [1, 255] is invalid_argument.
     Result<ReconstructionReport> reconstruct(std::span<const Eigen::Vector2d> left_trace,
                                              std::span<const Eigen::Vector2d> right_trace, ThreadModel& model,
-                                             const RightDetection& right_map = {}) noexcept;
+                                             const DetectionMaps& maps = {}) noexcept;
 
     const ReconstructionParams& params() const noexcept { return params_; }
 

@@ -64,6 +64,30 @@ double max_distance_to_ground_truth(const ThreadModel& model) {
     return worst;
 }
 
+// A detection map of the thread's true projection into camera `cam` (0
+// left, 1 right): 255 on its axis, falling to 0 two pixels to either side
+// along each row it crosses.
+sb::ImageBuffer detection_map(const sb::RectifiedStereo& stereo, int cam) {
+    sb::ImageBuffer map(1280, 720, sb::PixelFormat::gray8);
+    std::fill(map.data(), map.data() + map.size_bytes(), std::uint8_t{0});
+    const sb::ImageView view = map.view();
+    const auto gt = ground_truth(3000);
+    const auto at = [&](const Eigen::Vector3d& p) { return cam == 0 ? stereo.project(p)->left : stereo.project(p)->right; };
+    for (std::size_t k = 0; k + 1 < gt.size(); ++k) {
+        const Eigen::Vector2d a = at(gt[k]), b = at(gt[k + 1]);
+        if (a.y() == b.y()) continue;
+        for (int y = static_cast<int>(std::ceil(std::min(a.y(), b.y()))); y <= static_cast<int>(std::floor(std::max(a.y(), b.y()))); ++y) {
+            const double xc = a.x() + (y - a.y()) / (b.y() - a.y()) * (b.x() - a.x());
+            for (int x = static_cast<int>(std::floor(xc)) - 2; x <= static_cast<int>(std::ceil(xc)) + 2; ++x) {
+                const double w = std::max(0.0, 1.0 - std::abs(x - xc) / 2.0);
+                std::uint8_t& v = view.row(y)[x];
+                v = std::max(v, static_cast<std::uint8_t>(std::lround(255.0 * w)));
+            }
+        }
+    }
+    return map;
+}
+
 } // namespace
 
 TEST_CASE("exact traces reconstruct the thread to a small fraction of a millimetre") {
@@ -210,30 +234,14 @@ TEST_CASE("a stretch the right trace lacks gets its depth from the right detecti
     const auto stereo = zed_mini();
     std::vector<Eigen::Vector2d> left, right;
     make_traces(stereo, 0.0, 12, left, right);
-    // The right map: the thread's true projection, 255 on its axis falling
-    // to 0 two pixels to either side along each row it crosses.
-    sb::ImageBuffer map(1280, 720, sb::PixelFormat::gray8);
-    std::fill(map.data(), map.data() + map.size_bytes(), std::uint8_t{0});
+    sb::ImageBuffer map = detection_map(stereo, 1);
     const sb::ImageView view = map.view();
-    const auto gt = ground_truth(3000);
-    for (std::size_t k = 0; k + 1 < gt.size(); ++k) {
-        const Eigen::Vector2d a = stereo.project(gt[k])->right, b = stereo.project(gt[k + 1])->right;
-        for (int y = static_cast<int>(std::ceil(std::min(a.y(), b.y()))); y <= static_cast<int>(std::floor(std::max(a.y(), b.y()))); ++y) {
-            if (a.y() == b.y()) continue;
-            const double xc = a.x() + (y - a.y()) / (b.y() - a.y()) * (b.x() - a.x());
-            for (int x = static_cast<int>(std::floor(xc)) - 2; x <= static_cast<int>(std::ceil(xc)) + 2; ++x) {
-                const double w = std::max(0.0, 1.0 - std::abs(x - xc) / 2.0);
-                std::uint8_t& v = view.row(y)[x];
-                v = std::max(v, static_cast<std::uint8_t>(std::lround(255.0 * w)));
-            }
-        }
-    }
     right.resize(right.size() * 55 / 100);
     auto run = [&](bool with_map, double& worst, int& triangulated, bool& accepted) {
         auto recon = ThreadReconstructor::create(stereo, {});
         REQUIRE(recon.has_value());
         auto model = std::make_unique<ThreadModel>();
-        const sb::recon::RightDetection detection{with_map ? view : sb::ImageView{}, 77};
+        const sb::recon::DetectionMaps detection{sb::ImageView{}, with_map ? view : sb::ImageView{}, 77};
         auto report = (*recon)->reconstruct(left, right, *model, detection);
         REQUIRE(report.has_value());
         accepted = report->accepted;
@@ -259,7 +267,40 @@ TEST_CASE("a stretch the right trace lacks gets its depth from the right detecti
     auto recon = ThreadReconstructor::create(stereo, {});
     REQUIRE(recon.has_value());
     auto model = std::make_unique<ThreadModel>();
-    auto refused = (*recon)->reconstruct(left, right, *model, sb::recon::RightDetection{rgb.view(), 77});
+    auto refused = (*recon)->reconstruct(left, right, *model, sb::recon::DetectionMaps{sb::ImageView{}, rgb.view(), 77});
     REQUIRE_FALSE(refused.has_value());
     CHECK(refused.error().code == sb::Errc::invalid_argument);
+}
+
+TEST_CASE("when the left trace left a stretch out that the right one kept, the model follows the right trace") {
+    // The left tracer's merge may drop a strand that the right one keeps
+    // (and the left map shows): here the left trace stops at 55% of the
+    // thread, and the right trace runs backwards (the traces' orientation is
+    // decided as always). The profile along the right trace, with the left
+    // map's row crossings, gives the model that explains more of both maps,
+    // so that one is kept, oriented as the left trace runs.
+    const auto stereo = zed_mini();
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.0, 13, left, right);
+    left.resize(left.size() * 55 / 100);
+    std::reverse(right.begin(), right.end());
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    auto model = std::make_unique<ThreadModel>();
+    sb::ImageBuffer map_left = detection_map(stereo, 0), map_right = detection_map(stereo, 1);
+    auto report = (*recon)->reconstruct(left, right, *model, sb::recon::DetectionMaps{map_left.view(), map_right.view(), 77});
+    REQUIRE(report.has_value());
+    REQUIRE(report->accepted);
+    CHECK(report->right_based);
+    CHECK(max_distance_to_ground_truth(*model) < 2.0);
+    // Nearly the whole thread (about 150 mm), not the left trace's 55%.
+    CHECK(model->arc_length.total_length() > 0.9 * [] {
+        double length = 0.0;
+        const auto gt = ground_truth(2000);
+        for (std::size_t k = 1; k < gt.size(); ++k) length += (gt[k] - gt[k - 1]).norm();
+        return length;
+    }());
+    // The 3D curve starts where the left trace does.
+    const Eigen::Vector2d start = stereo.project(model->arc_length.point_at_arclength(model->curve, 0.0))->left;
+    CHECK((start - left.front()).norm() < 5.0);
 }
