@@ -136,6 +136,16 @@ sb_cli_test(eval_reconstruction_frame_index 2 "result_wrong_index\\.yml: frames\
 sb_cli_test(eval_reconstruction_allow_missing 0 "Rejected \\(frames\\) +\\| +4/4 " ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_EVAL_DATA}/result_3_frames.yml --json ${SB_OUT}/eval_rec_missing.json --allow-missing)
 sb_cli_test(eval_reconstruction_demo_reprojection 0 "Mean reproj\\. err\\. \\(px\\) +\\| +0\\.[0-9][0-9] \\|" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_a.json)
 sb_cli_test(eval_reconstruction_demo_coverage 0 "GT coverage \\(%\\) +\\| +(9[0-9]\\.[0-9]|100\\.0) \\|" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_b.json)
+# The truth scored as a model (tools/eval/gt_curve_result.py): no 3D error,
+# the whole mask covered, the simulator's own sequence.
+sb_cli_test(gt_curve_result_sim 0 "4 frames with the true centre line, 0 without"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_OUT}/sim_a ${SB_OUT}/truth_sim_a.yml)
+set_tests_properties(cli:gt_curve_result_sim PROPERTIES FIXTURES_REQUIRED sim_a FIXTURES_SETUP truth_a)
+sb_cli_test(eval_reconstruction_truth 0 "3D error mean \\(mm\\) +\\| +0\\.000 \\| +0\\.000 \\| +0\\.000 \\| +0\\.000 \\| +0\\.000"
+            ${SB_BIN} eval reconstruction ${SB_OUT}/sim_a --result ${SB_OUT}/truth_sim_a.yml --json ${SB_OUT}/eval_truth.json)
+set_tests_properties(cli:eval_reconstruction_truth PROPERTIES FIXTURES_REQUIRED "sim_a;truth_a")
+sb_cli_test(gt_curve_result_no_sequence 2 "cannot open .*does_not_exist/sequence\\.yml"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_DATA}/sequences/does_not_exist ${SB_OUT}/truth_bad.yml)
 sb_cli_test(eval_reconstruction_demo_overlays 0 "overlays: 8 images in" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_c.json --overlays ${SB_OUT}/eval_rec_overlays)
 sb_cli_test(eval_reconstruction_pairs 0 "8 frames of 2 sequences \\(8 scored, 0 rejected\\)" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml ${SB_OUT}/demo_b/sequence --result ${SB_OUT}/demo_b/result.yml --json ${SB_OUT}/eval_rec_pairs.json)
 set_tests_properties(cli:eval_reconstruction_needs_result cli:eval_reconstruction_needs_json cli:eval_reconstruction_bad_result

@@ -14,7 +14,10 @@
 #             recorded detections, then the same reconstruct;
 # and one suturebox eval reconstruction per mode over all sequences:
 # OUT/{network,gt}.txt (the tables) and OUT/{network,gt}.json. The 2D traces
-# are kept under OUT/<mode>/<seq>.traces/ for inspection.
+# are kept under OUT/<mode>/<seq>.traces/ for inspection. Last, the truth:
+# tools/eval/gt_curve_result.py writes every frame's gt_curve as a result
+# and the same eval scores it (OUT/truth.txt, OUT/truth.json): the floor a
+# model's figures are read against.
 set -euo pipefail
 root="${1:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
 out="${2:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
@@ -44,3 +47,13 @@ for mode in network gt; do
   echo "== detections: $mode"
   cat "$out/$mode.txt"
 done
+mkdir -p "$out/truth"
+pairs=()
+for s in "${seqs[@]}"; do
+  n="$(basename "$s")"
+  /usr/bin/python3 tools/eval/gt_curve_result.py "$out/gt-maps/$n" "$out/truth/$n.yml" > /dev/null
+  pairs+=("$out/gt-maps/$n" --result "$out/truth/$n.yml")
+done
+"$bin" eval reconstruction "${pairs[@]}" --json "$out/truth.json" | tail -n 12 > "$out/truth.txt"
+echo "== the true centre line (gt_curve) scored as the model"
+cat "$out/truth.txt"
