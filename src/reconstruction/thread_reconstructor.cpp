@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "suturebox/nurbs/closest_point.hpp"
@@ -577,6 +578,16 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
     }
     if (Status s = ws.left_projector.build(model.left); !s) return Unexpected<Error>{s.error()};
     if (Status s = ws.right_projector.build(model.right); !s) return Unexpected<Error>{s.error()};
+    // The reprojection error of a projected model point in each image: the
+    // distance to that image's 2D spline or, nearer, to its map's nearest
+    // thread pixel (where the profile took a stretch from a map that the
+    // image's trace lacks).
+    const auto reprojection = [&](const StereoPixel& px) {
+        return std::pair{std::min(ws.left_projector.project(model.left, px.left).distance,
+                                  map_distance(maps.left, maps.threshold, px.left)),
+                         std::min(ws.right_projector.project(model.right, px.right).distance,
+                                  map_distance(maps.right, maps.threshold, px.right))};
+    };
     if (params_.complete_along_rows && n_points > 0) {
         const auto left_samples = std::span<const SplineSample2d>(ws.left_samples.data(), m_size);
         // One profile along the trace of `base_is_left`'s image, with the
@@ -658,10 +669,8 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
                 if (!px) return 0.0;
                 ws.projected[0][static_cast<std::size_t>(i)] = px->left;
                 ws.projected[1][static_cast<std::size_t>(i)] = px->right;
-                sum += std::min(ws.left_projector.project(model.left, px->left).distance,
-                                map_distance(maps.left, maps.threshold, px->left)) +
-                       std::min(ws.right_projector.project(model.right, px->right).distance,
-                                map_distance(maps.right, maps.threshold, px->right));
+                const auto [dl, dr] = reprojection(*px);
+                sum += dl + dr;
             }
             // A model the reprojection check below would reject is no choice.
             if (sum / (2 * m) > params_.max_mean_reprojection_error_px) return 0.0;
@@ -743,9 +752,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
     if (Status s = model.arc_length.build(model.curve); !s) return Unexpected<Error>{s.error()};
 
     // Reprojection check: the 3D model sampled at the trace sampling, each
-    // sample projected into both images and measured against the 2D spline
-    // (or the map's nearest thread pixel, where the profile took a stretch
-    // from a map that the image's trace lacks).
+    // sample projected into both images and measured (reprojection above).
     double sum = 0.0;
     double worst = 0.0;
     int measured = 0;
@@ -756,10 +763,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             report.rejection = "3D model passes behind the camera";
             return report;
         }
-        const double dl = std::min(ws.left_projector.project(model.left, px->left).distance,
-                                   map_distance(maps.left, maps.threshold, px->left));
-        const double dr = std::min(ws.right_projector.project(model.right, px->right).distance,
-                                   map_distance(maps.right, maps.threshold, px->right));
+        const auto [dl, dr] = reprojection(*px);
         sum += dl + dr;
         worst = std::max({worst, dl, dr});
         measured += 2;
