@@ -185,11 +185,18 @@ TEST_CASE("reconstruct allocates nothing after creation") {
     std::vector<Eigen::Vector2d> left, right;
     make_traces(stereo, 0.3, 11, left, right);
     auto model = std::make_unique<ThreadModel>();
+    // With the detection maps too: both profiles, the maps' candidates and
+    // the choice of the base.
+    sb::ImageBuffer map_left = detection_map(stereo, 0), map_right = detection_map(stereo, 1);
+    const sb::recon::DetectionMaps maps{map_left.view(), map_right.view(), 77};
     sb::diag::AllocCounterScope scope;
     auto report = (*recon)->reconstruct(left, right, *model);
+    auto with_maps = (*recon)->reconstruct(left, right, *model, maps);
     const auto allocations = scope.thread_allocations();
     REQUIRE(report.has_value());
     CHECK(report->accepted);
+    REQUIRE(with_maps.has_value());
+    CHECK(with_maps->accepted);
     CHECK(allocations == 0);
 }
 
