@@ -144,6 +144,23 @@ set_tests_properties(cli:gt_curve_result_sim PROPERTIES FIXTURES_REQUIRED sim_a 
 sb_cli_test(eval_reconstruction_truth 0 "3D error mean \\(mm\\) +\\| +0\\.000 \\| +0\\.000 \\| +0\\.000 \\| +0\\.000 \\| +0\\.000"
             ${SB_BIN} eval reconstruction ${SB_OUT}/sim_a --result ${SB_OUT}/truth_sim_a.yml --json ${SB_OUT}/eval_truth.json)
 set_tests_properties(cli:eval_reconstruction_truth PROPERTIES FIXTURES_REQUIRED "sim_a;truth_a")
+sb_cli_test(gt_curve_result_cut 0 "4 frames with the true centre line, 0 without"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_OUT}/sim_a ${SB_OUT}/truth_cut_a.yml --max-px 15)
+set_tests_properties(cli:gt_curve_result_cut PROPERTIES FIXTURES_REQUIRED sim_a)
+sb_cli_test(gt_curve_result_bad_max 2 "--max-px needs a number, got 'far'"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_OUT}/sim_a ${SB_OUT}/truth_bad.yml --max-px far)
+set_tests_properties(cli:gt_curve_result_bad_max PROPERTIES FIXTURES_REQUIRED sim_a)
+# A curve cut where it leaves the detection maps (tools/eval/cut_hidden_result.py):
+# the truth of sim_a against the fixture detector's maps of the same frames.
+sb_cli_test(cut_hidden_result_det 0 "cut_hidden_result: .*cut_det_net\\.yml: [0-4] models, [0-4] of them cut"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/cut_hidden_result.py ${SB_OUT}/det_net ${SB_OUT}/truth_sim_a.yml ${SB_OUT}/cut_det_net.yml)
+set_tests_properties(cli:cut_hidden_result_det PROPERTIES FIXTURES_REQUIRED "det_net;truth_a" FIXTURES_SETUP cut_a)
+sb_cli_test(eval_reconstruction_cut 0 "Rejected \\(frames\\) +\\|"
+            ${SB_BIN} eval reconstruction ${SB_OUT}/det_net --result ${SB_OUT}/cut_det_net.yml --json ${SB_OUT}/eval_cut.json --allow-missing)
+set_tests_properties(cli:eval_reconstruction_cut PROPERTIES FIXTURES_REQUIRED "det_net;cut_a")
+sb_cli_test(cut_hidden_result_needs_maps 2 "has no det_left"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/cut_hidden_result.py ${SB_OUT}/sim_a ${SB_OUT}/truth_sim_a.yml ${SB_OUT}/cut_bad.yml)
+set_tests_properties(cli:cut_hidden_result_needs_maps PROPERTIES FIXTURES_REQUIRED "sim_a;truth_a")
 sb_cli_test(gt_curve_result_no_sequence 2 "cannot open .*does_not_exist/sequence\\.yml"
             /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_DATA}/sequences/does_not_exist ${SB_OUT}/truth_bad.yml)
 sb_cli_test(eval_reconstruction_demo_overlays 0 "overlays: 8 images in" ${SB_BIN} eval reconstruction ${SB_DEMO_SEQ} --result ${SB_OUT}/demo_a/result.yml --json ${SB_OUT}/eval_rec_c.json --overlays ${SB_OUT}/eval_rec_overlays)

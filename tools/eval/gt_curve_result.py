@@ -2,7 +2,7 @@
 """Writes a sequence's ground truth as a result file, so that `suturebox eval
 reconstruction` scores the true centre line the way it scores a model:
 
-    /usr/bin/python3 tools/eval/gt_curve_result.py SEQ OUT.yml
+    /usr/bin/python3 tools/eval/gt_curve_result.py SEQ OUT.yml [--max-px X]
 
 Every frame's `gt_curve` becomes the frame's `curve`: resampled to 200
 points at uniform arc length (head end first, as recorded), with the model
@@ -14,6 +14,11 @@ What it is for: the masks are pixel sets and leave out what an occluder
 hides, so even the truth does not score 0 px or 100% coverage; its figures
 are the floor a model's are read against (docs/reconstruction.md, "What a
 perfect model scores").
+
+--max-px X: the truth cut where it runs more than X px from every visible
+gt pixel in either image (a stretch hidden behind an occluder), keeping the
+longest piece: what a single curve that never strays X px from the masks
+can cover at best (the rectified sequence's P1/P2 and gt masks are needed).
 """
 import os
 import sys
@@ -41,7 +46,65 @@ def resample(curve, n):
     return pts, t / s[-1]
 
 
+def projections(seq, fs):
+    """P1, P2 of the sequence's rectified calibration."""
+    if int(fs.getNode("rectified").real()) != 1:
+        fail(f"{seq}: needs a rectified sequence")
+    calib = os.path.join(seq, fs.getNode("calibration").string())
+    cfs = cv2.FileStorage(calib, cv2.FILE_STORAGE_READ)
+    if not cfs.isOpened():
+        fail(f"cannot open {calib}")
+    mats = [cfs.getNode(k).mat() for k in ("P1", "P2")]
+    if any(m is None or m.shape != (3, 4) for m in mats):
+        fail(f"{calib}: needs the rectification's P1 and P2 (3x4)")
+    return mats
+
+
+def hidden_mask(seq, frame, curve, mats):
+    """Per point of `curve`: True where it is more than max px from every
+    visible gt pixel in either image (the distances, per image)."""
+    dists = []
+    for key, P in zip(("gt_mask_left", "gt_mask_right"), mats):
+        name = frame.getNode(key).string()
+        if not name:
+            fail(f"{seq}: frame {int(frame.getNode('index').real())} has no {key}")
+        gt = cv2.imread(os.path.join(seq, name), cv2.IMREAD_GRAYSCALE)
+        if gt is None:
+            fail(f"{seq}: cannot read {name}")
+        dt = cv2.distanceTransform((gt <= 127).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        h = np.c_[curve, np.ones(len(curve))] @ P.T
+        uv = h[:, :2] / h[:, 2:3]
+        x = np.clip(np.round(uv[:, 0]).astype(int), 0, gt.shape[1] - 1)
+        y = np.clip(np.round(uv[:, 1]).astype(int), 0, gt.shape[0] - 1)
+        dists.append(dt[y, x])
+    return np.maximum(dists[0], dists[1])
+
+
+def longest_piece(curve, far):
+    """The longest (3D arc length) run of points of `curve` where `far` is
+    False; None if there is none."""
+    best, best_len, start = None, 0.0, None
+    for j, bad in enumerate(list(far) + [True]):
+        if not bad and start is None:
+            start = j
+        if bad and start is not None:
+            if j - start >= 2:
+                piece = curve[start:j]
+                length = float(np.linalg.norm(np.diff(piece, axis=0), axis=1).sum())
+                if length > best_len:
+                    best, best_len = piece, length
+            start = None
+    return best
+
+
 def main(argv):
+    max_px = None
+    if len(argv) == 5 and argv[3] == "--max-px":
+        try:
+            max_px = float(argv[4])
+        except ValueError:
+            fail(f"--max-px needs a number, got {argv[4]!r}")
+        argv = argv[:3]
     if len(argv) != 3:
         print(__doc__, file=sys.stderr)
         return 2
@@ -56,6 +119,7 @@ def main(argv):
     frames = fs.getNode("frames")
     if not frames.isSeq():
         fail(f"{yml}: 'frames' is not a sequence")
+    mats = projections(seq, fs) if max_px is not None else None
     o = cv2.FileStorage(out, cv2.FILE_STORAGE_WRITE)
     if not o.isOpened():
         fail(f"cannot write {out}")
@@ -71,7 +135,12 @@ def main(argv):
         curve = None if node.empty() or node.isNone() else node.mat()
         pts = knots = None
         if curve is not None and curve.ndim == 2 and curve.shape[1] == 3 and curve.shape[0] >= 2:
-            pts, u = resample(curve.astype(np.float64), SAMPLES)
+            curve = curve.astype(np.float64)
+            if max_px is not None:
+                dense, _ = resample(curve, 5 * SAMPLES)
+                curve = None if dense is None else longest_piece(dense, hidden_mask(seq, fr, dense, mats) > max_px)
+        if curve is not None:
+            pts, u = resample(curve, SAMPLES)
             if pts is not None:
                 # Clamped degree 1: the curve passes through point k at u[k].
                 knots = np.concatenate([[0.0, 0.0], u[1:-1], [1.0, 1.0]])[None, :]

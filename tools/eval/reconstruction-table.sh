@@ -17,7 +17,8 @@
 # are kept under OUT/<mode>/<seq>.traces/ for inspection. Last, the truth:
 # tools/eval/gt_curve_result.py writes every frame's gt_curve as a result
 # and the same eval scores it (OUT/truth.txt, OUT/truth.json): the floor a
-# model's figures are read against.
+# model's figures are read against; and the truth cut where it is hidden
+# (OUT/truth15.txt, .json).
 set -euo pipefail
 root="${1:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
 out="${2:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
@@ -57,3 +58,16 @@ done
 "$bin" eval reconstruction "${pairs[@]}" --json "$out/truth.json" | tail -n 12 > "$out/truth.txt"
 echo "== the true centre line (gt_curve) scored as the model"
 cat "$out/truth.txt"
+# The truth cut where it is hidden (> 15 px from every visible gt pixel in
+# either image), longest piece kept: what one curve that never strays more
+# than the issue's 15 px can reach.
+mkdir -p "$out/truth15"
+pairs=()
+for s in "${seqs[@]}"; do
+  n="$(basename "$s")"
+  /usr/bin/python3 tools/eval/gt_curve_result.py "$out/gt-maps/$n" "$out/truth15/$n.yml" --max-px 15 > /dev/null
+  pairs+=("$out/gt-maps/$n" --result "$out/truth15/$n.yml")
+done
+"$bin" eval reconstruction "${pairs[@]}" --json "$out/truth15.json" | tail -n 12 > "$out/truth15.txt"
+echo "== the true centre line cut where it is more than 15 px from the visible masks"
+cat "$out/truth15.txt"
