@@ -30,7 +30,7 @@ constexpr double kProfileMapCost = 0.25;        // a candidate from the other im
 constexpr double kProfileMapSeparationPx = 1.5; // a map crossing this near a trace crossing is that one
 constexpr int kProfileMapMaxRunPx = 12;         // a longer run of thread pixels along the row is no crossing
 constexpr double kMapSearchRadiusPx = 3.0;      // the reprojection check's search of the maps
-constexpr double kBaseSwitchGain = 1.1;         // the right trace is the base when its model explains 10% more trace
+constexpr double kBaseSwitchGain = 1.1;         // the right trace is the base when its model explains 10% more of the maps
 constexpr double kSupportPx = 2.0;              // a projected model sample this near a map's thread is explained
 constexpr int kRepeatGapSamples = 5;            // ... unless an earlier sample (this many back or more) was as near it
 
@@ -246,26 +246,6 @@ void fill_offsets(std::span<double> offset) noexcept {
     }
 }
 
-/// The disparity profile along the left trace (our addition,
-/// docs/reconstruction.md). Where the two traces order a stretch of the
-/// thread differently (a loop traced in another order, a crossing or a gap
-/// bridged the other way), the monotone parameter matching pairs it with the
-/// wrong strand or not at all; where the thread runs along the rows, equal
-/// parameters slide along it and give no depth. Rectified geometry needs no
-/// order: wherever the left thread crosses rows steeply, its partner is one
-/// of the places where the right spline crosses the same row. Of those
-/// candidates a dynamic programme over the left samples picks, per sample,
-/// the one that keeps disparity continuous along the thread (depth is),
-/// preferring the parameter matches' own disparities, skipping samples
-/// whose candidates all break continuity (occluded in the right view), and
-/// breaking the chain only where a long stretch on both sides pays for it
-/// (the left trace went on along another strand at a crossing: depth does
-/// jump there).
-/// Samples along the rows get the disparity interpolated between their
-/// steep neighbours. Bounded: m x kProfileWindow x kProfileCandidates^2.
-/// Fills `disparity[i]` (NaN where none) for the m left samples; `prior[i]`
-/// is the parameter match's disparity (NaN: none). Returns the number of
-/// samples given a disparity by a row crossing (the rest are interpolated).
 /// Adds the other image's map crossings of row `base.y()` within the
 /// disparity band to `cand` (up to kProfileCandidates in all): each run of
 /// thread pixels along the row, at its probability-weighted centre, unless
@@ -327,6 +307,30 @@ double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noex
     return std::sqrt(best2);
 }
 
+/// The disparity profile along one trace, the base (our addition,
+/// docs/reconstruction.md). Where the two traces order a stretch of the
+/// thread differently (a loop traced in another order, a crossing or a gap
+/// bridged the other way), the monotone parameter matching pairs it with the
+/// wrong strand or not at all; where the thread runs along the rows, equal
+/// parameters slide along it and give no depth. Rectified geometry needs no
+/// order: wherever the left thread crosses rows steeply, its partner is one
+/// of the places where the right spline crosses the same row. Of those
+/// candidates a dynamic programme over the left samples picks, per sample,
+/// the one that keeps disparity continuous along the thread (depth is),
+/// preferring the parameter matches' own disparities, skipping samples
+/// whose candidates all break continuity (occluded in the right view), and
+/// breaking the chain only where a long stretch on both sides pays for it
+/// (the left trace went on along another strand at a crossing: depth does
+/// jump there).
+/// Samples along the rows get the disparity interpolated between their
+/// steep neighbours. Bounded: m x kProfileWindow x kProfileCandidates^2.
+/// Described for the left trace as the base; with `base_is_left` false the
+/// roles swap (the left spline's crossings of each right row), and the
+/// disparity stays x_left - x_right. `other_map`, when not empty, adds its
+/// row crossings (add_map_candidates).
+/// Fills `disparity[i]` (NaN where none) for the m base samples; `prior[i]`
+/// is the parameter match's disparity (NaN: none). Returns the number of
+/// samples given a disparity by a row crossing (the rest are interpolated).
 int disparity_profile(std::span<const SplineSample2d> base, std::span<const SplineSample2d> other, bool base_is_left,
                       std::span<const double> prior, double band_lo, double band_hi, const StereoMatchParams& match,
                       ImageView other_map, int map_threshold, int max_fill, std::span<ProfileNode> nodes,
