@@ -63,21 +63,67 @@ def projections(seq, fs):
 def hidden_mask(seq, frame, curve, mats):
     """Per point of `curve`: True where it is more than max px from every
     visible gt pixel in either image (the distances, per image)."""
-    dists = []
-    for key, P in zip(("gt_mask_left", "gt_mask_right"), mats):
-        name = frame.getNode(key).string()
-        if not name:
-            fail(f"{seq}: frame {int(frame.getNode('index').real())} has no {key}")
-        gt = cv2.imread(os.path.join(seq, name), cv2.IMREAD_GRAYSCALE)
-        if gt is None:
-            fail(f"{seq}: cannot read {name}")
-        dt = cv2.distanceTransform((gt <= 127).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        h = np.c_[curve, np.ones(len(curve))] @ P.T
-        uv = h[:, :2] / h[:, 2:3]
-        x = np.clip(np.round(uv[:, 0]).astype(int), 0, gt.shape[1] - 1)
-        y = np.clip(np.round(uv[:, 1]).astype(int), 0, gt.shape[0] - 1)
-        dists.append(dt[y, x])
+    dists = [pixel_distance(distance_to_thread(seq, frame, key, 128), curve, P)
+             for key, P in zip(("gt_mask_left", "gt_mask_right"), mats)]
     return np.maximum(dists[0], dists[1])
+
+
+def distance_to_thread(seq, frame, key, threshold):
+    """Distance transform to the thread pixels (value >= threshold) of the
+    frame's 8-bit image under `key` (a mask or a detection map)."""
+    name = frame.getNode(key).string()
+    if not name:
+        fail(f"{seq}: frame {int(frame.getNode('index').real())} has no {key}")
+    img = cv2.imread(os.path.join(seq, name), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        fail(f"{seq}: cannot read {name}")
+    return cv2.distanceTransform((img < threshold).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+
+
+def pixel_distance(dt, curve, P):
+    """The distance transform `dt` read at the pixel nearest each point of
+    `curve` (Mx3) projected by P (3x4)."""
+    h = np.c_[curve, np.ones(len(curve))] @ P.T
+    uv = h[:, :2] / h[:, 2:3]
+    x = np.clip(np.round(uv[:, 0]).astype(int), 0, dt.shape[1] - 1)
+    y = np.clip(np.round(uv[:, 1]).astype(int), 0, dt.shape[0] - 1)
+    return dt[y, x]
+
+
+def open_result(out, units):
+    """A result file with its header written and `frames` open."""
+    o = cv2.FileStorage(out, cv2.FILE_STORAGE_WRITE)
+    if not o.isOpened():
+        fail(f"cannot write {out}")
+    o.write("format", "suture-result")
+    o.write("version", 1)
+    o.write("units", units)
+    o.startWriteStruct("frames", cv2.FileNode_SEQ)
+    return o
+
+
+def write_frame(o, index, curve):
+    """One frame of the result: `curve` (Mx3 polyline, or None) resampled to
+    SAMPLES points at uniform arc length and written with its model, the
+    clamped degree-1 NURBS through those points (knots at their normalised
+    arc length); ok 0 without a curve. Returns whether a curve was written."""
+    pts, u = resample(curve, SAMPLES) if curve is not None else (None, None)
+    o.startWriteStruct("", cv2.FileNode_MAP)
+    o.write("index", index)
+    o.write("ok", 0 if pts is None else 1)
+    if pts is not None:
+        o.write("curve", pts)
+        o.write("degree", 1)
+        o.write("control_points", pts)
+        o.write("weights", np.ones((SAMPLES, 1)))
+        o.write("knots", np.concatenate([[0.0, 0.0], u[1:-1], [1.0, 1.0]])[None, :])
+    o.endWriteStruct()
+    return pts is not None
+
+
+def close_result(o):
+    o.endWriteStruct()
+    o.release()
 
 
 def longest_piece(curve, far):
@@ -97,69 +143,61 @@ def longest_piece(curve, far):
     return best
 
 
-def main(argv):
-    max_px = None
-    if len(argv) == 5 and argv[3] == "--max-px":
+def take_max_px(argv, positional, default):
+    """(argv without a trailing `--max-px X`, X or `default`); None for argv
+    when the positional arguments' count is wrong."""
+    max_px = default
+    if len(argv) == positional + 3 and argv[-2] == "--max-px":
         try:
-            max_px = float(argv[4])
+            max_px = float(argv[-1])
         except ValueError:
-            fail(f"--max-px needs a number, got {argv[4]!r}")
-        argv = argv[:3]
-    if len(argv) != 3:
-        print(__doc__, file=sys.stderr)
-        return 2
-    seq, out = argv[1], argv[2]
+            fail(f"--max-px needs a number, got {argv[-1]!r}")
+        argv = argv[:-2]
+    return (argv if len(argv) == positional + 1 else None), max_px
+
+
+def open_sequence(seq):
+    """The FileStorage of SEQ/sequence.yml, checked to be a suture-seq."""
     yml = os.path.join(seq, "sequence.yml")
     fs = cv2.FileStorage(yml, cv2.FILE_STORAGE_READ)
     if not fs.isOpened():
         fail(f"cannot open {yml}")
     if fs.getNode("format").string() != "suture-seq":
         fail(f"{yml}: format is not suture-seq")
+    return fs
+
+
+def main(argv):
+    argv, max_px = take_max_px(argv, 2, None)
+    if argv is None:
+        print(__doc__, file=sys.stderr)
+        return 2
+    seq, out = argv[1], argv[2]
+    yml = os.path.join(seq, "sequence.yml")  # for messages
+    fs = open_sequence(seq)
     units = fs.getNode("units").string() or "mm"
     frames = fs.getNode("frames")
     if not frames.isSeq():
         fail(f"{yml}: 'frames' is not a sequence")
     mats = projections(seq, fs) if max_px is not None else None
-    o = cv2.FileStorage(out, cv2.FILE_STORAGE_WRITE)
-    if not o.isOpened():
-        fail(f"cannot write {out}")
-    o.write("format", "suture-result")
-    o.write("version", 1)
-    o.write("units", units)
-    o.startWriteStruct("frames", cv2.FileNode_SEQ)
+    o = open_result(out, units)
     written = without = 0
     for i in range(frames.size()):
         fr = frames.at(i)
-        index = int(fr.getNode("index").real())
         node = fr.getNode("gt_curve")
         curve = None if node.empty() or node.isNone() else node.mat()
-        pts = knots = None
-        if curve is not None and curve.ndim == 2 and curve.shape[1] == 3 and curve.shape[0] >= 2:
+        if curve is None or curve.ndim != 2 or curve.shape[1] != 3 or curve.shape[0] < 2:
+            curve = None
+        else:
             curve = curve.astype(np.float64)
             if max_px is not None:
                 dense, _ = resample(curve, 5 * SAMPLES)
                 curve = None if dense is None else longest_piece(dense, hidden_mask(seq, fr, dense, mats) > max_px)
-        if curve is not None:
-            pts, u = resample(curve, SAMPLES)
-            if pts is not None:
-                # Clamped degree 1: the curve passes through point k at u[k].
-                knots = np.concatenate([[0.0, 0.0], u[1:-1], [1.0, 1.0]])[None, :]
-        o.startWriteStruct("", cv2.FileNode_MAP)
-        o.write("index", index)
-        if pts is None:
-            o.write("ok", 0)
-            without += 1
-        else:
-            o.write("ok", 1)
-            o.write("curve", pts)
-            o.write("degree", 1)
-            o.write("control_points", pts)
-            o.write("weights", np.ones((SAMPLES, 1)))
-            o.write("knots", knots)
+        if write_frame(o, int(fr.getNode("index").real()), curve):
             written += 1
-        o.endWriteStruct()
-    o.endWriteStruct()
-    o.release()
+        else:
+            without += 1
+    close_result(o)
     print(f"gt_curve_result: {out}: {written} frames with the true centre line, {without} without")
     return 0
 
