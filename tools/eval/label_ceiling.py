@@ -25,7 +25,6 @@ Offline analysis (numpy, OpenCV's Python bindings); prints a JSON object.
 """
 
 import argparse
-import glob
 import json
 import os
 import sys
