@@ -67,7 +67,7 @@ struct ReconstructionReport {
     int disparity_outliers = 0; ///< matches dropped because their disparity left their neighbours' 
     int filled = 0;             ///< left samples between matches triangulated with interpolated disparity
     int completed = 0;          ///< samples given a point by a row crossing (complete_along_rows)
-    bool right_based = false;   ///< the profile ran along the right trace (it covered more thread)
+    bool right_based = false;   ///< the profile ran along the right trace (its fit explained more of both maps)
     double match_fraction = 0.0; ///< what min_match_fraction is checked against
     TraceOrientation orientation = TraceOrientation::same;
     double mean_reprojection_error_px = 0.0; ///< over both images
