@@ -619,15 +619,18 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         };
         const auto disparity_left = std::span<double>(ws.sample_disparity.data(), m_size);
         const auto disparity_right = std::span<double>(ws.sample_disparity_right.data(), m_size);
+        // Along the right trace only where a map can take part: as
+        // candidates, or to arbitrate the base below.
+        const bool any_map = !maps.left.empty() || !maps.right.empty();
         int chosen_left = profile(true, disparity_left, false);
-        int chosen_right = profile(false, disparity_right, false);
+        int chosen_right = any_map ? profile(false, disparity_right, false) : 0;
         // The maps' crossings only complete what the traces established:
         // only when the traces' own profile, along either trace, passes
         // min_match_fraction. Otherwise a map whose rows do not match the
         // other image's (a wrong calibration) could make a model of its own
         // that passes the reprojection check on the map's thread pixels.
         const auto passes = [&](int n) { return n >= params_.min_match_fraction * m && n > params_.control_points; };
-        if (passes(found(disparity_left)) || passes(found(disparity_right))) {
+        if (any_map && (passes(found(disparity_left)) || passes(found(disparity_right)))) {
             if (!maps.right.empty()) chosen_left = profile(true, disparity_left, true);
             if (!maps.left.empty()) chosen_right = profile(false, disparity_right, true);
         }
@@ -649,11 +652,6 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             return n;
         };
         n_points = triangulate_base(true, disparity_left, ws.points.data());
-        const int n_right = triangulate_base(false, disparity_right, ws.points_alt.data());
-        // Along whichever trace gives the model that explains more of both
-        // traces (our addition): where the left tracer left a strand out
-        // that the right one kept, the model follows the right trace; where
-        // the right trace took a shortcut or a wrong order, it stays left.
         // How much of the two maps the 3D fit to `points` explains: the
         // length (px) of its projection into each image that lies within
         // kSupportPx of the map's thread pixels, summed over both images,
@@ -693,18 +691,23 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
             }
             return explained;
         };
-        // Only the maps can arbitrate: a trace with a stretch in the wrong
-        // order explains its own jumps.
+        // Along whichever trace gives the model that explains more of both
+        // maps (our addition): where the left tracer left a strand out that
+        // the right one kept, the model follows the right trace; where the
+        // right trace took a shortcut or a wrong order, it stays left. Only
+        // the maps can arbitrate: a trace with a stretch in the wrong order
+        // explains its own jumps.
         if (!maps.left.empty() && !maps.right.empty()) {
+            const int n_right = triangulate_base(false, disparity_right, ws.points_alt.data());
             const double explained_left = explained_length(ws.points.data(), n_points);
             const double explained_right = explained_length(ws.points_alt.data(), n_right);
             report.right_based = explained_right > kBaseSwitchGain * explained_left;
+            if (report.right_based) {
+                std::copy(ws.points_alt.begin(), ws.points_alt.begin() + n_right, ws.points.begin());
+                n_points = n_right;
+            }
         }
         report.completed = report.right_based ? chosen_right : chosen_left;
-        if (report.right_based) {
-            std::copy(ws.points_alt.begin(), ws.points_alt.begin() + n_right, ws.points.begin());
-            n_points = n_right;
-        }
     } else {
         // Depth continuity also fills the holes: left samples between two kept
         // matches (unmatched, or dropped above) get the disparity interpolated
