@@ -63,6 +63,15 @@ merge:
   max_turn_deg: 60
   turn_weight: 1
   end_direction_px: 24
+  # After merging, a piece left out of the thread (at least
+  # rejoin_min_length_px long, not a loop) whose end lies within
+  # rejoin_max_gap_px of an end of the thread joins it there at any bend,
+  # when the two ends are each other's nearest approach: the thread went out
+  # of sight (under a tool, over the pad's edge) and came back round a turn
+  # the gap hides. A false line crossing next to the end comes closer in its
+  # middle and is not joined. 0 turns this off.
+  rejoin_max_gap_px: 48
+  rejoin_min_length_px: 24
 output:
   # The ordered trace: a point every spacing_px (image pixels, not scaled),
   # each centred on the ridge of the probability map within the window.

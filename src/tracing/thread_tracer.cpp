@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bitset>
 #include <cmath>
 #include <cstring>
 #ifdef SUTUREBOX_TRACER_DEBUG
@@ -21,6 +22,8 @@ constexpr int kMaxFanAngles = 361; // 360 / 1 degree + 1
 constexpr int kWidthProbes = 64;   // strongest pixels the thread width is measured at
 constexpr int kMaxRun = 32;        // longest mask run counted by the width probe
 constexpr int kMaxEndExtensionSteps = 128;
+// Plausibility tests of the rejoin of left-out pieces, per image.
+constexpr int kMaxRejoinTests = 8;
 
 struct MaskPixel {
     std::int32_t x = 0;
@@ -127,6 +130,8 @@ Status validate(const TracerParams& p) noexcept {
     if (!(p.max_merge_turn_deg > 0.0 && p.max_merge_turn_deg <= 180.0)) return bad("max_merge_turn_deg must be in (0, 180]");
     if (!(p.merge_turn_weight >= 0.0)) return bad("merge_turn_weight must be >= 0");
     if (!(p.end_direction_px > 0.0)) return bad("end_direction_px must be > 0");
+    if (!(p.rejoin_max_gap_px >= 0.0)) return bad("rejoin_max_gap_px must be >= 0");
+    if (!(p.rejoin_min_length_px >= 0.0)) return bad("rejoin_min_length_px must be >= 0");
     if (!(p.output_spacing_px >= 0.25 && p.output_spacing_px <= 16.0)) return bad("output_spacing_px must be in [0.25, 16]");
     if (!(p.centre_window_px >= 0.0 && p.centre_window_px <= 16.0)) return bad("centre_window_px must be in [0, 16]");
     if (p.max_segments < 1 || p.max_segments > kMaxSegments) return bad("max_segments must be in [1, 32]");
@@ -1125,6 +1130,30 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         const double near = std::max(0.0, 1.0 - d / near_px);
         return max_turn + std::min(1.0, 2.0 * near) * (std::max(max_turn, kPi) - max_turn);
     };
+    // Joins chain j to chain i: chain i oriented so its joined end is at the
+    // back, then chain j oriented so its joined end is at the front; chain i
+    // holds the result, chain j is removed (the last chain takes its place).
+    const auto join_ends = [&](int i, bool i_back, int j, bool j_back) {
+        std::array<ChainLink, kMaxSegments> merged{};
+        int m = 0;
+        const int li = chain_len[static_cast<std::size_t>(i)], lj = chain_len[static_cast<std::size_t>(j)];
+        for (int k = 0; k < li && m < kMaxSegments; ++k) {
+            ChainLink l = chains[static_cast<std::size_t>(i)][static_cast<std::size_t>(i_back ? k : li - 1 - k)];
+            if (!i_back) l.reversed = !l.reversed;
+            merged[static_cast<std::size_t>(m++)] = l;
+        }
+        for (int k = 0; k < lj && m < kMaxSegments; ++k) {
+            ChainLink l = chains[static_cast<std::size_t>(j)][static_cast<std::size_t>(j_back ? lj - 1 - k : k)];
+            if (j_back) l.reversed = !l.reversed;
+            merged[static_cast<std::size_t>(m++)] = l;
+        }
+        chains[static_cast<std::size_t>(i)] = merged;
+        chain_len[static_cast<std::size_t>(i)] = m;
+        chains[static_cast<std::size_t>(j)] = chains[static_cast<std::size_t>(nc - 1)];
+        chain_len[static_cast<std::size_t>(j)] = chain_len[static_cast<std::size_t>(nc - 1)];
+        --nc;
+        ++stats_.merges;
+    };
     int segment_total = ns; // grows when a T-join splits a segment
     const double max_stub = 5.0 * step0;
     // Every end-end merge removes a chain and every T-join splits a segment:
@@ -1302,27 +1331,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             continue;
         }
         if (bi < 0) break;
-        // New chain: chain i oriented so its joined end is at the back, then
-        // chain j oriented so its joined end is at the front.
-        std::array<ChainLink, kMaxSegments> merged{};
-        int m = 0;
-        const int li = chain_len[static_cast<std::size_t>(bi)], lj = chain_len[static_cast<std::size_t>(bj)];
-        for (int k = 0; k < li; ++k) {
-            ChainLink l = chains[static_cast<std::size_t>(bi)][static_cast<std::size_t>(bi_back ? k : li - 1 - k)];
-            if (!bi_back) l.reversed = !l.reversed;
-            merged[static_cast<std::size_t>(m++)] = l;
-        }
-        for (int k = 0; k < lj; ++k) {
-            ChainLink l = chains[static_cast<std::size_t>(bj)][static_cast<std::size_t>(bj_back ? lj - 1 - k : k)];
-            if (bj_back) l.reversed = !l.reversed;
-            merged[static_cast<std::size_t>(m++)] = l;
-        }
-        chains[static_cast<std::size_t>(bi)] = merged;
-        chain_len[static_cast<std::size_t>(bi)] = m;
-        chains[static_cast<std::size_t>(bj)] = chains[static_cast<std::size_t>(nc - 1)];
-        chain_len[static_cast<std::size_t>(bj)] = chain_len[static_cast<std::size_t>(nc - 1)];
-        --nc;
-        ++stats_.merges;
+        join_ends(bi, bi_back, bj, bj_back);
     }
     // The thread is the chain with the most traced length.
     int keep = 0;
@@ -1332,6 +1341,78 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         if (len > keep_len) {
             keep_len = len;
             keep = c;
+        }
+    }
+    // Pieces the merge could not join at a plausible bend, but which lie
+    // next to an end of the thread: the thread went on out of sight (under
+    // an occluder, over the pad's edge) and came back round a turn the gap
+    // hides, or round a sharp corner whose apex the detector missed. Joined
+    // nearest first, at any bend; only pieces long enough not to be
+    // specks of false detection, and not loops (closed pieces are spliced
+    // in where the thread crosses itself, below).
+    if (p_.rejoin_max_gap_px > 0.0) {
+        const double rejoin_gap = p_.rejoin_max_gap_px * scale_;
+        const double rejoin_len = p_.rejoin_min_length_px * scale_;
+        // Distance from p to chain c's traced path (its segments, not the
+        // gaps between them).
+        const auto distance_to_chain = [&](int c, const Eigen::Vector2d& p) {
+            double best = std::numeric_limits<double>::infinity();
+            for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k) {
+                const ChainLink l = chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)];
+                const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
+                const Eigen::Vector2d* sp = seg_pts(l.segment);
+                for (int q = 0; q + 1 < sg.count; ++q) {
+                    const Eigen::Vector2d a = sp[q], ab = sp[q + 1] - a;
+                    const double len2 = ab.squaredNorm();
+                    const double u = len2 > 1e-12 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+                    best = std::min(best, (a + u * ab - p).norm());
+                }
+                if (sg.count == 1) best = std::min(best, (sp[0] - p).norm());
+            }
+            return best;
+        };
+        // A join is plausible when the two ends are each other's nearest
+        // approach: a false detection crossing near the thread's end (a
+        // dark line on the tissue) comes closer to it in its middle than at
+        // its ends. Each test walks two chains: at most kMaxRejoinTests.
+        const double slack = step0;
+        std::bitset<4 * kMaxSegments> refused; // bit 4 j + e: candidate found implausible
+        for (int tests = 0; nc > 1 && tests < kMaxRejoinTests; ++tests) {
+            double best = std::numeric_limits<double>::infinity();
+            int bj = -1, be = 0;
+            for (int j = 0; j < nc; ++j) {
+                if (j == keep || chain_length(j) < rejoin_len) continue;
+                Eigen::Vector2d f, b, df, dbk;
+                chain_end(j, false, f, df);
+                chain_end(j, true, b, dbk);
+                if ((f - b).norm() <= 0.5 * chain_length(j)) continue; // a loop: splice_loops places it
+                for (int e = 0; e < 4; ++e) {
+                    if (refused.test(static_cast<std::size_t>(4 * j + e))) continue;
+                    Eigen::Vector2d pa, da, pb, db;
+                    chain_end(keep, (e & 1) != 0, pa, da);
+                    chain_end(j, (e & 2) != 0, pb, db);
+                    const double d = (pb - pa).norm();
+                    if (d <= rejoin_gap && d < best) {
+                        best = d;
+                        bj = j;
+                        be = e;
+                    }
+                }
+            }
+            if (bj < 0) break;
+            const bool bk_back = (be & 1) != 0, bj_back = (be & 2) != 0;
+            Eigen::Vector2d pa, da, pb, db;
+            chain_end(keep, bk_back, pa, da);
+            chain_end(bj, bj_back, pb, db);
+            if (best > distance_to_chain(bj, pa) + slack || best > distance_to_chain(keep, pb) + slack) {
+                refused.set(static_cast<std::size_t>(4 * bj + be));
+                continue;
+            }
+            const int last = nc - 1;
+            join_ends(keep, bk_back, bj, bj_back);
+            if (keep == last) keep = bj; // join_ends moved the last chain into bj's place
+            refused.reset();             // the chains were renumbered
+            ++stats_.rejoined_pieces;
         }
     }
     stats_.dropped_segments = nc - 1; // pieces left out of the thread

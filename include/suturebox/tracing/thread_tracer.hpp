@@ -80,6 +80,8 @@ struct TracerParams {
     double max_merge_turn_deg = 60.0;   ///< nor ends whose directions disagree with the gap by more than this
     double merge_turn_weight = 1.0;     ///< cost = (gap / step + 1/4) * (1 + weight * (bend^2 + turn_a^2 + turn_b^2))
     double end_direction_px = 24.0;     ///< an end's direction is taken over this length of its path
+    double rejoin_max_gap_px = 48.0;    ///< after merging, a left-out piece this close to an end of the thread joins it at any bend (0: never) ...
+    double rejoin_min_length_px = 24.0; ///< ... when it is at least this long and the two ends are each other's nearest approach
 
     // -- output --------------------------------------------------------------------
     double output_spacing_px = 1.5; ///< spacing of the densified trace (not scaled: it is about pixels)
@@ -106,6 +108,7 @@ struct TraceStats {
     int segments = 0;             ///< traced
     int merges = 0;
     int dropped_segments = 0;     ///< not part of the final chain
+    int rejoined_pieces = 0;      ///< left-out pieces joined to an end of the thread after the merge
     int steps = 0;                ///< accepted steps of all kept candidates
     long long probes = 0;         ///< samples checked
     double thread_width_px = 0.0; ///< apparent width measured on the mask

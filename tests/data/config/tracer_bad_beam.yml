@@ -65,6 +65,8 @@ merge:
   max_turn_deg: 60
   turn_weight: 1
   end_direction_px: 24
+  rejoin_max_gap_px: 48
+  rejoin_min_length_px: 24
 output:
   # The ordered trace: a point every spacing_px (image pixels, not scaled),
   # each centred on the ridge of the probability map within the window.

@@ -462,3 +462,53 @@ TEST_CASE("a long tail that stops short of a small loop joins it, even where the
     CHECK(nearest < 5.0);
     CHECK(r->stats.length_px > 400.0);
 }
+
+TEST_CASE("a piece that comes back round a hidden turn joins the thread's end; a false line crossing near it does not") {
+    // A strand to (600, 400), out of sight round a hairpin (an occluder, the
+    // pad's edge), and the thread coming back 45 px away heading the other
+    // way: a bend of 180 degrees over a gap the merge never joins.
+    const auto out = sample_curve([](double t) { return Eigen::Vector2d(200.0 + 400.0 * t, 400.0 - 30.0 * t * t); }, 300);
+    const auto back = sample_curve([](double t) { return Eigen::Vector2d(620.0 - 250.0 * t, 330.0 - 60.0 * t); }, 200);
+    std::vector<Eigen::Vector2d> truth = out;
+    truth.insert(truth.end(), back.begin(), back.end());
+    SECTION("the piece beyond the turn is joined") {
+        sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+        draw(img, out, 1.0);
+        draw(img, back, 1.0);
+        auto tracer = make_tracer();
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        const TraceCheck k = check(truth, r->points);
+        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                         << " rejoined " << r->stats.rejoined_pieces << " coverage " << k.coverage);
+        CHECK(k.coverage > 0.97);
+        CHECK(r->stats.rejoined_pieces == 1);
+        CHECK(r->stats.dropped_segments == 0);
+        // Without the rejoin the shorter piece is left out.
+        TracerParams off;
+        off.rejoin_max_gap_px = 0.0;
+        auto plain = make_tracer(1280, 720, off);
+        auto q = plain->trace(img.view());
+        REQUIRE(q);
+        CHECK(check(truth, q->points).coverage < 0.7);
+        CHECK(q->stats.dropped_segments == 1);
+    }
+    SECTION("a straight false line passing below the end stays out") {
+        // A dark mark on the tissue detected as thread: 150 px long, 35 px
+        // below the thread's end (beyond the reach of a T-join), its left
+        // end 57 px away.
+        sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+        const auto mark = sample_curve([](double t) { return Eigen::Vector2d(555.0 + 150.0 * t, 405.0); }, 100);
+        draw(img, out, 1.0);
+        draw(img, mark, 1.0);
+        auto tracer = make_tracer();
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                         << " rejoined " << r->stats.rejoined_pieces);
+        CHECK(r->stats.rejoined_pieces == 0);
+        double worst = 0.0;
+        for (const auto& p : r->points) worst = std::max(worst, distance_to(out, p));
+        CHECK(worst < kEndSlackPx + 0.5);
+    }
+}
