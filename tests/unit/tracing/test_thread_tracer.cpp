@@ -298,21 +298,6 @@ TEST_CASE("the probe budget bounds the work on a pathological map") {
     CHECK(r->stats.caps_hit != 0);
 }
 
-TEST_CASE("debug dump", "[.debug]") {
-    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
-    const auto truth = sample_curve([](double t) { return Eigen::Vector2d(300.0 + 500.0 * t, 200.0 + 180.3 * t); }, 200);
-    draw(img, truth, 1.0);
-    auto tracer = make_tracer();
-    auto r = tracer->trace(img.view());
-    REQUIRE(r);
-    int i = 0;
-    for (const auto& q : r->points) {
-        const double d = distance_to(truth, q);
-        if (d > 0.3 || i < 3 || i + 3 > (int)r->points.size()) printf("%d %.2f %.2f err %.2f\n", i, q.x(), q.y(), d);
-        ++i;
-    }
-}
-
 TEST_CASE("a sharp corner (the wound) is one path") {
     sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
     // Down to the wound at (640, 500), then back up at 35 degrees from the
