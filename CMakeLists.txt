@@ -29,6 +29,15 @@ if(SUTUREBOX_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
+# Floating point rounded as written: no fused multiply-add contraction,
+# which GCC does by default where the target has FMA (aarch64 has it, the
+# x86-64 baseline does not, so there this changes nothing). The same input
+# then gives the same arithmetic on the x86-64 development machines and an
+# aarch64 rig computer. With contraction the simulated thread under a pull
+# took another path on aarch64 and stretched 3.4% (test_sim_rig "needle end
+# follows the arm", built for aarch64 with SUTUREBOX_WITH_SIM=ON).
+add_compile_options(-ffp-contract=off)
+
 # In debug builds Eigen asserts on any heap allocation inside sb::NoHeapScope.
 add_compile_definitions($<$<CONFIG:Debug>:EIGEN_RUNTIME_NO_MALLOC>)
 
