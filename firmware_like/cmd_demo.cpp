@@ -107,14 +107,15 @@ int run_demo(const Args& in) {
                     "  records a seeded synthetic stereo sequence in DIR/sequence, reconstructs the\n"
                     "  thread of every frame (module 3) and writes DIR/result.yml. Exit 1 when a frame\n"
                     "  is rejected or the mean 3D error exceeds E mm (default 1.0).\n"
-                    "  Defaults: DIR out/demo, N seed 1, 10 frames, firmware_like/config/rig.yml.\n");
+                    "  Defaults: DIR out/demo, N seed 1, 10 frames, %s.\n",
+                    kDefaultRigConfig);
         return kExitOk;
     }
     bool bad = false;
     const std::string out = take_option(args, "--out", bad).value_or("out/demo");
     const auto seed = parse_integer(take_option(args, "--seed", bad).value_or("1"));
     const auto frames = parse_integer(take_option(args, "--frames", bad).value_or("10"));
-    const std::string config_path = take_option(args, "--config", bad).value_or("firmware_like/config/rig.yml");
+    const std::string config_path = take_option(args, "--config", bad).value_or(kDefaultRigConfig);
     const std::string max_error_text = take_option(args, "--max-error-mm", bad).value_or("1.0");
     if (bad || !args.empty() || !seed || *seed < 0 || !frames || *frames < 1 || *frames > 10000) return usage();
     const double max_error_mm = std::atof(max_error_text.c_str());

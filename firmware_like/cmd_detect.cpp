@@ -40,14 +40,13 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr const char* kDefaultConfig = "firmware_like/config/detector.yml";
 
 int detect_usage() {
     std::fprintf(stderr,
                  "usage: suturebox detect SEQ --out DIR [--detector network|threshold] [--config FILE]\n"
                  "  Writes a copy of SEQ with det_left/det_right probability maps (p x 255).\n"
                  "  --detector: default network. --config: default %s.\n",
-                 kDefaultConfig);
+                 kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
@@ -56,7 +55,7 @@ int eval_usage() {
                  "usage: suturebox eval detection SEQ... --json FILE [--config FILE]\n"
                  "  Recall, precision and IoU (p > 0.5 against gt_mask_*) per tier and overall for the\n"
                  "  network and the colour-threshold baseline. --config: default %s.\n",
-                 kDefaultConfig);
+                 kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
@@ -71,7 +70,7 @@ int run_detect(const Args& args_in) {
     bool bad = false;
     const auto out_dir = take_option(args, "--out", bad);
     const std::string kind = take_option(args, "--detector", bad).value_or("network");
-    const std::string config_path = take_option(args, "--config", bad).value_or(kDefaultConfig);
+    const std::string config_path = take_option(args, "--config", bad).value_or(kDefaultDetectorConfig);
     if (bad || args.size() != 1 || !out_dir) return detect_usage();
 
     auto settings = load_detector_settings(config_path);
@@ -165,7 +164,7 @@ static int run_eval_detection(const Args& args_in) {
     }
     bool bad = false;
     const auto json_path = take_option(args, "--json", bad);
-    const std::string config_path = take_option(args, "--config", bad).value_or(kDefaultConfig);
+    const std::string config_path = take_option(args, "--config", bad).value_or(kDefaultDetectorConfig);
     if (bad || args.empty() || !json_path) return eval_usage();
     auto settings = load_detector_settings(config_path);
     if (!settings) {

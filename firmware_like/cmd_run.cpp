@@ -52,10 +52,6 @@ namespace sb::app {
 namespace {
 
 constexpr const char* kWho = "suturebox run";
-constexpr const char* kDefaultRig = "firmware_like/config/rig.yml";
-constexpr const char* kDefaultTracer = "firmware_like/config/tracer.yml";
-constexpr const char* kDefaultTracking = "firmware_like/config/tracking.yml";
-constexpr const char* kDefaultDetector = "firmware_like/config/detector.yml";
 constexpr std::int64_t kTickNs = 1'000'000;
 
 int usage() {
@@ -72,7 +68,7 @@ int usage() {
                  "  spread over activations, K forwards each (default 0: whole). --wall-times adds each\n"
                  "  task's wall-clock run time (not reproducible). Defaults: scenario tailshorten, seed 1,\n"
                  "  %s, %s, %s, %s.\n",
-                 kDefaultRig, kDefaultTracer, kDefaultTracking, kDefaultDetector);
+                 kDefaultRigConfig, kDefaultTracerConfig, kDefaultTrackingConfig, kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
@@ -145,10 +141,10 @@ int run_run(const Args& args_in) {
     const auto seed_opt = take_option(args, "--seed", bad);
     const auto period_opt = take_option(args, "--period-ms", bad);
     const auto batches_opt = take_option(args, "--full-batches", bad);
-    const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRig);
-    const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracer);
-    const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTracking);
-    const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetector);
+    const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRigConfig);
+    const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracerConfig);
+    const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTrackingConfig);
+    const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetectorConfig);
     const auto json_path = take_option(args, "--json", bad);
     if (bad || !args.empty()) return usage();
 

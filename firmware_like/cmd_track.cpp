@@ -34,7 +34,6 @@ namespace sb::app {
 namespace {
 
 constexpr const char* kWho = "suturebox track";
-constexpr const char* kDefaultTracking = "firmware_like/config/tracking.yml";
 
 int usage() {
     std::fprintf(stderr,
@@ -48,7 +47,7 @@ int usage() {
                  "  tracking file's correction.mode; none = every frame on its own). --detections: as in\n"
                  "  reconstruct; a detector runs on tiles along the model while tracking. Defaults: %s,\n"
                  "  %s, %s, %s.\n",
-                 kDefaultRigConfig, kDefaultTracerConfig, kDefaultTracking, kDefaultDetectorConfig);
+                 kDefaultRigConfig, kDefaultTracerConfig, kDefaultTrackingConfig, kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
@@ -63,7 +62,7 @@ int run_track(const Args& args_in) {
     bool bad = false;
     const auto out_path = take_option(args, "--out", bad);
     const auto mode_opt = take_option(args, "--mode", bad);
-    const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTracking);
+    const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTrackingConfig);
     std::optional<std::string> traces_dir;
     PerceptionOptions options = take_perception_options(args, bad, kWho, traces_dir);
     if (bad || args.size() != 1 || !out_path) return usage();

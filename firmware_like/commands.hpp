@@ -13,6 +13,14 @@ using Args = std::vector<std::string>;
 /// bad input (file, config), 3 internal error.
 enum ExitCode : int { kExitOk = 0, kExitFailed = 1, kExitBadInput = 2, kExitInternal = 3 };
 
+/// The default configuration files, relative to the repository root (the
+/// commands are run from there); every command's --config, --tracer,
+/// --tracking and --detector default to these.
+inline constexpr const char* kDefaultRigConfig = "firmware_like/config/rig.yml";
+inline constexpr const char* kDefaultTracerConfig = "firmware_like/config/tracer.yml";
+inline constexpr const char* kDefaultTrackingConfig = "firmware_like/config/tracking.yml";
+inline constexpr const char* kDefaultDetectorConfig = "firmware_like/config/detector.yml";
+
 int run_version(const Args& args);
 int run_calib(const Args& args);
 int run_check_seq(const Args& args);

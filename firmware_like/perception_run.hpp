@@ -28,11 +28,6 @@ struct PerceptionOptions {
     std::optional<std::string> detections; ///< recorded|network|threshold; default: recorded when every frame has them, else network
 };
 
-/// The default configuration files (relative to the repository root).
-inline constexpr const char* kDefaultRigConfig = "firmware_like/config/rig.yml";
-inline constexpr const char* kDefaultTracerConfig = "firmware_like/config/tracer.yml";
-inline constexpr const char* kDefaultDetectorConfig = "firmware_like/config/detector.yml";
-
 /// Takes the options reconstruct and track share from `args`: --detections,
 /// --config, --tracer, --detector and --traces DIR (into `traces_dir`);
 /// `bad` is set on an option without its value. The sequence is left empty.
