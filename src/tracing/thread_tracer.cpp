@@ -25,6 +25,12 @@ constexpr int kMaxEndExtensionSteps = 128;
 // Plausibility tests of the rejoin of left-out pieces, per image.
 constexpr int kMaxRejoinTests = 8;
 
+// A traced piece is a loop (the splice places it at its crossing) when its
+// ends are at most half its length apart.
+bool is_loop(const Eigen::Vector2d& first, const Eigen::Vector2d& last, double length) noexcept {
+    return (first - last).norm() <= 0.5 * length;
+}
+
 struct MaskPixel {
     std::int32_t x = 0;
     std::int32_t y = 0;
@@ -1031,7 +1037,7 @@ int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const ChainTabl
             }
         }
         if (sg.count < 3 || sg.length < 3.0 * step0) continue;
-        if ((sp[0] - sp[sg.count - 1]).norm() > 0.5 * sg.length) continue; // not a loop
+        if (!is_loop(sp[0], sp[sg.count - 1], sg.length)) continue;
         double d0 = 0.0, d1 = 0.0;
         (void)nearest(sp[0], d0);
         (void)nearest(sp[sg.count - 1], d1);
@@ -1385,7 +1391,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 Eigen::Vector2d f, b, df, dbk;
                 chain_end(j, false, f, df);
                 chain_end(j, true, b, dbk);
-                if ((f - b).norm() <= 0.5 * chain_length(j)) continue; // a loop: splice_loops places it
+                if (is_loop(f, b, chain_length(j))) continue; // splice_loops places it
                 for (int e = 0; e < 4; ++e) {
                     if (refused.test(static_cast<std::size_t>(4 * j + e))) continue;
                     Eigen::Vector2d pa, da, pb, db;
