@@ -632,7 +632,9 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         const auto passes = [&](int n) { return n >= params_.min_match_fraction * m && n > params_.control_points; };
         if (any_map && (passes(found(disparity_left)) || passes(found(disparity_right)))) {
             if (!maps.right.empty()) chosen_left = profile(true, disparity_left, true);
-            if (!maps.left.empty()) chosen_right = profile(false, disparity_right, true);
+            // Along the right trace the left map's crossings matter only where
+            // that profile may become the base: with both maps (below).
+            if (!maps.left.empty() && !maps.right.empty()) chosen_right = profile(false, disparity_right, true);
         }
         // The whole profile replaces the matches: every base sample with a
         // disparity is triangulated, in order along the base trace; the 3D

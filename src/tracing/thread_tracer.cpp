@@ -11,6 +11,8 @@
 #include <limits>
 #include <vector>
 
+#include "suturebox/geometry/segment_distance.hpp"
+
 namespace sb::trace {
 
 namespace {
@@ -1367,12 +1369,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 const ChainLink l = chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)];
                 const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
                 const Eigen::Vector2d* sp = seg_pts(l.segment);
-                for (int q = 0; q + 1 < sg.count; ++q) {
-                    const Eigen::Vector2d a = sp[q], ab = sp[q + 1] - a;
-                    const double len2 = ab.squaredNorm();
-                    const double u = len2 > 1e-12 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-                    best = std::min(best, (a + u * ab - p).norm());
-                }
+                for (int q = 0; q + 1 < sg.count; ++q) best = std::min(best, geo::segment_distance(p, sp[q], sp[q + 1]));
                 if (sg.count == 1) best = std::min(best, (sp[0] - p).norm());
             }
             return best;
