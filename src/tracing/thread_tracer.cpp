@@ -1106,6 +1106,18 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // Kept as small arrays and rebuilt on every merge (at most 32 x 32).
     ChainTable chains{};
     std::array<int, kMaxSegments> chain_len{};
+    // A chain end that lies on the thread at a T-join (the stub's end at the
+    // junction) is closed: the thread already passes there, so a piece
+    // joined to it over a gap would branch off the thread (tiers-300005
+    // frame 0: an arc beyond a hidden stretch was joined 85 px straight
+    // ahead of a hairpin's stub instead of to the thread's end round the
+    // hidden turn). It still joins an end within near_px (a corner), and
+    // the rejoin leaves it alone. Bit kFrontClosed / kBackClosed per chain.
+    constexpr std::uint8_t kFrontClosed = 1, kBackClosed = 2;
+    std::array<std::uint8_t, kMaxSegments> closed{};
+    const auto end_closed = [&](int c, bool back) {
+        return (closed[static_cast<std::size_t>(c)] & (back ? kBackClosed : kFrontClosed)) != 0;
+    };
     int nc = ns;
     for (int s = 0; s < ns; ++s) {
         chains[static_cast<std::size_t>(s)][0] = ChainLink{s, false};
@@ -1157,8 +1169,12 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         }
         chains[static_cast<std::size_t>(i)] = merged;
         chain_len[static_cast<std::size_t>(i)] = m;
+        // The merged chain's ends: i's other end at the front, j's at the back.
+        closed[static_cast<std::size_t>(i)] = static_cast<std::uint8_t>((end_closed(i, !i_back) ? kFrontClosed : 0) |
+                                                                        (end_closed(j, !j_back) ? kBackClosed : 0));
         chains[static_cast<std::size_t>(j)] = chains[static_cast<std::size_t>(nc - 1)];
         chain_len[static_cast<std::size_t>(j)] = chain_len[static_cast<std::size_t>(nc - 1)];
+        closed[static_cast<std::size_t>(j)] = closed[static_cast<std::size_t>(nc - 1)];
         --nc;
         ++stats_.merges;
     };
@@ -1180,6 +1196,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     const Eigen::Vector2d g = pb - pa;
                     const double d = g.norm();
                     if (d > max_gap) continue;
+                    if (d > near_px && (end_closed(i, ib) || end_closed(j, jb))) continue;
                     const double bend = angle_between(da, -db);
                     double ta = 0.0, tb = 0.0;
                     if (d > 1e-9) {
@@ -1327,13 +1344,20 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             for (int k = 0; k < nk && m < kMaxSegments; ++k) merged[static_cast<std::size_t>(m++)] = kept[static_cast<std::size_t>(k)];
             chains[static_cast<std::size_t>(ti)] = merged;
             chain_len[static_cast<std::size_t>(ti)] = m;
-            // The stub replaces chain tj.
+            // The merged chain ends where ti's other end and tj's kept side
+            // end; the stub replaces chain tj, closed at the junction.
+            const bool tj_front_closed = end_closed(tj, false), tj_back_closed = end_closed(tj, true);
+            closed[static_cast<std::size_t>(ti)] = static_cast<std::uint8_t>(
+                (end_closed(ti, !ti_back) ? kFrontClosed : 0) |
+                ((t_keep_back ? tj_back_closed : tj_front_closed) ? kBackClosed : 0));
             if (t_keep_back) {
                 ch = front;
                 chain_len[static_cast<std::size_t>(tj)] = nf;
+                closed[static_cast<std::size_t>(tj)] = static_cast<std::uint8_t>((tj_front_closed ? kFrontClosed : 0) | kBackClosed);
             } else {
                 ch = back;
                 chain_len[static_cast<std::size_t>(tj)] = nb;
+                closed[static_cast<std::size_t>(tj)] = static_cast<std::uint8_t>(kFrontClosed | (tj_back_closed ? kBackClosed : 0));
             }
             ++stats_.merges;
             continue;
@@ -1391,6 +1415,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 if (is_loop(f, b, chain_length(j))) continue; // splice_loops places it
                 for (int e = 0; e < 4; ++e) {
                     if (refused.test(static_cast<std::size_t>(4 * j + e))) continue;
+                    if (end_closed(keep, (e & 1) != 0) || end_closed(j, (e & 2) != 0)) continue;
                     Eigen::Vector2d pa, da, pb, db;
                     chain_end(keep, (e & 1) != 0, pa, da);
                     chain_end(j, (e & 2) != 0, pb, db);

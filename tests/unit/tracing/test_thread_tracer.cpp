@@ -497,3 +497,38 @@ TEST_CASE("a piece that comes back round a hidden turn joins the thread's end; a
         CHECK(worst < kEndSlackPx + 0.5);
     }
 }
+
+TEST_CASE("the stub a T-join cuts off takes no far join at the junction; the piece beyond a hidden stretch joins the thread's end") {
+    // tiers-300005 frame 0: the thread comes from the needle to a junction,
+    // where a strand runs down 30 px to a hairpin whose two sides overlap
+    // (the stub) and up to the pad's back edge; it goes on out of sight
+    // along the edge and comes back 35 px to the left as an arc on the table
+    // behind. The arc's lower end lies straight ahead of the stub's end at
+    // the junction (85 px): a join there would branch off the thread.
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    const auto bezier = [](Eigen::Vector2d a, Eigen::Vector2d c, Eigen::Vector2d b) {
+        return [=](double t) { return Eigen::Vector2d((1 - t) * (1 - t) * a + 2 * t * (1 - t) * c + t * t * b); };
+    };
+    const auto from_needle = sample_curve(bezier({740, 285}, {735, 322}, {688, 334}), 100);
+    const auto strand = sample_curve([](double t) { return Eigen::Vector2d(690.0, 364.0 - 98.0 * t); }, 100);
+    const auto arc = sample_curve(bezier({654, 266}, {630, 221}, {652, 184}), 100);
+    draw(img, from_needle, 1.0);
+    draw(img, strand, 1.0);
+    draw(img, arc, 1.0);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
+    int arc_covered = 0;
+    for (const auto& q : arc) arc_covered += distance_to(trace, q) <= 2.0 ? 1 : 0;
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " rejoined " << r->stats.rejoined_pieces << " arc covered " << arc_covered);
+    // The arc is in the thread, joined to the strand's upper end...
+    CHECK(arc_covered >= 95);
+    CHECK(r->stats.dropped_segments == 1); // the stub
+    // ... and the thread runs from the needle to the arc's far end.
+    const Eigen::Vector2d needle(740, 285), far_end(652, 184);
+    const Eigen::Vector2d head = trace.front(), tip = trace.back();
+    CHECK(std::min((head - needle).norm(), (tip - needle).norm()) < 3.0);
+    CHECK(std::min((head - far_end).norm(), (tip - far_end).norm()) < 3.0);
+}
