@@ -19,6 +19,7 @@ struct RigConfig {
     // NURBS models (paper: 32 control points, cubic).
     int control_points = 32;
     double smoothing = 1e-6;  ///< weight of the fit's smoothness term
+    double knot_turn_weight = 8.0; ///< knots crowd where the thread turns (nurbs::FitOptions)
     int trace_samples = 200;  ///< samples of each 2D spline used for matching
     int result_samples = 200; ///< M of result.yml's curve
 

@@ -25,6 +25,12 @@ nurbs:
   control_points: 32
   # Weight of the second-difference smoothness term of the least-squares fit.
   smoothing: 1.0e-6
+  # Knot placement of the 2D and 3D fits: 0 spreads the spans evenly over
+  # the data (The NURBS Book, eq. 9.69); w > 0 counts a data point as
+  # 1 + w x (the angle in radians the thread turns through around it)
+  # points, so the spans crowd into small loops and sharp corners, which
+  # even spans on a long thread smooth away. The control points stay 32.
+  knot_turn_weight: 8.0
   # Samples of each 2D spline used for stereo matching.
   trace_samples: 200
   # Samples of the 3D spline written to result.yml (M of the format).

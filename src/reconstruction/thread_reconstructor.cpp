@@ -96,6 +96,8 @@ Result<std::unique_ptr<ThreadReconstructor>> ThreadReconstructor::create(const R
         return fail(Errc::invalid_argument, "trace_samples must exceed control_points and be at most 1024");
     if (!(params.smoothing >= 0.0) || !std::isfinite(params.smoothing))
         return fail(Errc::invalid_argument, "smoothing must be finite and >= 0");
+    if (!(params.knot_turn_weight >= 0.0) || !std::isfinite(params.knot_turn_weight))
+        return fail(Errc::invalid_argument, "knot_turn_weight must be finite and >= 0");
     if (!(params.match.alpha_px > 0.0) || !(params.match.beta > 0.0))
         return fail(Errc::invalid_argument, "match alpha and beta must be positive");
     if (!(params.max_mean_reprojection_error_px > 0.0) || !std::isfinite(params.max_mean_reprojection_error_px))
@@ -480,6 +482,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
     nurbs::FitOptions fit_options;
     fit_options.num_control_points = params_.control_points;
     fit_options.smoothing = params_.smoothing;
+    fit_options.knot_turn_weight = params_.knot_turn_weight;
     fit_options.parametrization = nurbs::Parametrization::chord_length;
 
     const int m = params_.trace_samples;

@@ -161,6 +161,7 @@ struct ThreadTracker::Workspace {
         nurbs::FitOptions options;
         options.num_control_points = control_points;
         options.smoothing = reconstruction.smoothing;
+        options.knot_turn_weight = reconstruction.knot_turn_weight;
         if (!fitter.fit(trace, options, trace_curve[c])) return false;
         const recon::ThreadCurve2d& s = trace_curve[c];
         for (int k = 0; k < kTraceTableSamples; ++k) {

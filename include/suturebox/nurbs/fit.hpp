@@ -40,7 +40,21 @@ struct FitOptions {
     int num_control_points = 32; ///< the paper's choice
     Parametrization parametrization = Parametrization::chord_length;
     double smoothing = 0.0; ///< lambda above; >= 0
+    /// Knot placement. 0: the book's (eq. 9.69, the same number of data
+    /// points in every span). w > 0: a data point counts as 1 + w x theta
+    /// points, theta the angle (radians) the data turn through over
+    /// kTurnWindow points either side of it, so the spans crowd where the
+    /// thread bends sharply (a small loop or a cusp on a long thread, which
+    /// evenly spread spans smooth away) and spread out where it runs
+    /// straight. Each span keeps at least kMinSpanPoints points. The
+    /// number of control points is unchanged.
+    double knot_turn_weight = 0.0;
 };
+
+/// Data points either side over which the fitter measures a turn, and the
+/// fewest data points a span keeps, for FitOptions::knot_turn_weight.
+inline constexpr int kTurnWindow = 3;
+inline constexpr double kMinSpanPoints = 2.0;
 
 /// Workspace and algorithm in one: holds scratch for up to MaxPts data points
 /// and MaxCtrl control points (allocate it once, e.g. as a member; it is a
@@ -96,6 +110,8 @@ private:
         if (count <= static_cast<std::size_t>(o.num_control_points))
             return fail(Errc::invalid_argument, "need more data points than control points");
         if (!(o.smoothing >= 0.0) || !std::isfinite(o.smoothing)) return fail(Errc::invalid_argument, "smoothing must be finite and >= 0");
+        if (!(o.knot_turn_weight >= 0.0) || !std::isfinite(o.knot_turn_weight))
+            return fail(Errc::invalid_argument, "knot_turn_weight must be finite and >= 0");
         return {};
     }
 
@@ -106,7 +122,26 @@ private:
         const int n = o.num_control_points - 1;
         const auto ubar = std::span<const double>(params_.data(), pts.size());
         const auto U = std::span<double>(knots_.data(), static_cast<std::size_t>(n + P + 2));
-        if (Status s = approximation_knots<P>(ubar, n + 1, U); !s) return s;
+        if (o.knot_turn_weight > 0.0) {
+            const auto W = std::span<double>(cumulative_.data(), pts.size());
+            double prev_w = 1.0;
+            W[0] = 0.0;
+            for (int k = 0; k <= m; ++k) {
+                const Point a = pts[static_cast<std::size_t>(std::max(0, k - kTurnWindow))];
+                const Point b = pts[static_cast<std::size_t>(k)];
+                const Point c = pts[static_cast<std::size_t>(std::min(m, k + kTurnWindow))];
+                const Point in = b - a, out_dir = c - b;
+                const double ni = in.norm(), no = out_dir.norm();
+                double turn = 0.0;
+                if (ni > 1e-12 && no > 1e-12) turn = std::acos(std::clamp(in.dot(out_dir) / (ni * no), -1.0, 1.0));
+                const double w = 1.0 + o.knot_turn_weight * turn;
+                if (k > 0) W[static_cast<std::size_t>(k)] = W[static_cast<std::size_t>(k - 1)] + 0.5 * (prev_w + w);
+                prev_w = w;
+            }
+            if (Status s = weighted_approximation_knots<P>(ubar, W, n + 1, kMinSpanPoints, U); !s) return s;
+        } else if (Status s = approximation_knots<P>(ubar, n + 1, U); !s) {
+            return s;
+        }
 
         const Point& q0 = pts.front();
         const Point& qm = pts.back();
@@ -168,6 +203,7 @@ private:
     }
 
     std::array<double, MaxPts> params_{};
+    std::array<double, MaxPts> cumulative_{}; // knot_turn_weight's cumulative weights
     std::array<double, MaxCtrl + P + 1> knots_{};
     std::array<Point, MaxCtrl> ctrl_{};
     BandedSpdSystem<MaxCtrl, kBand, Dim> sys_{};

@@ -1,6 +1,7 @@
 #pragma once
 // Parameters for data points and the knot vector of a least-squares
 // approximation (The NURBS Book, section 9.2.1 and eq. 9.68-9.69).
+#include <algorithm>
 #include <cmath>
 #include <span>
 
@@ -93,6 +94,57 @@ inline Status approximation_knots(std::span<const double> ubar, int num_ctrl, st
         const double a = x - i;
         knots[static_cast<std::size_t>(P + j)] =
             (1.0 - a) * ubar[static_cast<std::size_t>(i)] + a * ubar[static_cast<std::size_t>(i + 1)];
+    }
+    for (int j = P; j <= n; ++j)
+        if (!(knots[static_cast<std::size_t>(j)] < knots[static_cast<std::size_t>(j + 1)]))
+            return fail(Errc::invalid_argument, "knot span collapsed: too many repeated data points");
+    return {};
+}
+
+/// As approximation_knots, but the interior knots divide a cumulative
+/// weight along the data into equal steps instead of the count of data
+/// points: `cumulative[k]` is the weight of the data up to point k
+/// (non-decreasing, cumulative[0] = 0), so a stretch of heavy points gets
+/// more knots (the fitter weighs points by how sharply the data turn
+/// there: a small loop on a long thread gets the spans it needs). Every
+/// span keeps at least `min_gap` data points' worth of parameter (less only
+/// when there are too few points for that), so the least-squares system
+/// stays regular. With cumulative[k] = k it gives approximation_knots'
+/// knots. Bounded: O(m + n).
+template <int P>
+inline Status weighted_approximation_knots(std::span<const double> ubar, std::span<const double> cumulative, int num_ctrl,
+                                           double min_gap, std::span<double> knots) noexcept {
+    if (Status s = approximation_knots<P>(ubar, num_ctrl, knots); !s) return s; // checks, ends, fallback
+    const int m = static_cast<int>(ubar.size()) - 1;
+    const int n = num_ctrl - 1;
+    if (cumulative.size() != ubar.size()) return fail(Errc::invalid_argument, "one cumulative weight per data point required");
+    const double total = cumulative.back();
+    if (!(total > 0.0) || !std::isfinite(total) || cumulative.front() != 0.0)
+        return fail(Errc::invalid_argument, "cumulative weights must start at 0 and end positive and finite");
+    for (int k = 1; k <= m; ++k)
+        if (!(cumulative[static_cast<std::size_t>(k)] >= cumulative[static_cast<std::size_t>(k - 1)]))
+            return fail(Errc::invalid_argument, "cumulative weights must be non-decreasing");
+    const int pieces = n - P + 1;
+    const double gap = std::min(std::max(min_gap, 0.0), static_cast<double>(m) / pieces);
+    // Knot positions in data-index space, x_0 = 0 < x_1 .. x_{pieces-1} < x_pieces = m,
+    // kept in the knot buffer's interior slots while they are adjusted.
+    const auto x = [&](int j) -> double& { return knots[static_cast<std::size_t>(P + j)]; };
+    int k = 0;
+    for (int j = 1; j < pieces; ++j) {
+        const double target = total * j / pieces;
+        while (k < m - 1 && cumulative[static_cast<std::size_t>(k + 1)] < target) ++k;
+        const double w0 = cumulative[static_cast<std::size_t>(k)], w1 = cumulative[static_cast<std::size_t>(k + 1)];
+        x(j) = k + (w1 > w0 ? std::clamp((target - w0) / (w1 - w0), 0.0, 1.0) : 0.0);
+    }
+    // At least `gap` points per span: forward from x_0, then back from x_pieces.
+    for (int j = 1; j < pieces; ++j) x(j) = std::max(x(j), (j == 1 ? 0.0 : x(j - 1)) + gap);
+    for (int j = pieces - 1; j >= 1; --j) x(j) = std::min(x(j), (j == pieces - 1 ? static_cast<double>(m) : x(j + 1)) - gap);
+    for (int j = 1; j < pieces; ++j) {
+        const double xj = std::clamp(x(j), 0.0, static_cast<double>(m));
+        int i = static_cast<int>(xj);
+        if (i > m - 1) i = m - 1;
+        const double a = xj - i;
+        x(j) = (1.0 - a) * ubar[static_cast<std::size_t>(i)] + a * ubar[static_cast<std::size_t>(i + 1)];
     }
     for (int j = P; j <= n; ++j)
         if (!(knots[static_cast<std::size_t>(j)] < knots[static_cast<std::size_t>(j + 1)]))

@@ -42,6 +42,7 @@ struct ReconstructionParams {
     StereoMatchParams match{};
     int control_points = kThreadControlPoints; ///< of the 2D and 3D fits, <= kThreadControlPoints
     double smoothing = 1e-6;                   ///< lambda of nurbs::FitOptions
+    double knot_turn_weight = 8.0;             ///< nurbs::FitOptions::knot_turn_weight of the 2D and 3D fits
     int trace_samples = 200;                   ///< samples of each 2D spline, <= kMaxSplineSamples
     double max_mean_reprojection_error_px = 2.0;
     /// matches / trace_samples; with complete_along_rows, the samples the

@@ -227,3 +227,37 @@ TEST_CASE("nurbs fitter parameters are empty after a failed fit instead of stale
     REQUIRE(fitter->fit(pts, FitOptions{}, c).has_value());
     CHECK(fitter->parameters().size() == 500);
 }
+
+TEST_CASE("nurbs fit with knots crowded where the data turn keeps a small loop on a long thread") {
+    // A 700 px thread with a loop of 8 px radius in its middle (about a
+    // tenth of the control points' worth of length, drawn at 1 px
+    // spacing): evenly spread spans (about 24 px each) smooth the loop
+    // into a bump; weighted by the turn they crowd into it.
+    std::vector<Eigen::Vector2d> pts;
+    for (int k = 0; k <= 340; ++k) pts.emplace_back(static_cast<double>(k), 0.0);
+    constexpr double kPi = 3.14159265358979323846;
+    for (int k = 1; k < 50; ++k) {
+        const double a = 2.0 * kPi * k / 50.0;
+        pts.emplace_back(340.0 + 8.0 * std::sin(a), -8.0 + 8.0 * std::cos(a));
+    }
+    for (int k = 0; k <= 360; ++k) pts.emplace_back(340.0 + k, 0.0);
+    auto fitter = std::make_unique<CurveFitter2d<32, 1024>>();
+    const auto worst_error = [&](double weight) {
+        FitOptions o;
+        o.knot_turn_weight = weight;
+        Curve2d<32> c;
+        REQUIRE(fitter->fit(pts, o, c).has_value());
+        const auto params = fitter->parameters();
+        double worst = 0.0;
+        for (std::size_t k = 0; k < pts.size(); ++k) worst = std::max(worst, (c.point(params[k]) - pts[k]).norm());
+        return worst;
+    };
+    const double even = worst_error(0.0), crowded = worst_error(4.0);
+    INFO("worst error even " << even << " px, crowded " << crowded << " px");
+    CHECK(even > 3.0);
+    CHECK(crowded < 0.5 * even); // measured 4.5 and 1.0 px
+    FitOptions bad;
+    bad.knot_turn_weight = -1.0;
+    Curve2d<32> c;
+    CHECK(fitter->fit(pts, bad, c).error().code == sb::Errc::invalid_argument);
+}

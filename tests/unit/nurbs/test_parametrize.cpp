@@ -111,3 +111,54 @@ TEST_CASE("approximation knots reject too few points and collapsed spans") {
     const std::vector<double> unordered{0.0, 0.5, 0.4, 0.6, 0.8, 0.9, 1.0};
     CHECK(approximation_knots<3>(unordered, 5, std::span(U6).first(9)).error().code == sb::Errc::invalid_argument);
 }
+
+TEST_CASE("weighted approximation knots: even weights give the plain knots, heavy points get more spans, every span keeps data") {
+    constexpr int p = 3;
+    const int n = 31;
+    std::vector<double> ubar(400);
+    for (std::size_t k = 0; k < ubar.size(); ++k) ubar[k] = std::pow(static_cast<double>(k) / 399.0, 1.3);
+    std::vector<double> plain(static_cast<std::size_t>(n + p + 2)), U(plain.size());
+    REQUIRE(approximation_knots<p>(ubar, n + 1, plain).has_value());
+    std::vector<double> W(ubar.size());
+    SECTION("cumulative weight k: the plain knots") {
+        for (std::size_t k = 0; k < W.size(); ++k) W[k] = static_cast<double>(k);
+        REQUIRE(weighted_approximation_knots<p>(ubar, W, n + 1, 2.0, U).has_value());
+        for (std::size_t j = 0; j < U.size(); ++j) CHECK(U[j] == Approx(plain[j]).margin(1e-12));
+    }
+    SECTION("points 180..220 ten times as heavy: most spans there, none with fewer than 2 points") {
+        for (std::size_t k = 1; k < W.size(); ++k) W[k] = W[k - 1] + (k > 180 && k <= 220 ? 10.0 : 1.0);
+        REQUIRE(weighted_approximation_knots<p>(ubar, W, n + 1, 2.0, U).has_value());
+        int in_heavy = 0;
+        for (int j = p + 1; j <= n; ++j) {
+            const double u = U[static_cast<std::size_t>(j)];
+            in_heavy += u > ubar[180] && u < ubar[220] ? 1 : 0;
+        }
+        CHECK(in_heavy >= 14); // 400 / 760 of the weight there: about half of the 28 interior knots (plain: 2 or 3)
+        for (int j = p; j <= n; ++j) {
+            REQUIRE(U[static_cast<std::size_t>(j)] < U[static_cast<std::size_t>(j + 1)]);
+            int inside = 0;
+            for (double v : ubar)
+                if (v >= U[static_cast<std::size_t>(j)] && v < U[static_cast<std::size_t>(j + 1)]) ++inside;
+            CHECK(inside >= 2);
+        }
+    }
+    SECTION("all the weight on one point: the spans stay at least 2 points wide") {
+        for (std::size_t k = 1; k < W.size(); ++k) W[k] = W[k - 1] + (k == 200 ? 1e6 : 1.0);
+        REQUIRE(weighted_approximation_knots<p>(ubar, W, n + 1, 2.0, U).has_value());
+        for (int j = p; j <= n; ++j) {
+            int inside = 0;
+            for (double v : ubar)
+                if (v >= U[static_cast<std::size_t>(j)] && v < U[static_cast<std::size_t>(j + 1)]) ++inside;
+            CHECK(inside >= 2);
+        }
+    }
+    SECTION("bad weights are refused") {
+        for (std::size_t k = 0; k < W.size(); ++k) W[k] = static_cast<double>(k);
+        W[100] = W[99] - 1.0; // decreasing
+        CHECK(weighted_approximation_knots<p>(ubar, W, n + 1, 2.0, U).error().code == sb::Errc::invalid_argument);
+        std::vector<double> shorter(W.begin(), W.end() - 1);
+        CHECK(weighted_approximation_knots<p>(ubar, shorter, n + 1, 2.0, U).error().code == sb::Errc::invalid_argument);
+        std::vector<double> zero(W.size(), 0.0);
+        CHECK(weighted_approximation_knots<p>(ubar, zero, n + 1, 2.0, U).error().code == sb::Errc::invalid_argument);
+    }
+}
