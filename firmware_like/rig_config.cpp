@@ -16,7 +16,7 @@ LoadResult<RigConfig> load_rig_config(const std::string& path) {
     SB_READ(c.match_beta, cfg.real("stereo.match_beta", 1e-4, 0.5));
     SB_READ(c.control_points, cfg.integer("nurbs.control_points", 4, 32));
     SB_READ(c.smoothing, cfg.real("nurbs.smoothing", 0.0, 1.0));
-    SB_READ(c.knot_turn_weight, cfg.real_or("nurbs.knot_turn_weight", recon::ReconstructionParams{}.knot_turn_weight, 0.0, 100.0));
+    SB_READ(c.knot_turn_weight, cfg.real("nurbs.knot_turn_weight", 0.0, 100.0));
     SB_READ(c.trace_samples, cfg.integer("nurbs.trace_samples", 16, 1024));
     SB_READ(c.result_samples, cfg.integer("nurbs.result_samples", 2, 1024));
     SB_READ(c.max_reprojection_error_px, cfg.real("reconstruction.max_reprojection_error_px", 0.01, 100.0));

@@ -194,6 +194,7 @@ sb_cli_test(reconstruct_recorded_needs_det_maps 2 "sim_tracking-noloop/sequence\
 set_tests_properties(cli:reconstruct_recorded_needs_det_maps PROPERTIES FIXTURES_REQUIRED sim_tracking-noloop)
 sb_cli_test(reconstruct_missing_tracer 2 "no-such-tracer\\.yml" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_bad.yml --config ${SB_RIG} --tracer ${SB_DATA}/config/no-such-tracer.yml)
 sb_cli_test(reconstruct_bad_disparity_band 2 "rig_bad_disparity_band\\.yml: stereo\\.disparity_band: 0 is outside" ${SB_BIN} reconstruct ${SB_DATA}/sequences/lab_raw_64x48 --out ${SB_OUT}/rec_bad_band.yml --config ${SB_DATA}/config/rig_bad_disparity_band.yml --tracer ${PROJECT_SOURCE_DIR}/firmware_like/config/tracer.yml)
+sb_cli_test(reconstruct_bad_knot_turn_weight 2 "rig_bad_knot_turn_weight\\.yml: nurbs\\.knot_turn_weight: -1 is outside" ${SB_BIN} reconstruct ${SB_DATA}/sequences/lab_raw_64x48 --out ${SB_OUT}/rec_bad_knots.yml --config ${SB_DATA}/config/rig_bad_knot_turn_weight.yml --tracer ${PROJECT_SOURCE_DIR}/firmware_like/config/tracer.yml)
 sb_cli_test(reconstruct_bad_tracer_value 2 "tracer_bad_beam\\.yml: local\\.beam_width: 0 is outside" ${SB_BIN} reconstruct ${SB_DEMO_SEQ} --out ${SB_OUT}/rec_bad.yml --config ${SB_RIG} --tracer ${SB_DATA}/config/tracer_bad_beam.yml)
 set_tests_properties(cli:reconstruct_needs_out cli:reconstruct_bad_detections cli:reconstruct_missing_tracer
   cli:reconstruct_bad_tracer_value PROPERTIES FIXTURES_REQUIRED demo_a)

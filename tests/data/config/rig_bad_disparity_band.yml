@@ -23,6 +23,7 @@ nurbs:
   control_points: 32
   # Weight of the second-difference smoothness term of the least-squares fit.
   smoothing: 1.0e-6
+  knot_turn_weight: 8.0
   # Samples of each 2D spline used for stereo matching.
   trace_samples: 200
   # Samples of the 3D spline written to result.yml (M of the format).
