@@ -72,6 +72,13 @@ merge:
   # middle and is not joined. 0 turns this off.
   rejoin_max_gap_px: 48
   rejoin_min_length_px: 24
+  # Where an end of the thread joins the inside of another strand (a
+  # T-join), the short side beyond the junction (the stub) is dropped,
+  # unless it is one piece at most stub_excursion_max_px long: then the
+  # thread runs out along it and back. Such a stub is thread the path
+  # passes twice: a hairpin whose two sides are one line in the image, or
+  # where the thread dives into the tissue at the wound. 0: always dropped.
+  stub_excursion_max_px: 60
 output:
   # The ordered trace: a point every spacing_px (image pixels, not scaled),
   # each centred on the ridge of the probability map within the window.

@@ -140,6 +140,7 @@ Status validate(const TracerParams& p) noexcept {
     if (!(p.end_direction_px > 0.0)) return bad("end_direction_px must be > 0");
     if (!(p.rejoin_max_gap_px >= 0.0)) return bad("rejoin_max_gap_px must be >= 0");
     if (!(p.rejoin_min_length_px >= 0.0)) return bad("rejoin_min_length_px must be >= 0");
+    if (!(p.stub_excursion_max_px >= 0.0)) return bad("stub_excursion_max_px must be >= 0");
     if (!(p.output_spacing_px >= 0.25 && p.output_spacing_px <= 16.0)) return bad("output_spacing_px must be in [0.25, 16]");
     if (!(p.centre_window_px >= 0.0 && p.centre_window_px <= 16.0)) return bad("centre_window_px must be in [0, 16]");
     if (p.max_segments < 1 || p.max_segments > kMaxSegments) return bad("max_segments must be in [1, 32]");
@@ -1341,6 +1342,23 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 if (!ti_back) r.reversed = !r.reversed;
                 merged[static_cast<std::size_t>(m++)] = r;
             }
+            // A short stub of one piece is run out and back before the kept
+            // side: where the thread folds back on itself so tightly that
+            // its two sides are one line (a hairpin), or dives into the
+            // tissue there (the wound), the stub is thread the path passes
+            // twice, once in sight.
+            const int stub_links = t_keep_back ? nf : nb;
+            const ChainLink stub_link = t_keep_back ? la : lb;
+            const bool excursion = p_.stub_excursion_max_px > 0.0 && stub_links == 1 && m + nk + 2 <= kMaxSegments &&
+                                   w_.segments[static_cast<std::size_t>(stub_link.segment)].length <= p_.stub_excursion_max_px * scale_;
+            if (excursion) {
+                // Outward from the junction, then back: `la` ends at the
+                // junction (reversed runs outward), `lb` starts there.
+                const ChainLink out_link = t_keep_back ? ChainLink{la.segment, !la.reversed} : lb;
+                const ChainLink back_link = ChainLink{out_link.segment, !out_link.reversed};
+                merged[static_cast<std::size_t>(m++)] = out_link;
+                merged[static_cast<std::size_t>(m++)] = back_link;
+            }
             for (int k = 0; k < nk && m < kMaxSegments; ++k) merged[static_cast<std::size_t>(m++)] = kept[static_cast<std::size_t>(k)];
             chains[static_cast<std::size_t>(ti)] = merged;
             chain_len[static_cast<std::size_t>(ti)] = m;
@@ -1350,7 +1368,14 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             closed[static_cast<std::size_t>(ti)] = static_cast<std::uint8_t>(
                 (end_closed(ti, !ti_back) ? kFrontClosed : 0) |
                 ((t_keep_back ? tj_back_closed : tj_front_closed) ? kBackClosed : 0));
-            if (t_keep_back) {
+            if (excursion) {
+                // The stub is in the thread: chain tj goes (the last takes its place).
+                ch = chains[static_cast<std::size_t>(nc - 1)];
+                chain_len[static_cast<std::size_t>(tj)] = chain_len[static_cast<std::size_t>(nc - 1)];
+                closed[static_cast<std::size_t>(tj)] = closed[static_cast<std::size_t>(nc - 1)];
+                --nc;
+                ++stats_.stub_excursions;
+            } else if (t_keep_back) {
                 ch = front;
                 chain_len[static_cast<std::size_t>(tj)] = nf;
                 closed[static_cast<std::size_t>(tj)] = static_cast<std::uint8_t>((tj_front_closed ? kFrontClosed : 0) | kBackClosed);

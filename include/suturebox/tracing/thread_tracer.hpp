@@ -82,6 +82,7 @@ struct TracerParams {
     double end_direction_px = 24.0;     ///< an end's direction is taken over this length of its path
     double rejoin_max_gap_px = 48.0;    ///< after merging, a left-out piece this close to an end of the thread joins it at any bend (0: never) ...
     double rejoin_min_length_px = 24.0; ///< ... when it is at least this long and the two ends are each other's nearest approach
+    double stub_excursion_max_px = 60.0; ///< a T-join's stub up to this long is run out and back, not dropped (0: always dropped)
 
     // -- output --------------------------------------------------------------------
     double output_spacing_px = 1.5; ///< spacing of the densified trace (not scaled: it is about pixels)
@@ -109,6 +110,7 @@ struct TraceStats {
     int merges = 0;
     int dropped_segments = 0;     ///< not part of the final chain
     int rejoined_pieces = 0;      ///< left-out pieces joined to an end of the thread after the merge
+    int stub_excursions = 0;      ///< T-join stubs run out and back instead of dropped
     int steps = 0;                ///< accepted steps of all kept candidates
     long long probes = 0;         ///< samples checked
     double thread_width_px = 0.0; ///< apparent width measured on the mask

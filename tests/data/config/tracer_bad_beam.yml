@@ -67,6 +67,7 @@ merge:
   end_direction_px: 24
   rejoin_max_gap_px: 48
   rejoin_min_length_px: 24
+  stub_excursion_max_px: 60
 output:
   # The ordered trace: a point every spacing_px (image pixels, not scaled),
   # each centred on the ridge of the probability map within the window.

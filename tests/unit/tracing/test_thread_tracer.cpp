@@ -498,7 +498,7 @@ TEST_CASE("a piece that comes back round a hidden turn joins the thread's end; a
     }
 }
 
-TEST_CASE("the stub a T-join cuts off takes no far join at the junction; the piece beyond a hidden stretch joins the thread's end") {
+TEST_CASE("a T-join's stub is closed at the junction or run out and back; the piece beyond a hidden stretch joins the thread's end") {
     // tiers-300005 frame 0: the thread comes from the needle to a junction,
     // where a strand runs down 30 px to a hairpin whose two sides overlap
     // (the stub) and up to the pad's back edge; it goes on out of sight
@@ -515,20 +515,37 @@ TEST_CASE("the stub a T-join cuts off takes no far join at the junction; the pie
     draw(img, from_needle, 1.0);
     draw(img, strand, 1.0);
     draw(img, arc, 1.0);
-    auto tracer = make_tracer();
-    auto r = tracer->trace(img.view());
-    REQUIRE(r);
-    const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
-    int arc_covered = 0;
-    for (const auto& q : arc) arc_covered += distance_to(trace, q) <= 2.0 ? 1 : 0;
-    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
-                     << " rejoined " << r->stats.rejoined_pieces << " arc covered " << arc_covered);
-    // The arc is in the thread, joined to the strand's upper end...
-    CHECK(arc_covered >= 95);
-    CHECK(r->stats.dropped_segments == 1); // the stub
-    // ... and the thread runs from the needle to the arc's far end.
-    const Eigen::Vector2d needle(740, 285), far_end(652, 184);
-    const Eigen::Vector2d head = trace.front(), tip = trace.back();
-    CHECK(std::min((head - needle).norm(), (tip - needle).norm()) < 3.0);
-    CHECK(std::min((head - far_end).norm(), (tip - far_end).norm()) < 3.0);
+    const Eigen::Vector2d needle(740, 285), far_end(652, 184), hairpin(690, 364);
+    const auto run = [&](double stub_excursion_max_px) {
+        TracerParams p;
+        p.stub_excursion_max_px = stub_excursion_max_px;
+        auto tracer = make_tracer(1280, 720, p);
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
+        int arc_covered = 0;
+        for (const auto& q : arc) arc_covered += distance_to(trace, q) <= 2.0 ? 1 : 0;
+        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                         << " rejoined " << r->stats.rejoined_pieces << " excursions " << r->stats.stub_excursions
+                         << " arc covered " << arc_covered);
+        // The arc is in the thread, joined to the strand's upper end, and
+        // the thread runs from the needle to the arc's far end.
+        CHECK(arc_covered >= 95);
+        const Eigen::Vector2d head = trace.front(), tip = trace.back();
+        CHECK(std::min((head - needle).norm(), (tip - needle).norm()) < 3.0);
+        CHECK(std::min((head - far_end).norm(), (tip - far_end).norm()) < 3.0);
+        return std::make_pair(r->stats, distance_to(trace, hairpin));
+    };
+    SECTION("the stub dropped: closed at the junction") {
+        const auto [stats, to_hairpin] = run(0.0);
+        CHECK(stats.dropped_segments == 1); // the stub
+        CHECK(stats.stub_excursions == 0);
+        CHECK(to_hairpin > 20.0);
+    }
+    SECTION("the stub run out to the hairpin and back (the default)") {
+        const auto [stats, to_hairpin] = run(TracerParams{}.stub_excursion_max_px);
+        CHECK(stats.dropped_segments == 0);
+        CHECK(stats.stub_excursions == 1);
+        CHECK(to_hairpin < kEndSlackPx + 1.0);
+    }
 }
