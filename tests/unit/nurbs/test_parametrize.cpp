@@ -22,6 +22,15 @@ std::vector<double> book_knots(const std::vector<double>& ubar, int n, int p) {
     }
     return U;
 }
+
+// Data parameters in the knot span [U_j, U_{j+1}).
+int points_in_span(const std::vector<double>& ubar, const std::vector<double>& U, int j) {
+    int inside = 0;
+    for (double v : ubar)
+        if (v >= U[static_cast<std::size_t>(j)] && v < U[static_cast<std::size_t>(j + 1)]) ++inside;
+    return inside;
+}
+
 } // namespace
 
 TEST_CASE("chord length and centripetal parameters (eq 9.4 to 9.6)") {
@@ -65,10 +74,7 @@ TEST_CASE("approximation knots are clamped strictly increasing and put data in e
     }
     for (int j = p; j <= n; ++j) {
         CHECK(U[static_cast<std::size_t>(j)] < U[static_cast<std::size_t>(j + 1)]);
-        int inside = 0;
-        for (double v : ubar)
-            if (v >= U[static_cast<std::size_t>(j)] && v < U[static_cast<std::size_t>(j + 1)]) ++inside;
-        CHECK(inside >= 1);
+        CHECK(points_in_span(ubar, U, j) >= 1);
     }
 }
 
@@ -136,21 +142,13 @@ TEST_CASE("weighted approximation knots: even weights give the plain knots, heav
         CHECK(in_heavy >= 14); // 400 / 760 of the weight there: about half of the 28 interior knots (plain: 2 or 3)
         for (int j = p; j <= n; ++j) {
             REQUIRE(U[static_cast<std::size_t>(j)] < U[static_cast<std::size_t>(j + 1)]);
-            int inside = 0;
-            for (double v : ubar)
-                if (v >= U[static_cast<std::size_t>(j)] && v < U[static_cast<std::size_t>(j + 1)]) ++inside;
-            CHECK(inside >= 2);
+            CHECK(points_in_span(ubar, U, j) >= 2);
         }
     }
     SECTION("all the weight on one point: the spans stay at least 2 points wide") {
         for (std::size_t k = 1; k < W.size(); ++k) W[k] = W[k - 1] + (k == 200 ? 1e6 : 1.0);
         REQUIRE(weighted_approximation_knots<p>(ubar, W, n + 1, 2.0, U).has_value());
-        for (int j = p; j <= n; ++j) {
-            int inside = 0;
-            for (double v : ubar)
-                if (v >= U[static_cast<std::size_t>(j)] && v < U[static_cast<std::size_t>(j + 1)]) ++inside;
-            CHECK(inside >= 2);
-        }
+        for (int j = p; j <= n; ++j) CHECK(points_in_span(ubar, U, j) >= 2);
     }
     SECTION("bad weights are refused") {
         for (std::size_t k = 0; k < W.size(); ++k) W[k] = static_cast<double>(k);
