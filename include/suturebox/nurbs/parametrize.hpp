@@ -114,7 +114,8 @@ inline Status approximation_knots(std::span<const double> ubar, int num_ctrl, st
 template <int P>
 inline Status weighted_approximation_knots(std::span<const double> ubar, std::span<const double> cumulative, int num_ctrl,
                                            double min_gap, std::span<double> knots) noexcept {
-    if (Status s = approximation_knots<P>(ubar, num_ctrl, knots); !s) return s; // checks, ends, fallback
+    // The plain knots first: the same input checks, and the clamped ends.
+    if (Status s = approximation_knots<P>(ubar, num_ctrl, knots); !s) return s;
     const int m = static_cast<int>(ubar.size()) - 1;
     const int n = num_ctrl - 1;
     if (cumulative.size() != ubar.size()) return fail(Errc::invalid_argument, "one cumulative weight per data point required");
