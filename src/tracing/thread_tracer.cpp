@@ -1139,6 +1139,14 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             length += w_.segments[static_cast<std::size_t>(chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)].segment)].length;
         return length;
     };
+    // Distance from p to segment s's traced path.
+    const auto distance_to_segment_path = [&](int s, const Eigen::Vector2d& p) {
+        const Segment& sg = w_.segments[static_cast<std::size_t>(s)];
+        const Eigen::Vector2d* sp = seg_pts(s);
+        double best = sg.count == 1 ? (sp[0] - p).norm() : std::numeric_limits<double>::infinity();
+        for (int q = 0; q + 1 < sg.count; ++q) best = std::min(best, geo::segment_distance(p, sp[q], sp[q + 1]));
+        return best;
+    };
     const double step0 = steps_px_[0];
     const double max_gap = p_.max_gap_px * scale_;
     const double max_turn = p_.max_merge_turn_deg * kDeg;
@@ -1349,8 +1357,45 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             // twice, once in sight.
             const int stub_links = t_keep_back ? nf : nb;
             const ChainLink stub_link = t_keep_back ? la : lb;
-            const bool excursion = p_.stub_excursion_max_px > 0.0 && stub_links == 1 && m + nk + 2 <= kMaxSegments &&
-                                   w_.segments[static_cast<std::size_t>(stub_link.segment)].length <= p_.stub_excursion_max_px * scale_;
+            bool excursion = p_.stub_excursion_max_px > 0.0 && stub_links == 1 && m + nk + 2 <= kMaxSegments &&
+                             w_.segments[static_cast<std::size_t>(stub_link.segment)].length <= p_.stub_excursion_max_px * scale_;
+            bool stub_on_path = false;
+            if (excursion) {
+                // ... unless it lies on thread the path already has (its tip and
+                // its middle within the erase radius of other traced pieces):
+                // then the stub is a second trace of that strand, on from a
+                // crossing or round a loop the kept side runs round too, and it
+                // is removed. Run out and back it put thread where there is
+                // none in the other view (tiers-300018 frame 3: a stub 22 px up
+                // the thread's first strand from where the loop crosses it; the
+                // right image, which sees the crossing elsewhere, got a 17 px
+                // spike); left as a piece of its own, its free end could join
+                // across a gap (tiers-300013 frame 1). A small loop traced as
+                // the stub ends on the path too, but its middle is away from
+                // it: it is run round.
+                const Segment& ss = w_.segments[static_cast<std::size_t>(stub_link.segment)];
+                const Eigen::Vector2d* sp = seg_pts(stub_link.segment);
+                const bool tip_back = t_keep_back ? la.reversed : !lb.reversed; // la ends, lb starts at the junction
+                const Eigen::Vector2d tip = sp[tip_back ? ss.count - 1 : 0];
+                // The vertex half way along the stub.
+                int middle = 0;
+                for (double along = 0.0; middle + 1 < ss.count && along < 0.5 * ss.length; ++middle)
+                    along += (sp[middle + 1] - sp[middle]).norm();
+                const auto on_path = [&](const Eigen::Vector2d& p) {
+                    const auto on_links = [&](const ChainLink* links, int n) {
+                        for (int k = 0; k < n; ++k)
+                            if (distance_to_segment_path(links[k].segment, p) <= erase_r_) return true;
+                        return false;
+                    };
+                    if (on_links(kept.data(), nk)) return true;
+                    for (int c = 0; c < nc; ++c)
+                        if (c != tj && on_links(chains[static_cast<std::size_t>(c)].data(), chain_len[static_cast<std::size_t>(c)]))
+                            return true;
+                    return false;
+                };
+                stub_on_path = on_path(tip) && on_path(sp[middle]);
+                excursion = !stub_on_path;
+            }
             if (excursion) {
                 // Outward from the junction, then back: `la` ends at the
                 // junction (reversed runs outward), `lb` starts there.
@@ -1368,13 +1413,14 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             closed[static_cast<std::size_t>(ti)] = static_cast<std::uint8_t>(
                 (end_closed(ti, !ti_back) ? kFrontClosed : 0) |
                 ((t_keep_back ? tj_back_closed : tj_front_closed) ? kBackClosed : 0));
-            if (excursion) {
+            if (excursion || stub_on_path) {
                 // The stub is in the thread: chain tj goes (the last takes its place).
                 ch = chains[static_cast<std::size_t>(nc - 1)];
                 chain_len[static_cast<std::size_t>(tj)] = chain_len[static_cast<std::size_t>(nc - 1)];
                 closed[static_cast<std::size_t>(tj)] = closed[static_cast<std::size_t>(nc - 1)];
                 --nc;
-                ++stats_.stub_excursions;
+                if (excursion) ++stats_.stub_excursions;
+                if (stub_on_path) ++stats_.stubs_on_path;
             } else if (t_keep_back) {
                 ch = front;
                 chain_len[static_cast<std::size_t>(tj)] = nf;
@@ -1414,13 +1460,8 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         // gaps between them).
         const auto distance_to_chain = [&](int c, const Eigen::Vector2d& p) {
             double best = std::numeric_limits<double>::infinity();
-            for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k) {
-                const ChainLink l = chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)];
-                const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
-                const Eigen::Vector2d* sp = seg_pts(l.segment);
-                for (int q = 0; q + 1 < sg.count; ++q) best = std::min(best, geo::segment_distance(p, sp[q], sp[q + 1]));
-                if (sg.count == 1) best = std::min(best, (sp[0] - p).norm());
-            }
+            for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k)
+                best = std::min(best, distance_to_segment_path(chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)].segment, p));
             return best;
         };
         // A join is plausible when the two ends are each other's nearest

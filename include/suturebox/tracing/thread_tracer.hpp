@@ -111,6 +111,7 @@ struct TraceStats {
     int dropped_segments = 0;     ///< not part of the final chain
     int rejoined_pieces = 0;      ///< left-out pieces joined to an end of the thread after the merge
     int stub_excursions = 0;      ///< T-join stubs run out and back instead of dropped
+    int stubs_on_path = 0;        ///< T-join stubs removed as a second trace of thread the path has
     int steps = 0;                ///< accepted steps of all kept candidates
     long long probes = 0;         ///< samples checked
     double thread_width_px = 0.0; ///< apparent width measured on the mask

@@ -6,6 +6,7 @@
 #include <functional>
 #include <initializer_list>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "suturebox/diagnostics/alloc_counter.hpp"
@@ -67,6 +68,32 @@ double distance_to(const std::vector<Eigen::Vector2d>& line, const Eigen::Vector
         }
     }
     return best;
+}
+
+/// A crop of a detector map from tests/data/tracing, a binary PGM (P5,
+/// maxval 255, no comments) as tools write it, pasted at (x0, y0) into a
+/// blank 1280x720 map: where it was in the image (the tracer's pixel
+/// quantities scale with the image width).
+sb::ImageBuffer load_map_crop(const std::string& name, int x0, int y0) {
+    std::ifstream in(std::string(SB_TRACING_TEST_DIR) + "/" + name, std::ios::binary);
+    std::string magic;
+    int width = 0, height = 0, maxval = 0;
+    in >> magic >> width >> height >> maxval;
+    in.get(); // the one whitespace byte before the pixels
+    REQUIRE(in.good());
+    REQUIRE(magic == "P5");
+    REQUIRE(maxval == 255);
+    REQUIRE(x0 + width <= 1280);
+    REQUIRE(y0 + height <= 720);
+    std::vector<char> crop(static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
+    in.read(crop.data(), static_cast<std::streamsize>(crop.size()));
+    REQUIRE(in.gcount() == static_cast<std::streamsize>(crop.size()));
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x)
+            img.data()[static_cast<std::size_t>(y0 + y) * img.stride() + static_cast<std::size_t>(x0 + x)] =
+                static_cast<std::uint8_t>(crop[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)]);
+    return img;
 }
 
 // The drawn ridge reaches the threshold up to 1.2 px beyond the centre
@@ -419,23 +446,7 @@ TEST_CASE("a long tail that stops short of a small loop joins it, even where the
     // end: longer than the stub a T-join could cut before (5 steps), so the
     // 186 px tail was dropped. A long chain may now cut a stub of up to 30%
     // of its own length.
-    // A binary PGM (P5, maxval 255, no comments) as tools write it.
-    std::ifstream in(std::string(SB_TRACING_TEST_DIR) + "/tail_meets_loop_611_269.pgm", std::ios::binary);
-    std::string magic;
-    int width = 0, height = 0, maxval = 0;
-    in >> magic >> width >> height >> maxval;
-    in.get(); // the one whitespace byte before the pixels
-    REQUIRE(in.good());
-    REQUIRE(magic == "P5");
-    REQUIRE(maxval == 255);
-    std::vector<char> crop(static_cast<std::size_t>(width) * static_cast<std::size_t>(height));
-    in.read(crop.data(), static_cast<std::streamsize>(crop.size()));
-    REQUIRE(in.gcount() == static_cast<std::streamsize>(crop.size()));
-    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
-    for (int y = 0; y < height; ++y)
-        for (int x = 0; x < width; ++x)
-            img.data()[static_cast<std::size_t>(269 + y) * img.stride() + 611 + x] =
-                static_cast<std::uint8_t>(crop[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) + static_cast<std::size_t>(x)]);
+    sb::ImageBuffer img = load_map_crop("tail_meets_loop_611_269.pgm", 611, 269);
     auto tracer = make_tracer();
     auto r = tracer->trace(img.view());
     REQUIRE(r);
@@ -547,5 +558,53 @@ TEST_CASE("a T-join's stub is closed at the junction or run out and back; the pi
         CHECK(stats.dropped_segments == 0);
         CHECK(stats.stub_excursions == 1);
         CHECK(to_hairpin < kEndSlackPx + 1.0);
+    }
+}
+
+TEST_CASE("a T-join's stub that is a second trace of thread the path has is removed, not run out and back") {
+    // How many times the trace passes within 2 px of q: runs of consecutive
+    // trace points that near.
+    const auto passes = [](const std::vector<Eigen::Vector2d>& trace, const Eigen::Vector2d& q) {
+        int runs = 0;
+        bool inside = false;
+        for (const auto& p : trace) {
+            const bool near = (p - q).norm() <= 2.0;
+            runs += near && !inside ? 1 : 0;
+            inside = near;
+        }
+        return runs;
+    };
+    SECTION("a stub up a strand from where a loop crosses it (tiers-300018 frame 3, left)") {
+        // The thread comes down from the needle, loops round and crosses its
+        // first strand; a piece traced on from the crossing runs 22 px up
+        // that strand to (767, 336). Run out and back, the path passed there
+        // twice, and the right image, which sees the crossing elsewhere, got
+        // a 17 px spike.
+        sb::ImageBuffer img = load_map_crop("stub_along_strand_700_305.pgm", 700, 305);
+        auto tracer = make_tracer();
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
+        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                         << " excursions " << r->stats.stub_excursions << " on path " << r->stats.stubs_on_path
+                         << " passes " << passes(trace, {766.9, 335.9}));
+        CHECK(r->stats.stubs_on_path == 1);
+        CHECK(passes(trace, {766.9, 335.9}) == 1);
+    }
+    SECTION("a stub round a small loop that the kept side runs round too (tiers-300013 frame 1, left)") {
+        // A piece of a small loop, 22 px from where the loop closes to
+        // (596, 300), cut as a stub by a piece that itself runs round the
+        // whole loop and on. Run out and back, the path went round that
+        // part of the loop three times.
+        sb::ImageBuffer img = load_map_crop("loop_traced_twice_585_258.pgm", 585, 258);
+        auto tracer = make_tracer();
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
+        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                         << " excursions " << r->stats.stub_excursions << " on path " << r->stats.stubs_on_path
+                         << " passes " << passes(trace, {595.7, 299.5}));
+        CHECK(r->stats.stubs_on_path == 1);
+        CHECK(passes(trace, {595.7, 299.5}) == 1);
     }
 }
