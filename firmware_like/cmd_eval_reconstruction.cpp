@@ -185,7 +185,8 @@ std::string frame_json(const FrameRecord& r, double to_mm) {
         const bool c = s.has_gt_curve;
         o << ", \"reprojection_mean_px\": " << num(s.reprojection_mean_px())
           << ", \"reprojection_max_px\": " << num(s.reprojection_points ? s.reprojection_max_px : NAN)
-          << ", \"coverage\": " << num(s.coverage())
+          << ", \"reprojection_points\": " << s.reprojection_points << ", \"coverage\": " << num(s.coverage())
+          << ", \"gt_pixels\": " << s.gt_pixels << ", \"gt_pixels_covered\": " << s.gt_pixels_covered
           << ", \"model_to_gt_mean_mm\": " << num(c ? k * s.model_to_gt_sum / static_cast<double>(s.model_points) : NAN)
           << ", \"model_to_gt_max_mm\": " << num(c ? k * s.model_to_gt_max : NAN)
           << ", \"gt_to_model_mean_mm\": " << num(c ? k * s.gt_to_model_sum / static_cast<double>(s.gt_points) : NAN)

@@ -1065,12 +1065,18 @@ int TraceRun::splice_loops(Eigen::Vector2d* v, int nv, int vcap, const ChainTabl
         }
         const Eigen::Vector2d e0 = sp[0], e1 = sp[sg.count - 1];
         const double p0 = nearest(e0, d0), p1 = nearest(e1, d1);
+#ifdef SUTUREBOX_TRACER_DEBUG
+        std::fprintf(stderr, "splice cand chain %d: ends (%.1f,%.1f) %.1f px, (%.1f,%.1f) %.1f px, attach %.1f\n", c, e0.x(), e0.y(), d0, e1.x(), e1.y(), d1, attach);
+#endif
         if (d0 > attach || d1 > attach) continue;
         const int k0 = static_cast<int>(std::floor(std::min(p0, p1)));
         const int k1 = static_cast<int>(std::ceil(std::max(p0, p1)));
         // Both ends at one crossing: at most a few steps of chain between them.
         double between = 0.0;
         for (int k = k0; k < k1 && k + 1 < nv; ++k) between += (v[k + 1] - v[k]).norm();
+#ifdef SUTUREBOX_TRACER_DEBUG
+        std::fprintf(stderr, "  between %.1f limit %.1f\n", between, 3.0 * step0 + 2.0 * attach);
+#endif
         if (between > 3.0 * step0 + 2.0 * attach) continue;
         if (nv + sg.count > vcap) break;
         // Orientation: into the loop continuing the chain's direction before
@@ -1163,6 +1169,15 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // back, then chain j oriented so its joined end is at the front; chain i
     // holds the result, chain j is removed (the last chain takes its place).
     const auto join_ends = [&](int i, bool i_back, int j, bool j_back) {
+#ifdef SUTUREBOX_TRACER_DEBUG
+        {
+            Eigen::Vector2d pa, da, pb, db;
+            chain_end(i, i_back, pa, da);
+            chain_end(j, j_back, pb, db);
+            std::fprintf(stderr, "join ends: chain %d %s (%.1f,%.1f) + chain %d %s (%.1f,%.1f)\n", i, i_back ? "back" : "front",
+                         pa.x(), pa.y(), j, j_back ? "back" : "front", pb.x(), pb.y());
+        }
+#endif
         std::array<ChainLink, kMaxSegments> merged{};
         int m = 0;
         const int li = chain_len[static_cast<std::size_t>(i)], lj = chain_len[static_cast<std::size_t>(j)];
@@ -1186,6 +1201,23 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         closed[static_cast<std::size_t>(j)] = closed[static_cast<std::size_t>(nc - 1)];
         --nc;
         ++stats_.merges;
+    };
+    // A chain whose two ends nearly meet (within a step and the erase
+    // radius: the gap a step leaves across a crossing) is a loop that the
+    // steps went round, its ends at the crossing: it takes no part in
+    // T-joins, and splice_loops puts it in at the crossing, straight
+    // through. T-joined by an end into the strand beside it, or taking that
+    // strand's end in a T-join, it turned the thread onto the loop
+    // (tiers-300013 frame 1 with the gt masks: the strand's far side was
+    // left over, and the rejoin joined it across the 24 px between the
+    // thread's two ends).
+    const auto closed_loop = [&](int c) {
+        const double length = chain_length(c);
+        if (length < 3.0 * step0) return false;
+        Eigen::Vector2d f, b, df, db;
+        chain_end(c, false, f, df);
+        chain_end(c, true, b, db);
+        return (f - b).norm() <= step0 + erase_r_ && is_loop(f, b, length);
     };
     int segment_total = ns; // grows when a T-join splits a segment
     const double max_stub = 5.0 * step0;
@@ -1246,7 +1278,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         bool ti_back = false, t_keep_back = false;
         if (segment_total + 1 < kMaxSegments) {
             for (int i = 0; i < nc; ++i)
-                for (int e = 0; e < 2; ++e) {
+                for (int e = 0; e < 2 && !closed_loop(i); ++e) {
                     const bool ib = e != 0;
                     Eigen::Vector2d pa, da;
                     chain_end(i, ib, pa, da);
@@ -1257,7 +1289,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // traced from the other side; tiers-300004 frame 3).
                     const double stub_limit = std::clamp(0.3 * chain_length(i), max_stub, 10.0 * step0);
                     for (int j = 0; j < nc; ++j) {
-                        if (j == i) continue;
+                        if (j == i || closed_loop(j)) continue;
                         const auto& ch = chains[static_cast<std::size_t>(j)];
                         const int lj = chain_len[static_cast<std::size_t>(j)];
                         double along = 0.0;
@@ -1305,6 +1337,10 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         }
         // End-to-end joins first: a T-join only where no end is left to join.
         if (ti >= 0 && bi < 0) {
+#ifdef SUTUREBOX_TRACER_DEBUG
+            std::fprintf(stderr, "T-join: chain %d %s into chain %d link %d vertex %d, keep %s\n", ti, ti_back ? "back" : "front", tj,
+                         tlink, tvert, t_keep_back ? "back" : "front");
+#endif
             // Split chain tj at (tlink, tvert): the link's segment becomes two
             // segments sharing the vertex.
             auto& ch = chains[static_cast<std::size_t>(tj)];
@@ -1503,6 +1539,9 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 continue;
             }
             const int last = nc - 1;
+#ifdef SUTUREBOX_TRACER_DEBUG
+            std::fprintf(stderr, "rejoin:\n");
+#endif
             join_ends(keep, bk_back, bj, bj_back);
             if (keep == last) keep = bj; // join_ends moved the last chain into bj's place
             refused.reset();             // the chains were renumbered

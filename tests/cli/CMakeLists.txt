@@ -144,6 +144,16 @@ set_tests_properties(cli:gt_curve_result_sim PROPERTIES FIXTURES_REQUIRED sim_a 
 sb_cli_test(eval_reconstruction_truth 0 "3D error mean \\(mm\\) +\\| +0\\.000 \\| +0\\.000 \\| +0\\.000 \\| +0\\.000 \\| +0\\.000"
             ${SB_BIN} eval reconstruction ${SB_OUT}/sim_a --result ${SB_OUT}/truth_sim_a.yml --json ${SB_OUT}/eval_truth.json)
 set_tests_properties(cli:eval_reconstruction_truth PROPERTIES FIXTURES_REQUIRED "sim_a;truth_a")
+# The split into frames whose truth stays in sight and the rest
+# (tools/eval/visible_frames.py): the truth against itself, and two evals of
+# different sequences refused.
+sb_cli_test(visible_frames_truth 0 "in sight +\\| +[0-4] \\| +[0-4] \\|"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/visible_frames.py ${SB_OUT}/eval_truth.json ${SB_OUT}/eval_truth.json)
+set_tests_properties(cli:visible_frames_truth PROPERTIES FIXTURES_REQUIRED eval_truth)
+set_tests_properties(cli:eval_reconstruction_truth PROPERTIES FIXTURES_SETUP eval_truth)
+sb_cli_test(visible_frames_other_frames 2 "the two files do not score the same frames"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/visible_frames.py ${SB_OUT}/eval_truth.json ${SB_OUT}/eval_rec_a.json)
+set_tests_properties(cli:visible_frames_other_frames PROPERTIES FIXTURES_REQUIRED "eval_truth;eval_rec_a")
 sb_cli_test(gt_curve_result_cut 0 "4 frames with the true centre line, 0 without"
             /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_OUT}/sim_a ${SB_OUT}/truth_cut_a.yml --max-px 15)
 set_tests_properties(cli:gt_curve_result_cut PROPERTIES FIXTURES_REQUIRED sim_a)

@@ -18,7 +18,8 @@
 # tools/eval/gt_curve_result.py writes every frame's gt_curve as a result
 # and the same eval scores it (OUT/truth.txt, OUT/truth.json): the floor a
 # model's figures are read against; and the truth cut where it is hidden
-# (OUT/truth15.txt, .json).
+# (OUT/truth15.txt, .json); last, both modes split into the frames whose
+# truth stays in sight and the rest (OUT/{network,gt}-visible.txt).
 set -euo pipefail
 root="${1:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
 out="${2:?usage: reconstruction-table.sh TEST_ROOT OUT [SUTUREBOX]}"
@@ -71,3 +72,11 @@ done
 "$bin" eval reconstruction "${pairs[@]}" --json "$out/truth15.json" | tail -n 12 > "$out/truth15.txt"
 echo "== the true centre line cut where it is more than 15 px from the visible masks"
 cat "$out/truth15.txt"
+# Both detection modes again, split by whether the truth itself stays within
+# 15 px of the visible masks (tools/eval/visible_frames.py): what a protocol
+# scoring only scenes with the thread in sight all along would give.
+for mode in network gt; do
+  python3 tools/eval/visible_frames.py "$out/truth.json" "$out/$mode.json" > "$out/$mode-visible.txt"
+  echo "== detections: $mode, frames in sight and the rest"
+  cat "$out/$mode-visible.txt"
+done

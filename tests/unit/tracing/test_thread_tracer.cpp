@@ -608,3 +608,29 @@ TEST_CASE("a T-join's stub that is a second trace of thread the path has is remo
         CHECK(passes(trace, {595.7, 299.5}) == 1);
     }
 }
+
+TEST_CASE("a loop whose two ends meet at its crossing is spliced in there, not T-joined to the strand beside it") {
+    // The exact mask of tiers-300013 frame 1 (left) as the detection: the
+    // thread runs from the needle (664, 271) down into a loop, out along a
+    // line to a hairpin (663, 340) whose two sides are one line, back up
+    // through a second small loop to the pad's far edge (640, 268). The
+    // small loop was traced in two pieces whose ends meet 6 px apart at its
+    // crossing. T-joined by an end into the strand beside it, it took that
+    // strand's end, and the rest of the thread was left to a join across
+    // the 24 px between the thread's two ends at the top.
+    sb::ImageBuffer img = load_map_crop("loops_at_two_crossings_588_262.pgm", 588, 262);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
+    const Eigen::Vector2d needle(664, 271), far_edge(640, 268), hairpin(663, 340), small_loop(596, 307);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " rejoined " << r->stats.rejoined_pieces << " excursions " << r->stats.stub_excursions << " ends "
+                     << trace.front().transpose() << " / " << trace.back().transpose());
+    const Eigen::Vector2d head = trace.front(), tip = trace.back();
+    CHECK(std::min((head - needle).norm(), (tip - needle).norm()) < 4.0);
+    CHECK(std::min((head - far_edge).norm(), (tip - far_edge).norm()) < 4.0);
+    CHECK(r->stats.rejoined_pieces == 0);
+    CHECK(distance_to(trace, hairpin) < 3.0);
+    CHECK(distance_to(trace, small_loop) < 2.0);
+}
