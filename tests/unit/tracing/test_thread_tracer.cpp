@@ -562,17 +562,26 @@ TEST_CASE("a T-join's stub is closed at the junction or run out and back; the pi
 }
 
 TEST_CASE("a T-join's stub that is a second trace of thread the path has is removed, not run out and back") {
-    // How many times the trace passes within 2 px of q: runs of consecutive
-    // trace points that near.
-    const auto passes = [](const std::vector<Eigen::Vector2d>& trace, const Eigen::Vector2d& q) {
-        int runs = 0;
+    // Traces the map crop and checks that the stub was removed as on the
+    // path and that the trace passes its tip once: runs of consecutive
+    // trace points within 2 px of it (run out and back, the stub added one).
+    const auto check_removed = [](const std::string& crop, int x0, int y0, const Eigen::Vector2d& stub_tip) {
+        sb::ImageBuffer img = load_map_crop(crop, x0, y0);
+        auto tracer = make_tracer();
+        auto r = tracer->trace(img.view());
+        REQUIRE(r);
+        int passes = 0;
         bool inside = false;
-        for (const auto& p : trace) {
-            const bool near = (p - q).norm() <= 2.0;
-            runs += near && !inside ? 1 : 0;
+        for (const auto& p : r->points) {
+            const bool near = (p - stub_tip).norm() <= 2.0;
+            passes += near && !inside ? 1 : 0;
             inside = near;
         }
-        return runs;
+        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                         << " excursions " << r->stats.stub_excursions << " on path " << r->stats.stubs_on_path
+                         << " passes " << passes);
+        CHECK(r->stats.stubs_on_path == 1);
+        CHECK(passes == 1);
     };
     SECTION("a stub up a strand from where a loop crosses it (tiers-300018 frame 3, left)") {
         // The thread comes down from the needle, loops round and crosses its
@@ -580,32 +589,14 @@ TEST_CASE("a T-join's stub that is a second trace of thread the path has is remo
         // that strand to (767, 336). Run out and back, the path passed there
         // twice, and the right image, which sees the crossing elsewhere, got
         // a 17 px spike.
-        sb::ImageBuffer img = load_map_crop("stub_along_strand_700_305.pgm", 700, 305);
-        auto tracer = make_tracer();
-        auto r = tracer->trace(img.view());
-        REQUIRE(r);
-        const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
-        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
-                         << " excursions " << r->stats.stub_excursions << " on path " << r->stats.stubs_on_path
-                         << " passes " << passes(trace, {766.9, 335.9}));
-        CHECK(r->stats.stubs_on_path == 1);
-        CHECK(passes(trace, {766.9, 335.9}) == 1);
+        check_removed("stub_along_strand_700_305.pgm", 700, 305, {766.9, 335.9});
     }
     SECTION("a stub round a small loop that the kept side runs round too (tiers-300013 frame 1, left)") {
         // A piece of a small loop, 22 px from where the loop closes to
         // (596, 300), cut as a stub by a piece that itself runs round the
         // whole loop and on. Run out and back, the path went round that
         // part of the loop three times.
-        sb::ImageBuffer img = load_map_crop("loop_traced_twice_585_258.pgm", 585, 258);
-        auto tracer = make_tracer();
-        auto r = tracer->trace(img.view());
-        REQUIRE(r);
-        const std::vector<Eigen::Vector2d> trace(r->points.begin(), r->points.end());
-        INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
-                         << " excursions " << r->stats.stub_excursions << " on path " << r->stats.stubs_on_path
-                         << " passes " << passes(trace, {595.7, 299.5}));
-        CHECK(r->stats.stubs_on_path == 1);
-        CHECK(passes(trace, {595.7, 299.5}) == 1);
+        check_removed("loop_traced_twice_585_258.pgm", 585, 258, {595.7, 299.5});
     }
 }
 
