@@ -1277,8 +1277,10 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         int ti = -1, tj = -1, tlink = -1, tvert = -1;
         bool ti_back = false, t_keep_back = false;
         if (segment_total + 1 < kMaxSegments) {
+            std::bitset<kMaxSegments> loop_chain; // closed_loop of every chain, this round
+            for (int c = 0; c < nc; ++c) loop_chain.set(static_cast<std::size_t>(c), closed_loop(c));
             for (int i = 0; i < nc; ++i)
-                for (int e = 0; e < 2 && !closed_loop(i); ++e) {
+                for (int e = 0; e < 2 && !loop_chain.test(static_cast<std::size_t>(i)); ++e) {
                     const bool ib = e != 0;
                     Eigen::Vector2d pa, da;
                     chain_end(i, ib, pa, da);
@@ -1289,7 +1291,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // traced from the other side; tiers-300004 frame 3).
                     const double stub_limit = std::clamp(0.3 * chain_length(i), max_stub, 10.0 * step0);
                     for (int j = 0; j < nc; ++j) {
-                        if (j == i || closed_loop(j)) continue;
+                        if (j == i || loop_chain.test(static_cast<std::size_t>(j))) continue;
                         const auto& ch = chains[static_cast<std::size_t>(j)];
                         const int lj = chain_len[static_cast<std::size_t>(j)];
                         double along = 0.0;
