@@ -59,9 +59,9 @@ void split_allocations(CaseResult& r, std::uint64_t forwards_per_run, std::uint6
 
 } // namespace
 
-std::vector<CaseResult> run_detector_benchmarks(const std::string& source_dir) {
+std::vector<CaseResult> run_detector_benchmarks(const DetectorBenchSettings& settings, const std::string& source_dir) {
     std::vector<CaseResult> results;
-    std::string model = source_dir + "/models/thread-unet.yml";
+    std::string model = settings.model_path;
     std::error_code ec;
     const bool real = std::filesystem::is_regular_file(model, ec);
     if (!real) model = source_dir + "/tests/data/detector/thread-unet.yml";
@@ -70,10 +70,9 @@ std::vector<CaseResult> run_detector_benchmarks(const std::string& source_dir) {
     config.model_path = model;
     config.width = kW;
     config.height = kH;
-    // As firmware_like/config/detector.yml runs it on the rig: both cores,
-    // 16 tiles per image in tracking mode.
-    config.threads = 2;
-    config.tracking_tiles = 16;
+    config.threads = settings.threads;
+    config.tracking_tiles = settings.tracking_tiles;
+    config.full_pass_rows = settings.full_pass_rows;
     auto created = detect::NetworkDetector::create(config);
     if (!created) {
         const std::string why = "model: " + model + ": " + created.error().message();
@@ -103,16 +102,20 @@ std::vector<CaseResult> run_detector_benchmarks(const std::string& source_dir) {
     }
 
     const std::string tiles = "tile " + std::to_string(m.tile) + ", batch " + std::to_string(m.batch) + ", margin " +
-                              std::to_string(m.margin) + ", 2 OpenCV threads";
+                              std::to_string(m.margin) + ", " + std::to_string(settings.threads) + " OpenCV threads (" +
+                              settings.config_path + ")";
     const std::string dnn = "; OpenCV dnn forward: " + std::to_string(pool_per_forward) + " allocations served by the pool (" +
                             std::to_string(det.pool_bytes_per_forward()) + " B), " + std::to_string(per_forward) +
                             " from the heap (reported apart)";
     const std::string which = std::string("model: ") + model + (real ? "" : " (the tiny test fixture, not the real U-Net)");
 
     const std::uint64_t full_forwards = static_cast<std::uint64_t>(det.full_batches());
-    CaseResult full = time_case("detector_full_1280x720",
-                                which + "; " + std::to_string(det.planner().grid().size()) + " tiles in " +
-                                    std::to_string(full_forwards) + " forwards, " + tiles + dnn,
+    const std::string full_work = det.full_pass_rows() > 0
+                                      ? std::to_string(full_forwards) + " strips of " + std::to_string(kW) + "x" +
+                                            std::to_string(det.full_pass_rows()) + ", one per forward"
+                                      : std::to_string(det.planner().grid().size()) + " tiles in " +
+                                            std::to_string(full_forwards) + " forwards";
+    CaseResult full = time_case("detector_full_1280x720", which + "; " + full_work + ", " + tiles + dnn,
                                 1, 5, [&] { g_sink = det.detect_full(left.view(), out_l).has_value(); });
     split_allocations(full, full_forwards, per_forward);
     results.push_back(full);

@@ -11,6 +11,7 @@
 #include "bench_report.hpp"
 #include "cli_args.hpp"
 #include "commands.hpp"
+#include "detection_config.hpp"
 #include "detector_bench.hpp"
 #include "geometry_bench.hpp"
 #include "io_bench.hpp"
@@ -42,11 +43,20 @@ int run_bench(const Args& in) {
         std::fprintf(stderr, "suturebox bench: the allocation counter is not active; figures would be incomplete\n");
         return kExitInternal;
     }
+    // The detector as the product runs it: the source tree's detector.yml.
+    const std::string detector_config = std::string(SB_SOURCE_DIR) + "/" + kDefaultDetectorConfig;
+    auto detector = load_detector_settings(detector_config);
+    if (!detector) {
+        std::fprintf(stderr, "suturebox bench: %s\n", detector.error().message().c_str());
+        return kExitBadInput;
+    }
+    const bench::DetectorBenchSettings detector_bench{kDefaultDetectorConfig, detector->model_path, detector->threads,
+                                                      detector->tracking_tiles, detector->full_pass_rows};
     auto results = bench::run_nurbs_benchmarks();
     for (auto&& more : {bench::run_geometry_benchmarks(),
                         bench::run_io_benchmarks(std::filesystem::temp_directory_path().string()),
                         bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks(),
-                        bench::run_detector_benchmarks(), bench::run_tracing_benchmarks(),
+                        bench::run_detector_benchmarks(detector_bench), bench::run_tracing_benchmarks(),
                         bench::run_tracking_benchmarks()})
         results.insert(results.end(), more.begin(), more.end());
     const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());

@@ -39,6 +39,7 @@ LoadResult<DetectorSettings> load_detector_settings(const std::string& path) {
                                             : (std::filesystem::path(path).parent_path() / model_path).lexically_normal().string();
     SB_READ(s.threads, cfg.integer("network.threads", 1, 64));
     SB_READ(s.tracking_tiles, cfg.integer("network.tracking_tiles", 1, 4096));
+    SB_READ(s.full_pass_rows, cfg.integer("network.full_pass_rows", 0, 4096));
     detect::HsvRange& r = s.threshold;
     SB_READ(r.h_min, cfg.integer("threshold.h_min", 0, 179));
     SB_READ(r.h_max, cfg.integer("threshold.h_max", 0, 179));

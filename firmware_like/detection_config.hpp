@@ -18,6 +18,7 @@ struct DetectorSettings {
     std::string model_path;     ///< the network's sidecar yml, resolved against the config file's folder
     int threads = 2;            ///< OpenCV's worker threads for the network
     int tracking_tiles = 32;    ///< tiles per image in tracking mode
+    int full_pass_rows = 0;     ///< rows of the full pass's strips (0: the model's tile grid)
     detect::HsvRange threshold; ///< the colour-threshold baseline's box
 };
 

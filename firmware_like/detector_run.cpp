@@ -14,6 +14,7 @@ LoadResult<DetectorRun> make_detector(const std::string& kind, const DetectorSet
         c.height = height;
         c.threads = settings.threads;
         c.tracking_tiles = settings.tracking_tiles;
+        c.full_pass_rows = settings.full_pass_rows;
         auto d = detect::NetworkDetector::create(c);
         if (!d) return Unexpected<LoadError>{d.error()};
         run.detector = std::move(*d);

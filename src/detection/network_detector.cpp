@@ -252,6 +252,11 @@ LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const Netwo
         return load_fail(yml, "tile", "the image (" + std::to_string(config.width) + "x" + std::to_string(config.height) +
                                           ") is smaller than one tile (" + std::to_string(info->tile) + ")");
     if (auto r = check_declared_input(*info); !r) return Unexpected(r.error());
+    if (config.full_pass_rows < 0 || config.full_pass_rows > config.height ||
+        (config.full_pass_rows > 0 && config.full_pass_rows - 2 * info->margin < 3))
+        return load_fail(yml, "", "full_pass_rows must be 0 (tiles) or a strip height from 2 * margin + 3 (" +
+                                      std::to_string(2 * info->margin + 3) + ") to the image height (" +
+                                      std::to_string(config.height) + "), got " + std::to_string(config.full_pass_rows));
 
     const int tracking = (config.tracking_tiles + info->batch - 1) / info->batch * info->batch;
     auto planner = TilePlanner::create(TileGeometry{config.width, config.height, info->tile, info->margin}, tracking);
@@ -291,21 +296,64 @@ LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const Netwo
         return load_fail(m.onnx_path, m.output_name,
                          "output shape " + shape_text(out) + " is not [" + std::to_string(m.batch) + ",1," + std::to_string(m.tile) +
                              "," + std::to_string(m.tile) + "] float32");
-    if (d->uses_pool()) {
-        // Second warm-up, in the pool: what a steady-state forward needs. (The
-        // peak is reset: start-up code, run before other pool users start.)
-        sb::diag::reset_pool_peak();
-        const auto before = sb::diag::pool_stats();
-        if (auto s = d->forward(); !s) return load_fail(m.onnx_path, "", std::string("the pooled warm-up forward failed: ") + s.error().reason);
-        d->forwards_ = 0;
-        const auto after = sb::diag::pool_stats();
-        d->pool_bytes_per_forward_ = after.peak_bytes_in_use - before.bytes_in_use;
-        if (after.overflows != before.overflows)
+    if (config.full_pass_rows > 0) {
+        // The strips: top rows every rows - 2 margin, the last moved up to end
+        // on the bottom border (as the tile grid does along each axis).
+        const int rows = config.full_pass_rows, step = rows - 2 * m.margin;
+        d->strips_ = rows;
+        for (int y = 0;; y += step) {
+            y = std::min(y, config.height - rows);
+            d->strip_rows_.push_back(y);
+            if (y + rows >= config.height) break;
+        }
+        const int strip_shape[4] = {1, 3, rows, config.width};
+        d->strip_blob_.create(4, strip_shape, CV_32F);
+        d->strip_blob_.setTo(cv::Scalar(0.5));
+        d->strip_outputs_.resize(1);
+        try {
+            d->strip_net_ = cv::dnn::readNetFromONNX(m.onnx_path);
+            if (d->strip_net_.empty()) return load_fail(m.onnx_path, "", "OpenCV dnn loaded an empty network");
+            d->strip_net_.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+            d->strip_net_.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+            // Warm-up on the strip's shape: the net's buffers for it, at start-up.
+            d->strip_net_.setInput(d->strip_blob_, m.input_name);
+            d->strip_net_.forward(d->strip_outputs_, m.output_name);
+        } catch (const cv::Exception& e) {
             return load_fail(m.onnx_path, "",
-                             "the allocation pool could not serve a forward (" + std::to_string(after.overflows - before.overflows) +
-                                 " allocations went to the heap; pool " + std::to_string(after.reserved_bytes) + " bytes, " +
-                                 std::to_string(after.carved_bytes) + " carved, " + std::to_string(after.bytes_in_use) +
-                                 " in use): reserve a larger pool at start-up, or set use_pool false");
+                             "the full pass's warm-up forward on a " + shape_text(d->strip_blob_) +
+                                 " strip failed; the net's strides must divide the image width and full_pass_rows (" +
+                                 std::to_string(rows) + "). OpenCV: " + e.msg);
+        }
+        const cv::Mat& so = d->strip_outputs_.size() == 1 ? d->strip_outputs_[0] : cv::Mat();
+        if (!(so.dims == 4 && so.size[0] == 1 && so.size[1] == 1 && so.size[2] == rows && so.size[3] == config.width &&
+              so.type() == CV_32F && so.isContinuous()))
+            return load_fail(m.onnx_path, m.output_name,
+                             "the full pass's output shape " + shape_text(so) + " is not [1,1," + std::to_string(rows) + "," +
+                                 std::to_string(config.width) + "] float32 (the net's strides must divide the strip)");
+    }
+    if (d->uses_pool()) {
+        // Second warm-up, in the pool: what a steady-state forward needs (the
+        // larger of the tile and the strip forward: they never overlap). (The
+        // peak is reset: start-up code, run before other pool users start.)
+        const auto pooled_warm_up = [&](cv::dnn::Net& net, const cv::Mat& blob, std::vector<cv::Mat>& outputs) -> LoadResult<bool> {
+            sb::diag::reset_pool_peak();
+            const auto before = sb::diag::pool_stats();
+            if (auto s = d->forward(net, blob, outputs); !s)
+                return load_fail(m.onnx_path, "", std::string("the pooled warm-up forward failed: ") + s.error().reason);
+            const auto after = sb::diag::pool_stats();
+            d->pool_bytes_per_forward_ = std::max(d->pool_bytes_per_forward_, after.peak_bytes_in_use - before.bytes_in_use);
+            if (after.overflows != before.overflows)
+                return load_fail(m.onnx_path, "",
+                                 "the allocation pool could not serve a forward (" + std::to_string(after.overflows - before.overflows) +
+                                     " allocations went to the heap; pool " + std::to_string(after.reserved_bytes) + " bytes, " +
+                                     std::to_string(after.carved_bytes) + " carved, " + std::to_string(after.bytes_in_use) +
+                                     " in use): reserve a larger pool at start-up, or set use_pool false");
+            return true;
+        };
+        if (auto r = pooled_warm_up(d->net_, d->blob_, d->outputs_); !r) return Unexpected(r.error());
+        if (d->strips_ > 0)
+            if (auto r = pooled_warm_up(d->strip_net_, d->strip_blob_, d->strip_outputs_); !r) return Unexpected(r.error());
+        d->forwards_ = 0;
     }
     return d;
 }
@@ -332,21 +380,21 @@ void NetworkDetector::clear(const DetectionView& out) noexcept {
 
 bool NetworkDetector::uses_pool() const noexcept { return use_pool_ && sb::diag::pool_available(); }
 
-Status NetworkDetector::forward() noexcept {
+Status NetworkDetector::forward(cv::dnn::Net& net, const cv::Mat& blob, std::vector<cv::Mat>& outputs) noexcept {
     if (uses_pool()) {
         const sb::diag::PoolAllocationScope pool; // OpenCV's per-forward allocations come from the pool
-        return forward_unpooled();
+        return forward_unpooled(net, blob, outputs);
     }
-    return forward_unpooled();
+    return forward_unpooled(net, blob, outputs);
 }
 
-Status NetworkDetector::forward_unpooled() noexcept {
+Status NetworkDetector::forward_unpooled(cv::dnn::Net& net, const cv::Mat& blob, std::vector<cv::Mat>& outputs) noexcept {
     try {
         // setInput copies into the input layer's buffer (same shape: no
         // reallocation); forward(std::vector<Mat>&, name) hands back the
-        // output blob OpenCV keeps in place (outputs_[0] keeps its data).
-        net_.setInput(blob_, info_.input_name);
-        net_.forward(outputs_, info_.output_name);
+        // output blob OpenCV keeps in place (outputs[0] keeps its data).
+        net.setInput(blob, info_.input_name);
+        net.forward(outputs, info_.output_name);
     } catch (const cv::Exception&) {
         return fail(Errc::device_fault, "NetworkDetector: OpenCV dnn forward failed");
     } catch (...) {
@@ -358,7 +406,7 @@ Status NetworkDetector::forward_unpooled() noexcept {
 
 Status NetworkDetector::forward_allocation_probe() noexcept {
     const std::uint64_t before = forwards_;
-    auto s = forward();
+    auto s = forward(net_, blob_, outputs_);
     forwards_ = before;
     return s;
 }
@@ -384,7 +432,7 @@ Status NetworkDetector::run_batch(const ImageView& rgb, const TileOrigin* tiles,
             }
         }
     }
-    if (auto s = forward(); !s) return s;
+    if (auto s = forward(net_, blob_, outputs_); !s) return s;
     const cv::Mat& prob = outputs_[0];
     if (prob.dims != 4 || prob.size[0] != b || prob.size[2] != t || prob.size[3] != t)
         return fail(Errc::device_fault, "NetworkDetector: the forward's output changed shape");
@@ -406,6 +454,44 @@ Status NetworkDetector::run_batch(const ImageView& rgb, const TileOrigin* tiles,
     return {};
 }
 
+Status NetworkDetector::run_strip(const ImageView& rgb, int y0, const DetectionView& out) noexcept {
+    const int rows = strips_, w = width_;
+    const float scale = static_cast<float>(info_.input_scale);
+    const std::size_t plane = static_cast<std::size_t>(rows) * static_cast<std::size_t>(w);
+    float* base = strip_blob_.ptr<float>();
+    float* r = base + static_cast<std::size_t>(info_.bgr ? 2 : 0) * plane;
+    float* g = base + plane;
+    float* bl = base + static_cast<std::size_t>(info_.bgr ? 0 : 2) * plane;
+    for (int y = 0; y < rows; ++y) {
+        const std::uint8_t* p = rgb.row(y0 + y);
+        const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+        for (int x = 0; x < w; ++x, p += 3) {
+            r[row + static_cast<std::size_t>(x)] = static_cast<float>(p[0]) * scale;
+            g[row + static_cast<std::size_t>(x)] = static_cast<float>(p[1]) * scale;
+            bl[row + static_cast<std::size_t>(x)] = static_cast<float>(p[2]) * scale;
+        }
+    }
+    if (auto s = forward(strip_net_, strip_blob_, strip_outputs_); !s) return s;
+    const cv::Mat& prob = strip_outputs_[0];
+    if (prob.dims != 4 || prob.size[0] != 1 || prob.size[2] != rows || prob.size[3] != w)
+        return fail(Errc::device_fault, "NetworkDetector: the full pass's forward output changed shape");
+    // The inner rows: margin rows in from the strip's edges, except at the
+    // image's top and bottom; every column (a strip spans the image).
+    const int m = info_.margin;
+    const int in0 = y0 == 0 ? 0 : y0 + m, in1 = y0 + rows >= height_ ? height_ : y0 + rows - m;
+    const float* pb = prob.ptr<float>();
+    for (int y = in0; y < in1; ++y) {
+        const float* src = pb + static_cast<std::size_t>(y - y0) * static_cast<std::size_t>(w);
+        std::uint8_t* dst = out.probability.row(y);
+        std::uint8_t* obs = out.observed.row(y);
+        for (int x = 0; x < w; ++x) {
+            dst[x] = std::max(dst[x], to_byte(src[x]));
+            obs[x] = 255;
+        }
+    }
+    return {};
+}
+
 Status NetworkDetector::begin_full(const ImageView& rgb, const DetectionView& out) noexcept {
     next_full_tile_ = -1;
     if (auto s = check_views(rgb, out); !s) return s;
@@ -418,6 +504,17 @@ Status NetworkDetector::begin_full(const ImageView& rgb, const DetectionView& ou
 
 Result<bool> NetworkDetector::advance_full(int max_batches) noexcept {
     if (next_full_tile_ < 0) return fail(Errc::not_ready, "NetworkDetector: advance_full without begin_full");
+    if (strips_ > 0) {
+        const int n = static_cast<int>(strip_rows_.size());
+        for (int i = 0; i < max_batches && next_full_tile_ < n; ++i, ++next_full_tile_)
+            if (auto s = run_strip(pending_rgb_, strip_rows_[static_cast<std::size_t>(next_full_tile_)], pending_out_); !s) {
+                next_full_tile_ = -1;
+                return Unexpected(s.error());
+            }
+        if (next_full_tile_ < n) return false;
+        next_full_tile_ = -1;
+        return true;
+    }
     const auto& grid = planner_.grid();
     const int n = static_cast<int>(grid.size());
     for (int i = 0; i < max_batches && next_full_tile_ < n; ++i) {

@@ -33,6 +33,15 @@
 // results do not depend on how the plan orders its tiles). Probabilities
 // are written as round(p * 255).
 //
+// Strips (full_pass_rows > 0): the full pass runs on a second instance of
+// the net, sized at create() for [1,3,rows,width] strips of the whole image
+// width, top rows every rows - 2 margin (the last moved up to the bottom
+// border), the inner rows merged like the tiles' inner regions. Tracking
+// keeps the model's tiles. A strip has two edges where 64 px tiles have
+// many, so less of the image is computed twice and less of it lies at a
+// padded edge: on the tiers test split the full pass takes about 30% less
+// time and scores a little higher (docs/detector.md).
+//
 // Allocation: this class allocates nothing after create(). OpenCV 4.6's
 // Net::forward itself does: a fixed number of allocations per forward, the
 // same for every call after the first (std::vector<Mat> temporaries in
@@ -74,6 +83,13 @@ struct NetworkDetectorConfig {
     int height = 720;
     int threads = 1;         ///< cv::setNumThreads (OpenCV's pool; 1 = the calling thread only)
     int tracking_tiles = 32; ///< tiles per detect_along; rounded up to whole batches
+    /// > 0: the full pass runs strips of the whole image width and this many
+    /// rows, one per forward, on a second instance of the net, instead of
+    /// the tile grid (0). The net is fully convolutional, so it runs on any
+    /// input its strides divide (the warm-up forward says so at create()):
+    /// a strip has fewer edges than tiles, so less of the image is computed
+    /// twice, and a wide input runs faster per pixel.
+    int full_pass_rows = 0;
     /// Run every forward inside a PoolAllocationScope when a pool is reserved
     /// (OpenCV dnn's per-forward allocations then come from the pool).
     bool use_pool = true;
@@ -114,7 +130,13 @@ public:
 
     const NetworkModelInfo& model() const noexcept { return info_; }
     const TilePlanner& planner() const noexcept { return planner_; }
-    int full_batches() const noexcept { return batches_for(static_cast<int>(planner_.grid().size())); }
+    /// Forwards of one full pass: strips, or batches of the tile grid.
+    int full_batches() const noexcept {
+        return strips_ ? static_cast<int>(strip_rows_.size()) : batches_for(static_cast<int>(planner_.grid().size()));
+    }
+    /// The full pass's strips (0 rows: it runs the tile grid) and their top rows.
+    int full_pass_rows() const noexcept { return strips_; }
+    const std::vector<int>& strip_rows() const noexcept { return strip_rows_; }
     int tracking_tiles() const noexcept { return planner_.along_budget(); }
     int tracking_batches() const noexcept { return batches_for(tracking_tiles()); }
     /// Forwards run since create() (the warm-up excluded).
@@ -147,8 +169,11 @@ private:
     /// Runs the tiles [first, first + batch) of `tiles` (the last repeated
     /// past the end) and merges their inner regions into `out`.
     Status run_batch(const ImageView& rgb, const TileOrigin* tiles, int count, const DetectionView& out) noexcept;
-    Status forward() noexcept;
-    Status forward_unpooled() noexcept;
+    /// Runs the full-pass strip whose top row is `y0` and writes its inner rows.
+    Status run_strip(const ImageView& rgb, int y0, const DetectionView& out) noexcept;
+    /// One forward of `blob` through `net` into `outputs` (pooled like every forward).
+    Status forward(cv::dnn::Net& net, const cv::Mat& blob, std::vector<cv::Mat>& outputs) noexcept;
+    Status forward_unpooled(cv::dnn::Net& net, const cv::Mat& blob, std::vector<cv::Mat>& outputs) noexcept;
 
     NetworkModelInfo info_;
     TilePlanner planner_;
@@ -157,13 +182,19 @@ private:
     cv::dnn::Net net_;
     cv::Mat blob_;                 ///< [B,3,T,T] float32, preallocated
     std::vector<cv::Mat> outputs_; ///< forward's output ([B,1,T,T]); OpenCV keeps it in place
+    // The full pass in strips (strips_ rows; 0: the tile grid).
+    int strips_ = 0;
+    std::vector<int> strip_rows_;       ///< top row of each strip, top to bottom
+    cv::dnn::Net strip_net_;            ///< a second instance, its buffers sized for a strip
+    cv::Mat strip_blob_;                ///< [1,3,rows,width] float32, preallocated
+    std::vector<cv::Mat> strip_outputs_;
     std::uint64_t forwards_ = 0;
     bool use_pool_ = true;
     std::size_t pool_bytes_per_forward_ = 0;
     // Incremental full pass.
     ImageView pending_rgb_;
     DetectionView pending_out_;
-    int next_full_tile_ = -1; ///< -1: no pass in progress
+    int next_full_tile_ = -1; ///< -1: no pass in progress (a strip index with strips)
 };
 
 } // namespace sb::detect

@@ -6,6 +6,8 @@ network:
   model: "../detector/thread-unet.yml"
   threads: 1
   tracking_tiles: 8
+  # The full pass in strips, as the product's config has it.
+  full_pass_rows: 96
 threshold:
   h_min: 0
   h_max: 40

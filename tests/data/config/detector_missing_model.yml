@@ -4,6 +4,7 @@ network:
   model: "no-such-model.yml"
   threads: 1
   tracking_tiles: 8
+  full_pass_rows: 0
 threshold:
   h_min: 0
   h_max: 40

@@ -532,3 +532,97 @@ TEST_CASE("network detector with the pool and two OpenCV threads makes no heap a
     CHECK(process == 0);
     CHECK(overflows == 0);
 }
+
+TEST_CASE("network detector full pass in strips covers every pixel and matches OpenCV dnn run strip by strip") {
+    auto c = config();
+    c.full_pass_rows = 48;
+    auto d = NetworkDetector::create(c);
+    if (!d) FAIL(d.error().message());
+    NetworkDetector& det = **d;
+    // 120 rows in strips of 48 every 40 rows, the last moved up to end on the border.
+    CHECK(det.full_pass_rows() == 48);
+    CHECK(det.strip_rows() == std::vector<int>{0, 40, 72});
+    CHECK(det.full_batches() == 3);
+    ImageBuffer rgb = scene();
+    Out out;
+    REQUIRE(det.detect_full(rgb.view(), out.view()));
+    CHECK(det.forwards() == 3u);
+    CHECK(count_value(out.obs, 255) == kW * kH);
+
+    // Reference: each strip through its own net, the inner rows merged by maximum.
+    cv::dnn::Net net = cv::dnn::readNetFromONNX(kDir + "/tiny-unet.onnx");
+    const int shape[4] = {1, 3, 48, kW};
+    cv::Mat blob(4, shape, CV_32F);
+    ImageBuffer ref(kW, kH, PixelFormat::gray8);
+    std::fill(ref.data(), ref.data() + ref.size_bytes(), std::uint8_t{0});
+    for (const int y0 : det.strip_rows()) {
+        for (int ch = 0; ch < 3; ++ch)
+            for (int y = 0; y < 48; ++y)
+                for (int x = 0; x < kW; ++x) blob.ptr<float>(0, ch)[y * kW + x] = rgb.view().row(y0 + y)[3 * x + ch] / 255.0f;
+        net.setInput(blob, "image");
+        const cv::Mat p = net.forward("prob");
+        const int in0 = y0 == 0 ? 0 : y0 + 4, in1 = y0 + 48 >= kH ? kH : y0 + 48 - 4;
+        for (int y = in0; y < in1; ++y)
+            for (int x = 0; x < kW; ++x) {
+                const float v = p.ptr<float>(0, 0)[(y - y0) * kW + x];
+                const auto q = static_cast<std::uint8_t>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+                std::uint8_t& dst = ref.view().row(y)[x];
+                dst = std::max(dst, q);
+            }
+    }
+    CHECK(same(ref, out.prob));
+    // An incremental pass, one strip at a time, gives the same.
+    Out b;
+    REQUIRE(det.begin_full(rgb.view(), b.view()));
+    int calls = 0;
+    for (;;) {
+        auto done = det.advance_full(1);
+        REQUIRE(done);
+        ++calls;
+        if (*done) break;
+    }
+    CHECK(calls == 3);
+    CHECK(same(out.prob, b.prob));
+    CHECK(same(out.obs, b.obs));
+}
+
+TEST_CASE("network detector refuses strips its net cannot run or that leave no inner rows") {
+    auto c = config();
+    c.full_pass_rows = 10; // below 2 * margin + 3 = 11
+    CHECK_THAT(create_error(c), Contains("full_pass_rows must be 0 (tiles) or a strip height from 2 * margin + 3 (11)"));
+    c.full_pass_rows = kH + 1;
+    CHECK_THAT(create_error(c), Contains("to the image height (120)"));
+    c.full_pass_rows = 45; // not a multiple of the fixture's stride (2): the skip concatenation fails
+    CHECK_THAT(create_error(c), Contains("full pass"));
+}
+
+TEST_CASE("network detector in strips with the pool makes no heap allocations") {
+    if (!reserve_test_pool()) {
+        WARN("no allocation pool in this build (sanitizer)");
+        return;
+    }
+    auto c = config(8);
+    c.full_pass_rows = 48;
+    auto d = NetworkDetector::create(c);
+    REQUIRE(d);
+    NetworkDetector& det = **d;
+    REQUIRE(det.uses_pool());
+    ImageBuffer rgb = scene();
+    Out out;
+    const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
+    bool ok = det.detect_full(rgb.view(), out.view()).has_value();
+    ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
+    std::uint64_t process = 0, overflows = 0;
+    {
+        sb::diag::AllocCounterScope scope;
+        for (int i = 0; i < 20; ++i) {
+            ok = det.detect_full(rgb.view(), out.view()).has_value() && ok;
+            ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
+        }
+        process = scope.process_allocations();
+        overflows = scope.pool_overflows();
+    }
+    CHECK(ok);
+    CHECK(process == 0);
+    CHECK(overflows == 0);
+}
