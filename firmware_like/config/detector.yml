@@ -11,11 +11,12 @@ network:
   # Tracking mode: tiles per image along the predicted thread (a fixed cost
   # every cycle; rounded up to whole batches of the model).
   tracking_tiles: 16
-  # Initialisation (the full pass): strips of the whole width and this many
-  # rows, one per forward (0: the model's tile grid). Fewer edges than 64 px
-  # tiles: less computed twice, and a wide input runs faster per pixel
-  # (docs/detector.md). Must be a multiple of the net's stride (16).
-  full_pass_rows: 192
+  # Initialisation (the full pass): 0 runs the model's tile grid; N > 0 runs
+  # strips of the whole width and N rows, one per forward (a multiple of the
+  # net's stride, 16; 192 is about 25% faster, docs/detector.md). Tiles stay
+  # the default: with strips two test frames of the 3D tracing fail
+  # (docs/reconstruction.md).
+  full_pass_rows: 0
 # The paper's colour-threshold baseline: an HSV box (OpenCV's 8-bit HSV,
 # H in [0, 180)). The best box on 320 training images (the 40 tiers scenes
 # of seeds 100000-100039, against their exact masks: generous to the
