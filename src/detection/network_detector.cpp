@@ -237,6 +237,40 @@ std::uint8_t to_byte(float p) noexcept {
     return static_cast<std::uint8_t>(p * 255.0f + 0.5f);
 }
 
+/// The w x h window of `rgb` at (x0, y0) as one input of the net: three
+/// float planes of w x h from `planes`, pixel * scale, in the model's
+/// channel order.
+void fill_planes(const ImageView& rgb, int x0, int y0, int w, int h, float scale, bool bgr, float* planes) noexcept {
+    const std::size_t plane = static_cast<std::size_t>(w) * static_cast<std::size_t>(h);
+    float* r = planes + static_cast<std::size_t>(bgr ? 2 : 0) * plane;
+    float* g = planes + plane;
+    float* b = planes + static_cast<std::size_t>(bgr ? 0 : 2) * plane;
+    for (int y = 0; y < h; ++y) {
+        const std::uint8_t* p = rgb.row(y0 + y) + 3 * x0;
+        const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+        for (int x = 0; x < w; ++x, p += 3) {
+            r[row + static_cast<std::size_t>(x)] = static_cast<float>(p[0]) * scale;
+            g[row + static_cast<std::size_t>(x)] = static_cast<float>(p[1]) * scale;
+            b[row + static_cast<std::size_t>(x)] = static_cast<float>(p[2]) * scale;
+        }
+    }
+}
+
+/// Merges the region `in` (image coordinates) of one output plane, whose
+/// pixel (0, 0) lies at image (ox, oy) and whose rows are `stride` floats,
+/// into `out` by maximum, and marks it observed.
+void merge_region(const float* plane, std::size_t stride, int ox, int oy, const PixelRect& in, const DetectionView& out) noexcept {
+    for (int y = in.y0; y < in.y1; ++y) {
+        const float* src = plane + static_cast<std::size_t>(y - oy) * stride - ox;
+        std::uint8_t* dst = out.probability.row(y);
+        std::uint8_t* obs = out.observed.row(y);
+        for (int x = in.x0; x < in.x1; ++x) {
+            dst[x] = std::max(dst[x], to_byte(src[x]));
+            obs[x] = 255;
+        }
+    }
+}
+
 } // namespace
 
 NetworkDetector::NetworkDetector(NetworkModelInfo info, TilePlanner planner, int width, int height)
@@ -416,61 +450,24 @@ Status NetworkDetector::run_batch(const ImageView& rgb, const TileOrigin* tiles,
     const float scale = static_cast<float>(info_.input_scale);
     const std::size_t plane = static_cast<std::size_t>(t) * static_cast<std::size_t>(t);
     float* base = blob_.ptr<float>();
-    const int c0 = info_.bgr ? 2 : 0, c2 = info_.bgr ? 0 : 2;
     for (int k = 0; k < b; ++k) {
         const TileOrigin& o = tiles[std::min(k, count - 1)];
-        float* r = base + (static_cast<std::size_t>(k) * 3 + static_cast<std::size_t>(c0)) * plane;
-        float* g = base + (static_cast<std::size_t>(k) * 3 + 1) * plane;
-        float* bl = base + (static_cast<std::size_t>(k) * 3 + static_cast<std::size_t>(c2)) * plane;
-        for (int y = 0; y < t; ++y) {
-            const std::uint8_t* p = rgb.row(o.y + y) + 3 * o.x;
-            const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(t);
-            for (int x = 0; x < t; ++x, p += 3) {
-                r[row + static_cast<std::size_t>(x)] = static_cast<float>(p[0]) * scale;
-                g[row + static_cast<std::size_t>(x)] = static_cast<float>(p[1]) * scale;
-                bl[row + static_cast<std::size_t>(x)] = static_cast<float>(p[2]) * scale;
-            }
-        }
+        fill_planes(rgb, o.x, o.y, t, t, scale, info_.bgr, base + static_cast<std::size_t>(k) * 3 * plane);
     }
     if (auto s = forward(net_, blob_, outputs_); !s) return s;
     const cv::Mat& prob = outputs_[0];
     if (prob.dims != 4 || prob.size[0] != b || prob.size[2] != t || prob.size[3] != t)
         return fail(Errc::device_fault, "NetworkDetector: the forward's output changed shape");
     const float* pb = prob.ptr<float>();
-    for (int k = 0; k < std::min(count, b); ++k) {
-        const TileOrigin& o = tiles[k];
-        const PixelRect in = planner_.inner_region(o);
-        const float* tile_p = pb + static_cast<std::size_t>(k) * plane;
-        for (int y = in.y0; y < in.y1; ++y) {
-            const float* src = tile_p + static_cast<std::size_t>(y - o.y) * static_cast<std::size_t>(t) - o.x;
-            std::uint8_t* dst = out.probability.row(y);
-            std::uint8_t* obs = out.observed.row(y);
-            for (int x = in.x0; x < in.x1; ++x) {
-                dst[x] = std::max(dst[x], to_byte(src[x]));
-                obs[x] = 255;
-            }
-        }
-    }
+    for (int k = 0; k < std::min(count, b); ++k)
+        merge_region(pb + static_cast<std::size_t>(k) * plane, static_cast<std::size_t>(t), tiles[k].x, tiles[k].y,
+                     planner_.inner_region(tiles[k]), out);
     return {};
 }
 
 Status NetworkDetector::run_strip(const ImageView& rgb, int y0, const DetectionView& out) noexcept {
     const int rows = strips_, w = width_;
-    const float scale = static_cast<float>(info_.input_scale);
-    const std::size_t plane = static_cast<std::size_t>(rows) * static_cast<std::size_t>(w);
-    float* base = strip_blob_.ptr<float>();
-    float* r = base + static_cast<std::size_t>(info_.bgr ? 2 : 0) * plane;
-    float* g = base + plane;
-    float* bl = base + static_cast<std::size_t>(info_.bgr ? 0 : 2) * plane;
-    for (int y = 0; y < rows; ++y) {
-        const std::uint8_t* p = rgb.row(y0 + y);
-        const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
-        for (int x = 0; x < w; ++x, p += 3) {
-            r[row + static_cast<std::size_t>(x)] = static_cast<float>(p[0]) * scale;
-            g[row + static_cast<std::size_t>(x)] = static_cast<float>(p[1]) * scale;
-            bl[row + static_cast<std::size_t>(x)] = static_cast<float>(p[2]) * scale;
-        }
-    }
+    fill_planes(rgb, 0, y0, w, rows, static_cast<float>(info_.input_scale), info_.bgr, strip_blob_.ptr<float>());
     if (auto s = forward(strip_net_, strip_blob_, strip_outputs_); !s) return s;
     const cv::Mat& prob = strip_outputs_[0];
     if (prob.dims != 4 || prob.size[0] != 1 || prob.size[2] != rows || prob.size[3] != w)
@@ -478,17 +475,8 @@ Status NetworkDetector::run_strip(const ImageView& rgb, int y0, const DetectionV
     // The inner rows: margin rows in from the strip's edges, except at the
     // image's top and bottom; every column (a strip spans the image).
     const int m = info_.margin;
-    const int in0 = y0 == 0 ? 0 : y0 + m, in1 = y0 + rows >= height_ ? height_ : y0 + rows - m;
-    const float* pb = prob.ptr<float>();
-    for (int y = in0; y < in1; ++y) {
-        const float* src = pb + static_cast<std::size_t>(y - y0) * static_cast<std::size_t>(w);
-        std::uint8_t* dst = out.probability.row(y);
-        std::uint8_t* obs = out.observed.row(y);
-        for (int x = 0; x < w; ++x) {
-            dst[x] = std::max(dst[x], to_byte(src[x]));
-            obs[x] = 255;
-        }
-    }
+    const PixelRect in{0, y0 == 0 ? 0 : y0 + m, w, y0 + rows >= height_ ? height_ : y0 + rows - m};
+    merge_region(prob.ptr<float>(), static_cast<std::size_t>(w), 0, y0, in, out);
     return {};
 }
 

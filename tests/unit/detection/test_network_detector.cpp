@@ -441,7 +441,11 @@ TEST_CASE("network detector with the pool makes no heap allocations over 200 cal
         WARN("no allocation pool in this build (sanitizer): covered by the exact-count test");
         return;
     }
-    auto d = NetworkDetector::create(config(8));
+    // The full pass on the tile grid (0) and in strips of 48 rows.
+    auto c = config(8);
+    c.full_pass_rows = GENERATE(0, 48);
+    INFO("full_pass_rows " << c.full_pass_rows);
+    auto d = NetworkDetector::create(c);
     REQUIRE(d);
     NetworkDetector& det = **d;
     REQUIRE(det.uses_pool());
@@ -594,35 +598,4 @@ TEST_CASE("network detector refuses strips its net cannot run or that leave no i
     CHECK_THAT(create_error(c), Contains("to the image height (120)"));
     c.full_pass_rows = 45; // not a multiple of the fixture's stride (2): the skip concatenation fails
     CHECK_THAT(create_error(c), Contains("full pass"));
-}
-
-TEST_CASE("network detector in strips with the pool makes no heap allocations") {
-    if (!reserve_test_pool()) {
-        WARN("no allocation pool in this build (sanitizer)");
-        return;
-    }
-    auto c = config(8);
-    c.full_pass_rows = 48;
-    auto d = NetworkDetector::create(c);
-    REQUIRE(d);
-    NetworkDetector& det = **d;
-    REQUIRE(det.uses_pool());
-    ImageBuffer rgb = scene();
-    Out out;
-    const float xy[] = {5.f, 60.f, 80.f, 90.f, 150.f, 40.f};
-    bool ok = det.detect_full(rgb.view(), out.view()).has_value();
-    ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
-    std::uint64_t process = 0, overflows = 0;
-    {
-        sb::diag::AllocCounterScope scope;
-        for (int i = 0; i < 20; ++i) {
-            ok = det.detect_full(rgb.view(), out.view()).has_value() && ok;
-            ok = det.detect_along(rgb.view(), {xy, 3}, out.view()).has_value() && ok;
-        }
-        process = scope.process_allocations();
-        overflows = scope.pool_overflows();
-    }
-    CHECK(ok);
-    CHECK(process == 0);
-    CHECK(overflows == 0);
 }
