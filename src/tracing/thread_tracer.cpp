@@ -1153,6 +1153,13 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         for (int q = 0; q + 1 < sg.count; ++q) best = std::min(best, geo::segment_distance(p, sp[q], sp[q + 1]));
         return best;
     };
+    // Distance from p to the traced path of `n` chain links (their segments,
+    // not the gaps between them).
+    const auto distance_to_links = [&](const ChainLink* links, int n, const Eigen::Vector2d& p) {
+        double best = std::numeric_limits<double>::infinity();
+        for (int k = 0; k < n; ++k) best = std::min(best, distance_to_segment_path(links[k].segment, p));
+        return best;
+    };
     const double step0 = steps_px_[0];
     const double max_gap = p_.max_gap_px * scale_;
     const double max_turn = p_.max_merge_turn_deg * kDeg;
@@ -1420,14 +1427,9 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 for (double along = 0.0; middle + 1 < ss.count && along < 0.5 * ss.length; ++middle)
                     along += (sp[middle + 1] - sp[middle]).norm();
                 const auto on_path = [&](const Eigen::Vector2d& p) {
-                    const auto on_links = [&](const ChainLink* links, int n) {
-                        for (int k = 0; k < n; ++k)
-                            if (distance_to_segment_path(links[k].segment, p) <= erase_r_) return true;
-                        return false;
-                    };
-                    if (on_links(kept.data(), nk)) return true;
+                    if (distance_to_links(kept.data(), nk, p) <= erase_r_) return true;
                     for (int c = 0; c < nc; ++c)
-                        if (c != tj && on_links(chains[static_cast<std::size_t>(c)].data(), chain_len[static_cast<std::size_t>(c)]))
+                        if (c != tj && distance_to_links(chains[static_cast<std::size_t>(c)].data(), chain_len[static_cast<std::size_t>(c)], p) <= erase_r_)
                             return true;
                     return false;
                 };
@@ -1494,13 +1496,8 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     if (p_.rejoin_max_gap_px > 0.0) {
         const double rejoin_gap = p_.rejoin_max_gap_px * scale_;
         const double rejoin_len = p_.rejoin_min_length_px * scale_;
-        // Distance from p to chain c's traced path (its segments, not the
-        // gaps between them).
         const auto distance_to_chain = [&](int c, const Eigen::Vector2d& p) {
-            double best = std::numeric_limits<double>::infinity();
-            for (int k = 0; k < chain_len[static_cast<std::size_t>(c)]; ++k)
-                best = std::min(best, distance_to_segment_path(chains[static_cast<std::size_t>(c)][static_cast<std::size_t>(k)].segment, p));
-            return best;
+            return distance_to_links(chains[static_cast<std::size_t>(c)].data(), chain_len[static_cast<std::size_t>(c)], p);
         };
         // A join is plausible when the two ends are each other's nearest
         // approach: a false detection crossing near the thread's end (a

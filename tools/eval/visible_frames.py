@@ -65,10 +65,9 @@ def main(argv):
         print("visible_frames: the two files do not score the same frames", file=sys.stderr)
         return 2
     for key, fr in truth.items():
-        if fr.get("status") != "scored" or "gt_pixels" not in fr or "gt_pixels" not in model[key]:
-            if fr.get("status") == "scored":
-                print("visible_frames: a frame lacks gt_pixels (an eval older than this script)", file=sys.stderr)
-                return 2
+        if fr.get("status") == "scored" and ("gt_pixels" not in fr or "gt_pixels" not in model[key]):
+            print("visible_frames: a frame lacks gt_pixels (an eval older than this script)", file=sys.stderr)
+            return 2
     in_sight = [k for k in truth if truth[k].get("status") == "scored" and truth[k]["reprojection_max_px"] <= max_px]
     hidden = [k for k in truth if k not in set(in_sight)]
     print(f"frames whose true centre line stays within {max_px:g} px of the visible gt masks, and the rest:")
