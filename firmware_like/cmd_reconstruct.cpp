@@ -106,6 +106,7 @@ int run_reconstruct(const Args& args_in) {
         if (rep.failed_stage[0] != '\0') note = std::string(rep.failed_stage) + ": " + rep.error.reason;
         else if (!rep.model.accepted) note = std::string("rejected: ") + rep.model.rejection;
         if ((rep.left.caps_hit | rep.right.caps_hit) != 0) note += (note.empty() ? "" : "; ") + std::string("tracer cap hit");
+        if (ok && rep.model.right_based) note += (note.empty() ? "" : "; ") + std::string("along the right trace");
         std::printf("%6d  %-4s  %4s  %9s %8s %9s  %18s  %8s  %s\n", f.index, f.tier > 0 ? std::to_string(f.tier).c_str() : "-",
                     ok ? "yes" : "no", segs, gaps, probes, matches, reproj, note.c_str());
         if (!ok) {

@@ -32,6 +32,7 @@ constexpr int kProfileMapMaxRunPx = 12;         // a longer run of thread pixels
 constexpr double kMapSearchRadiusPx = 3.0;      // the reprojection check's search of the maps
 constexpr double kBaseSwitchGain = 1.1;         // the right trace is the base when its model explains 10% more of the maps
 constexpr double kSupportPx = 2.0;              // a projected model sample this near a map's thread is explained
+constexpr double kObservedPx = 2.0;             // a spline sample this near its own map's thread was seen there
 constexpr int kRepeatGapSamples = 5;            // ... unless an earlier sample (this many back or more) was as near it
 
 struct ProfileNode {
@@ -333,11 +334,27 @@ double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noex
 /// Fills `disparity[i]` (NaN where none) for the m base samples; `prior[i]`
 /// is the parameter match's disparity (NaN: none). Returns the number of
 /// samples given a disparity by a row crossing (the rest are interpolated).
+/// `maps`, where not empty, say where each image saw thread: a sample of
+/// either spline further than kObservedPx from its own map's thread lies on
+/// a bridge the tracer drew across a gap (an occluder, a stretch the
+/// detector missed), not on the thread, and its row crossings are no
+/// correspondences: a base sample there takes no candidate (its disparity
+/// is interpolated like a sample along the rows), and the other spline's
+/// crossing there is none (tiers-300008 frame 1, gt masks: the left trace
+/// bridged 98 px under the tool, and the bridge's crossings with the right
+/// thread's other strands made the depth wander 30 mm).
 int disparity_profile(std::span<const SplineSample2d> base, std::span<const SplineSample2d> other, bool base_is_left,
                       std::span<const double> prior, double band_lo, double band_hi, const StereoMatchParams& match,
-                      ImageView other_map, int map_threshold, int max_fill, std::span<ProfileNode> nodes,
+                      const DetectionMaps& maps, bool with_other_map, int max_fill, std::span<ProfileNode> nodes,
                       std::span<int> counts, std::span<double> skip_prefix, std::span<double> disparity) noexcept {
     const int m = static_cast<int>(base.size());
+    const ImageView& base_map = base_is_left ? maps.left : maps.right;
+    const ImageView& other_map_all = base_is_left ? maps.right : maps.left;
+    const ImageView other_map = with_other_map ? other_map_all : ImageView{};
+    const int map_threshold = maps.threshold;
+    const auto observed = [map_threshold](const ImageView& map, const Eigen::Vector2d& p) {
+        return map.empty() || map_distance(map, map_threshold, p) <= kObservedPx;
+    };
     // Candidates: the other spline's steep crossings of each steep base row.
     for (int i = 0; i < m; ++i) {
         int& n = counts[static_cast<std::size_t>(i)];
@@ -348,6 +365,10 @@ int disparity_profile(std::span<const SplineSample2d> base, std::span<const Spli
         skip_prefix[static_cast<std::size_t>(i + 1)] = skip_prefix[static_cast<std::size_t>(i)];
         if (!steep) continue;
         const Eigen::Vector2d& l = base[static_cast<std::size_t>(i)].px;
+        if (!observed(base_map, l)) {
+            skip_prefix[static_cast<std::size_t>(i + 1)] += kProfileSkipEmptyCost;
+            continue;
+        }
         const double p = prior[static_cast<std::size_t>(i)];
         ProfileNode* cand = &nodes[static_cast<std::size_t>(i) * kProfileCandidates];
         for (std::size_t k = 0; k + 1 < other.size(); ++k) {
@@ -359,6 +380,7 @@ int disparity_profile(std::span<const SplineSample2d> base, std::span<const Spli
             const double d = base_is_left ? l.x() - x_other : x_other - l.x();
             const double signed_d = match.baseline_sign * (d - match.principal_offset_px);
             if (signed_d < band_lo || signed_d > band_hi) continue;
+            if (!observed(other_map_all, Eigen::Vector2d(x_other, l.y()))) continue;
             const double unary = !std::isnan(p) && std::abs(d - p) <= kProfileMatchAgreePx ? -kProfileMatchBonus : 0.0;
             if (n < kProfileCandidates) {
                 cand[n++] = ProfileNode{d, unary, -1, -1};
@@ -608,8 +630,7 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
                 prior[static_cast<std::size_t>(at)] = ws.disparities[static_cast<std::size_t>(k)];
             }
             return disparity_profile(base_is_left ? left_samples : right_samples, base_is_left ? right_samples : left_samples,
-                                     base_is_left, prior, band_lo, band_hi, params_.match,
-                                     with_map ? (base_is_left ? maps.right : maps.left) : ImageView{}, maps.threshold,
+                                     base_is_left, prior, band_lo, band_hi, params_.match, maps, with_map,
                                      static_cast<int>(kMaxFillFraction * m),
                                      std::span<ProfileNode>(ws.profile.data(), m_size * kProfileCandidates),
                                      std::span<int>(ws.profile_counts.data(), m_size),
@@ -664,7 +685,10 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         // as one along a trace with a stretch in the wrong order does,
         // explains it once; a bridge over no thread explains nothing); 0
         // when there is too little to fit or the fit would be rejected below.
-        const auto explained_length = [&](const Eigen::Vector3d* points, int n) {
+        // `mean_reprojection`: the fit's mean reprojection error (infinity
+        // when there is no fit).
+        const auto explained_length = [&](const Eigen::Vector3d* points, int n, double& mean_reprojection) {
+            mean_reprojection = std::numeric_limits<double>::infinity();
             if (n <= params_.control_points) return 0.0;
             if (!ws.fitter3d.fit(std::span<const Eigen::Vector3d>(points, static_cast<std::size_t>(n)), fit_options, ws.alt_curve) ||
                 !ws.alt_arc.build(ws.alt_curve))
@@ -680,7 +704,8 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
                 sum += dl + dr;
             }
             // A model the reprojection check below would reject is no choice.
-            if (sum / (2 * m) > params_.max_mean_reprojection_error_px) return 0.0;
+            mean_reprojection = sum / (2 * m);
+            if (mean_reprojection > params_.max_mean_reprojection_error_px) return 0.0;
             double explained = 0.0;
             for (int c = 0; c < 2; ++c) {
                 const ImageView map = c == 0 ? maps.left : maps.right;
@@ -701,12 +726,24 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         // the right one kept, the model follows the right trace; where the
         // right trace took a shortcut or a wrong order, it stays left. Only
         // the maps can arbitrate: a trace with a stretch in the wrong order
-        // explains its own jumps.
+        // explains its own jumps. The right-based model is taken when it
+        // explains kBaseSwitchGain more, or when it dominates: explains no
+        // less and reprojects no worse, one of the two strictly. (Chosen on
+        // the validation split against margins of 0.15-0.6 px on the
+        // reprojection: dominance alone gave the lowest mean, max and 3D
+        // error there.)
         if (!maps.left.empty() && !maps.right.empty()) {
             const int n_right = triangulate_base(false, disparity_right, ws.points_alt.data());
-            const double explained_left = explained_length(ws.points.data(), n_points);
-            const double explained_right = explained_length(ws.points_alt.data(), n_right);
-            report.right_based = explained_right > kBaseSwitchGain * explained_left;
+            double reproj_left = 0.0, reproj_right = 0.0;
+            const double explained_left = explained_length(ws.points.data(), n_points, reproj_left);
+            const double explained_right = explained_length(ws.points_alt.data(), n_right, reproj_right);
+            // tiers-300008 frame 1, gt masks: the left trace bridged 98 px
+            // under the tool, which the right view saw; 5% more explained,
+            // 0.10 against 1.20 px, 3D error 2.3 -> 0.7 mm.
+            const bool dominates = explained_right > 0.0 && explained_right >= explained_left &&
+                                   reproj_right <= reproj_left &&
+                                   (explained_right > explained_left || reproj_right < reproj_left);
+            report.right_based = explained_right > kBaseSwitchGain * explained_left || dominates;
             if (report.right_based) {
                 std::copy(ws.points_alt.begin(), ws.points_alt.begin() + n_right, ws.points.begin());
                 n_points = n_right;

@@ -311,3 +311,52 @@ TEST_CASE("when the left trace left a stretch out that the right one kept, the m
     const Eigen::Vector2d start = stereo.project(model->arc_length.point_at_arclength(model->curve, 0.0))->left;
     CHECK((start - left.front()).norm() < 5.0);
 }
+
+TEST_CASE("a stretch the left tracer bridged over no thread takes no depth from the bridge's row crossings") {
+    // An occluder hides a stretch of the thread in the left view only; the
+    // left tracer bridges the gap, but its bridge is not the thread (here it
+    // bows 12 px away from it, as a join round the occluder's edge would).
+    // The bridge's rows cross the right thread, and those crossings form a
+    // continuous disparity profile 0-12 px off: depth off by up to 25 mm,
+    // and the reprojection check cannot see it, because the model reprojects
+    // onto the bridge in the left image and onto the thread in the right.
+    // The left map shows no thread there, so the bridge's samples take no
+    // candidates; the right trace, which saw the stretch, gives the model.
+    const auto stereo = zed_mini();
+    std::vector<Eigen::Vector2d> left, right;
+    make_traces(stereo, 0.0, 14, left, right);
+    // Hidden from 15% to 40% of the thread, the right model explains 12%
+    // more of the maps than the left one and is taken for that; hidden to
+    // 30%, 7% more, and it is taken because it also reprojects better.
+    const int hidden_to_percent = GENERATE(40, 30);
+    const std::size_t a = left.size() * 15 / 100, b = left.size() * static_cast<std::size_t>(hidden_to_percent) / 100;
+    const Eigen::Vector2d pa = left[a], pb = left[b];
+    const Eigen::Vector2d normal = Eigen::Vector2d(-(pb - pa).y(), (pb - pa).x()).normalized();
+    double x_lo = 1e9, x_hi = -1e9;
+    for (std::size_t k = a; k <= b; ++k) {
+        x_lo = std::min(x_lo, left[k].x());
+        x_hi = std::max(x_hi, left[k].x());
+        const double u = static_cast<double>(k - a) / static_cast<double>(b - a);
+        left[k] = pa + u * (pb - pa) + 12.0 * std::sin(3.14159265358979 * u) * normal;
+    }
+    sb::ImageBuffer map_left = detection_map(stereo, 0), map_right = detection_map(stereo, 1);
+    // The occluder: no thread pixels over the hidden stretch's columns
+    // (the thread runs left to right, so only that stretch is there).
+    const sb::ImageView lv = map_left.view();
+    for (int y = 0; y < lv.height; ++y)
+        for (int x = static_cast<int>(x_lo) + 3; x <= static_cast<int>(x_hi) - 3; ++x) lv.row(y)[x] = 0;
+    auto recon = ThreadReconstructor::create(stereo, {});
+    REQUIRE(recon.has_value());
+    auto model = std::make_unique<ThreadModel>();
+    auto report = (*recon)->reconstruct(left, right, *model, sb::recon::DetectionMaps{lv, map_right.view(), 77});
+    REQUIRE(report.has_value());
+    REQUIRE(report->accepted);
+    const double worst = max_distance_to_ground_truth(*model);
+    INFO("hidden to " << hidden_to_percent << "%: worst " << worst << " mm, right-based " << report->right_based);
+    // Measured: 3.1 mm (to 40%) and 2.9 mm (to 30%), both right-based.
+    // Without the support test, to 40%: 42.7 mm and left-based (the
+    // bridge's depth); with it but without dominance, to 30%: 4.9 mm and
+    // left-based (the bridge's straight interpolation).
+    CHECK(report->right_based);
+    CHECK(worst < 4.0);
+}
