@@ -75,6 +75,8 @@ struct ThreadReconstructor::Workspace {
     std::array<ProfileNode, kMaxSplineSamples * kProfileCandidates> profile{};
     std::array<int, kMaxSplineSamples> profile_counts{};
     std::array<double, kMaxSplineSamples + 1> skip_prefix{};
+    std::array<std::uint8_t, kMaxSplineSamples> left_seen{};  // mark_seen of the left samples
+    std::array<std::uint8_t, kMaxSplineSamples> right_seen{}; // and of the right ones
 };
 
 ThreadReconstructor::ThreadReconstructor(const RectifiedStereo& stereo, const ReconstructionParams& params)
@@ -310,6 +312,33 @@ double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noex
     return std::sqrt(best2);
 }
 
+/// Whether the map has a thread pixel (centre) within kObservedPx of `p`,
+/// or there is no map: map_distance(...) <= kObservedPx, stopping at the
+/// first such pixel (the profile asks for every row crossing).
+bool seen_in(ImageView img, int threshold, const Eigen::Vector2d& p) noexcept {
+    if (img.empty()) return true;
+    if (!p.allFinite()) return false;
+    const auto thr = static_cast<std::uint8_t>(threshold);
+    constexpr double r2 = kObservedPx * kObservedPx;
+    const int x0 = static_cast<int>(std::max(0.0, std::ceil(p.x() - kObservedPx)));
+    const int x1 = static_cast<int>(std::min(img.width - 1.0, std::floor(p.x() + kObservedPx)));
+    const int y0 = static_cast<int>(std::max(0.0, std::ceil(p.y() - kObservedPx)));
+    const int y1 = static_cast<int>(std::min(img.height - 1.0, std::floor(p.y() + kObservedPx)));
+    for (int y = y0; y <= y1; ++y) {
+        const std::uint8_t* row = img.row(y);
+        const double dy = y - p.y();
+        for (int x = x0; x <= x1; ++x)
+            if (row[x] >= thr && (x - p.x()) * (x - p.x()) + dy * dy <= r2) return true;
+    }
+    return false;
+}
+
+/// Per spline sample: seen_in its own image's map (1) or on a bridge over no
+/// thread (0).
+void mark_seen(std::span<const SplineSample2d> samples, ImageView map, int threshold, std::span<std::uint8_t> seen) noexcept {
+    for (std::size_t i = 0; i < samples.size(); ++i) seen[i] = seen_in(map, threshold, samples[i].px) ? 1 : 0;
+}
+
 /// The disparity profile along one trace, the base (our addition,
 /// docs/reconstruction.md). Where the two traces order a stretch of the
 /// thread differently (a loop traced in another order, a crossing or a gap
@@ -334,27 +363,22 @@ double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noex
 /// Fills `disparity[i]` (NaN where none) for the m base samples; `prior[i]`
 /// is the parameter match's disparity (NaN: none). Returns the number of
 /// samples given a disparity by a row crossing (the rest are interpolated).
-/// `maps`, where not empty, say where each image saw thread: a sample of
-/// either spline further than kObservedPx from its own map's thread lies on
-/// a bridge the tracer drew across a gap (an occluder, a stretch the
-/// detector missed), not on the thread, and its row crossings are no
-/// correspondences: a base sample there takes no candidate (its disparity
+/// The maps say where each image saw thread: a point of either spline
+/// further than kObservedPx from its own map's thread lies on a bridge the
+/// tracer drew across a gap (an occluder, a stretch the detector missed),
+/// not on the thread, and its row crossings are no correspondences: a base
+/// sample there (`base_seen`, mark_seen) takes no candidate (its disparity
 /// is interpolated like a sample along the rows), and the other spline's
-/// crossing there is none (tiers-300008 frame 1, gt masks: the left trace
-/// bridged 98 px under the tool, and the bridge's crossings with the right
-/// thread's other strands made the depth wander 30 mm).
+/// crossing there (seen_in `other_own_map`, the other image's map) is none
+/// (tiers-300008 frame 1, gt masks: the left trace bridged 98 px under the
+/// tool, and the bridge's crossings with the right thread's other strands
+/// made the depth wander 30 mm).
 int disparity_profile(std::span<const SplineSample2d> base, std::span<const SplineSample2d> other, bool base_is_left,
                       std::span<const double> prior, double band_lo, double band_hi, const StereoMatchParams& match,
-                      const DetectionMaps& maps, bool with_other_map, int max_fill, std::span<ProfileNode> nodes,
+                      ImageView other_map, int map_threshold, std::span<const std::uint8_t> base_seen,
+                      ImageView other_own_map, int max_fill, std::span<ProfileNode> nodes,
                       std::span<int> counts, std::span<double> skip_prefix, std::span<double> disparity) noexcept {
     const int m = static_cast<int>(base.size());
-    const ImageView& base_map = base_is_left ? maps.left : maps.right;
-    const ImageView& other_map_all = base_is_left ? maps.right : maps.left;
-    const ImageView other_map = with_other_map ? other_map_all : ImageView{};
-    const int map_threshold = maps.threshold;
-    const auto observed = [map_threshold](const ImageView& map, const Eigen::Vector2d& p) {
-        return map.empty() || map_distance(map, map_threshold, p) <= kObservedPx;
-    };
     // Candidates: the other spline's steep crossings of each steep base row.
     for (int i = 0; i < m; ++i) {
         int& n = counts[static_cast<std::size_t>(i)];
@@ -365,7 +389,7 @@ int disparity_profile(std::span<const SplineSample2d> base, std::span<const Spli
         skip_prefix[static_cast<std::size_t>(i + 1)] = skip_prefix[static_cast<std::size_t>(i)];
         if (!steep) continue;
         const Eigen::Vector2d& l = base[static_cast<std::size_t>(i)].px;
-        if (!observed(base_map, l)) {
+        if (base_seen[static_cast<std::size_t>(i)] == 0) {
             skip_prefix[static_cast<std::size_t>(i + 1)] += kProfileSkipEmptyCost;
             continue;
         }
@@ -380,7 +404,7 @@ int disparity_profile(std::span<const SplineSample2d> base, std::span<const Spli
             const double d = base_is_left ? l.x() - x_other : x_other - l.x();
             const double signed_d = match.baseline_sign * (d - match.principal_offset_px);
             if (signed_d < band_lo || signed_d > band_hi) continue;
-            if (!observed(other_map_all, Eigen::Vector2d(x_other, l.y()))) continue;
+            if (!seen_in(other_own_map, map_threshold, Eigen::Vector2d(x_other, l.y()))) continue;
             const double unary = !std::isnan(p) && std::abs(d - p) <= kProfileMatchAgreePx ? -kProfileMatchBonus : 0.0;
             if (n < kProfileCandidates) {
                 cand[n++] = ProfileNode{d, unary, -1, -1};
@@ -622,6 +646,10 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
         // One profile along the trace of `base_is_left`'s image, with the
         // other image's map or without. Returns the samples the row
         // crossings gave a disparity.
+        const auto left_seen = std::span<std::uint8_t>(ws.left_seen.data(), m_size);
+        const auto right_seen = std::span<std::uint8_t>(ws.right_seen.data(), m_size);
+        mark_seen(left_samples, maps.left, maps.threshold, left_seen);
+        mark_seen(right_samples, maps.right, maps.threshold, right_seen);
         const auto profile = [&](bool base_is_left, std::span<double> disparity, bool with_map) {
             const auto prior = std::span<double>(base_is_left ? ws.sample_prior.data() : ws.sample_prior_right.data(), m_size);
             std::fill(prior.begin(), prior.end(), std::numeric_limits<double>::quiet_NaN());
@@ -630,7 +658,9 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
                 prior[static_cast<std::size_t>(at)] = ws.disparities[static_cast<std::size_t>(k)];
             }
             return disparity_profile(base_is_left ? left_samples : right_samples, base_is_left ? right_samples : left_samples,
-                                     base_is_left, prior, band_lo, band_hi, params_.match, maps, with_map,
+                                     base_is_left, prior, band_lo, band_hi, params_.match,
+                                     with_map ? (base_is_left ? maps.right : maps.left) : ImageView{}, maps.threshold,
+                                     base_is_left ? left_seen : right_seen, base_is_left ? maps.right : maps.left,
                                      static_cast<int>(kMaxFillFraction * m),
                                      std::span<ProfileNode>(ws.profile.data(), m_size * kProfileCandidates),
                                      std::span<int>(ws.profile_counts.data(), m_size),
