@@ -294,21 +294,33 @@ void add_map_candidates(ImageView img, int threshold, bool base_is_left, const E
     }
 }
 
+/// Calls `visit(squared distance)` for each thread pixel (centre) of the
+/// map within `radius` of `p` (a finite point, a map not empty), row by row,
+/// until it returns true; returns whether one did.
+template <class Visit>
+bool visit_thread_pixels(ImageView img, int threshold, const Eigen::Vector2d& p, double radius, Visit visit) noexcept {
+    const auto thr = static_cast<std::uint8_t>(threshold);
+    const int x0 = static_cast<int>(std::max(0.0, std::ceil(p.x() - radius)));
+    const int x1 = static_cast<int>(std::min(img.width - 1.0, std::floor(p.x() + radius)));
+    const int y0 = static_cast<int>(std::max(0.0, std::ceil(p.y() - radius)));
+    const int y1 = static_cast<int>(std::min(img.height - 1.0, std::floor(p.y() + radius)));
+    for (int y = y0; y <= y1; ++y) {
+        const std::uint8_t* row = img.row(y);
+        for (int x = x0; x <= x1; ++x)
+            if (row[x] >= thr && visit((Eigen::Vector2d(x, y) - p).squaredNorm())) return true;
+    }
+    return false;
+}
+
 /// Distance from `p` to the nearest thread pixel (centre) of the map within
 /// kMapSearchRadiusPx; infinity if none.
 double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noexcept {
     double best2 = std::numeric_limits<double>::infinity();
     if (img.empty() || !p.allFinite()) return best2;
-    const auto thr = static_cast<std::uint8_t>(threshold);
-    const int x0 = static_cast<int>(std::max(0.0, std::ceil(p.x() - kMapSearchRadiusPx)));
-    const int x1 = static_cast<int>(std::min(img.width - 1.0, std::floor(p.x() + kMapSearchRadiusPx)));
-    const int y0 = static_cast<int>(std::max(0.0, std::ceil(p.y() - kMapSearchRadiusPx)));
-    const int y1 = static_cast<int>(std::min(img.height - 1.0, std::floor(p.y() + kMapSearchRadiusPx)));
-    for (int y = y0; y <= y1; ++y) {
-        const std::uint8_t* row = img.row(y);
-        for (int x = x0; x <= x1; ++x)
-            if (row[x] >= thr) best2 = std::min(best2, (Eigen::Vector2d(x, y) - p).squaredNorm());
-    }
+    visit_thread_pixels(img, threshold, p, kMapSearchRadiusPx, [&best2](double d2) {
+        best2 = std::min(best2, d2);
+        return false;
+    });
     return std::sqrt(best2);
 }
 
@@ -318,19 +330,7 @@ double map_distance(ImageView img, int threshold, const Eigen::Vector2d& p) noex
 bool seen_in(ImageView img, int threshold, const Eigen::Vector2d& p) noexcept {
     if (img.empty()) return true;
     if (!p.allFinite()) return false;
-    const auto thr = static_cast<std::uint8_t>(threshold);
-    constexpr double r2 = kObservedPx * kObservedPx;
-    const int x0 = static_cast<int>(std::max(0.0, std::ceil(p.x() - kObservedPx)));
-    const int x1 = static_cast<int>(std::min(img.width - 1.0, std::floor(p.x() + kObservedPx)));
-    const int y0 = static_cast<int>(std::max(0.0, std::ceil(p.y() - kObservedPx)));
-    const int y1 = static_cast<int>(std::min(img.height - 1.0, std::floor(p.y() + kObservedPx)));
-    for (int y = y0; y <= y1; ++y) {
-        const std::uint8_t* row = img.row(y);
-        const double dy = y - p.y();
-        for (int x = x0; x <= x1; ++x)
-            if (row[x] >= thr && (x - p.x()) * (x - p.x()) + dy * dy <= r2) return true;
-    }
-    return false;
+    return visit_thread_pixels(img, threshold, p, kObservedPx, [](double d2) { return d2 <= kObservedPx * kObservedPx; });
 }
 
 /// Per spline sample: seen_in its own image's map (1) or on a bridge over no
