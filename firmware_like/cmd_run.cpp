@@ -126,6 +126,14 @@ TruthError truth_error(const recon::ThreadModel& model, const sim::SimRig& rig) 
     return e;
 }
 
+/// Whether a start-up file loaded; if not, its error is printed.
+template <class Loaded>
+bool loaded(const Loaded& file) {
+    if (file) return true;
+    std::fprintf(stderr, "%s: %s\n", kWho, file.error().message().c_str());
+    return false;
+}
+
 } // namespace
 
 int run_run(const Args& args_in) {
@@ -176,25 +184,12 @@ int run_run(const Args& args_in) {
 
     // ---- start-up: configuration, the simulated rig, the modules, the loop ----
     auto rig_config = load_rig_config(rig_path);
-    if (!rig_config) {
-        std::fprintf(stderr, "%s: %s\n", kWho, rig_config.error().message().c_str());
-        return kExitBadInput;
-    }
     auto tracer = load_tracer_params(tracer_path);
-    if (!tracer) {
-        std::fprintf(stderr, "%s: %s\n", kWho, tracer.error().message().c_str());
-        return kExitBadInput;
-    }
     auto tracking = load_tracking_params(tracking_path);
-    if (!tracking) {
-        std::fprintf(stderr, "%s: %s\n", kWho, tracking.error().message().c_str());
-        return kExitBadInput;
-    }
     auto detector_settings = load_detector_settings(detector_path);
-    if (!detector_settings) {
-        std::fprintf(stderr, "%s: %s\n", kWho, detector_settings.error().message().c_str());
-        return kExitBadInput;
-    }
+    // Every bad start-up file is reported, not only the first.
+    const bool files_ok = loaded(rig_config) & loaded(tracer) & loaded(tracking) & loaded(detector_settings);
+    if (!files_ok) return kExitBadInput;
     auto gen = sim::ScenarioGenerator::create(*kind, sim::ScenarioOptions{static_cast<std::uint64_t>(*seed), 1, 0.0});
     if (!gen) {
         std::fprintf(stderr, "%s: %s\n", kWho, gen.error().reason);
