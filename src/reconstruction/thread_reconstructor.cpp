@@ -643,13 +643,15 @@ Result<ReconstructionReport> ThreadReconstructor::reconstruct(std::span<const Ei
     };
     if (params_.complete_along_rows && n_points > 0) {
         const auto left_samples = std::span<const SplineSample2d>(ws.left_samples.data(), m_size);
-        // One profile along the trace of `base_is_left`'s image, with the
-        // other image's map or without. Returns the samples the row
-        // crossings gave a disparity.
+        // Which samples of each spline lie on their own map's thread (the
+        // rest bridge a gap), once for the four profiles.
         const auto left_seen = std::span<std::uint8_t>(ws.left_seen.data(), m_size);
         const auto right_seen = std::span<std::uint8_t>(ws.right_seen.data(), m_size);
         mark_seen(left_samples, maps.left, maps.threshold, left_seen);
         mark_seen(right_samples, maps.right, maps.threshold, right_seen);
+        // One profile along the trace of `base_is_left`'s image, with the
+        // other image's map or without. Returns the samples the row
+        // crossings gave a disparity.
         const auto profile = [&](bool base_is_left, std::span<double> disparity, bool with_map) {
             const auto prior = std::span<double>(base_is_left ? ws.sample_prior.data() : ws.sample_prior_right.data(), m_size);
             std::fill(prior.begin(), prior.end(), std::numeric_limits<double>::quiet_NaN());
