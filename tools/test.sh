@@ -2,7 +2,8 @@
 # The README's test command: installs what is needed on a fresh Debian 12
 # machine, then builds and runs every test the way CI does:
 #   1. debug build with AddressSanitizer + UndefinedBehaviorSanitizer and
-#      EIGEN_RUNTIME_NO_MALLOC, all tests;
+#      EIGEN_RUNTIME_NO_MALLOC, all tests (the tree is removed afterwards:
+#      it is the largest; SB_KEEP_DEBUG_BUILD=1 keeps it);
 #   2. release build (what the rig runs), all tests, a quick benchmark run,
 #      and the detector's smoke training (tests/training/smoke-training.sh);
 #   3. aarch64 cross build of the OpenCV-free libraries and their tests, run
@@ -15,20 +16,42 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 bash tools/setup-debian.sh
 
+# Disk: the debug tree takes about 2.8 GB (ASan test binaries with full
+# debug information), the release tree about 1.1 GB. A CI run once failed
+# half-way with "No space left on device", so every stage prints what is
+# free, and the debug tree is removed once its tests have passed
+# (SB_KEEP_DEBUG_BUILD=1 keeps it, for a developer who wants to rerun it).
+disk_free() { echo "disk: $(df -Pm . | awk 'NR == 2 {print $4}') MB free under $(pwd)"; }
+need_mb=3500 # the debug tree at its largest, with room to spare
+free_mb="$(df -Pm . | awk 'NR == 2 {print $4}')"
+if [ "$free_mb" -lt "$need_mb" ]; then
+  echo "tools/test.sh: warning: ${free_mb} MB free under $(pwd), the stages need about ${need_mb} MB;" \
+       "a stage may fail with 'No space left on device'" >&2
+fi
+
 echo "== debug (ASan + UBSan) =="
+disk_free
 cmake --workflow --preset debug
+if [ "${SB_KEEP_DEBUG_BUILD:-0}" != 1 ]; then
+  echo "removing build/debug ($(du -sm build/debug | cut -f1) MB; SB_KEEP_DEBUG_BUILD=1 keeps it)"
+  rm -rf build/debug
+fi
 
 echo "== release =="
+disk_free
 cmake --workflow --preset release
 build/release/firmware_like/suturebox bench --ci > build/release/bench.json
 
 echo "== detector smoke training (simulator -> labels -> PyTorch -> ONNX -> C++ detector) =="
+disk_free
 bash tests/training/smoke-training.sh build/release/firmware_like/suturebox build/release/smoke-training
 
 echo "== aarch64 cross build (OpenCV-free libraries), tests under qemu-user =="
+disk_free
 cmake --workflow --preset aarch64
 
 echo "== drivers against a real kernel (qemu VM: vcan, softdog, vivid) =="
+disk_free
 bash tools/vm/kernel-tests.sh build/release
 
 echo "tools/test.sh: all stages passed"
