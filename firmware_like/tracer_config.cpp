@@ -42,6 +42,8 @@ LoadResult<trace::TracerParams> load_tracer_params(const std::string& path) {
     SB_READ(p.rejoin_max_gap_px, cfg.real("merge.rejoin_max_gap_px", 0.0, 20000.0));
     SB_READ(p.rejoin_min_length_px, cfg.real("merge.rejoin_min_length_px", 0.0, 20000.0));
     SB_READ(p.stub_excursion_max_px, cfg.real("merge.stub_excursion_max_px", 0.0, 20000.0));
+    SB_READ(p.trim_gap_ratio, cfg.real("merge.trim_gap_ratio", 0.0, 100.0));
+    SB_READ(p.trim_min_turn_deg, cfg.real("merge.trim_min_turn_deg", 0.0, 180.0));
     SB_READ(p.output_spacing_px, cfg.real("output.spacing_px", 0.25, 16.0));
     SB_READ(p.centre_window_px, cfg.real("output.centre_window_px", 0.0, 16.0));
     SB_READ(p.max_segments, cfg.integer("caps.max_segments", 1, trace::kMaxSegments));

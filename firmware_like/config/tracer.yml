@@ -79,6 +79,14 @@ merge:
   # passes twice: a hairpin whose two sides are one line in the image, or
   # where the thread dives into the tissue at the wound. 0: always dropped.
   stub_excursion_max_px: 60
+  # A piece at an end of the thread shorter than trim_gap_ratio x the gap
+  # across which it was joined, at a turn of more than trim_min_turn_deg
+  # (of the join against either end), is dropped: a speck (a hairpin's tip
+  # the steps cut across, a false detection on the pad's edge), not thread.
+  # A join that runs straight on keeps its piece: the thread seen beyond an
+  # occluder. 0 turns this off.
+  trim_gap_ratio: 1.5
+  trim_min_turn_deg: 30
 output:
   # The ordered trace: a point every spacing_px (image pixels, not scaled),
   # each centred on the ridge of the probability map within the window.

@@ -141,6 +141,8 @@ Status validate(const TracerParams& p) noexcept {
     if (!(p.rejoin_max_gap_px >= 0.0)) return bad("rejoin_max_gap_px must be >= 0");
     if (!(p.rejoin_min_length_px >= 0.0)) return bad("rejoin_min_length_px must be >= 0");
     if (!(p.stub_excursion_max_px >= 0.0)) return bad("stub_excursion_max_px must be >= 0");
+    if (!(p.trim_gap_ratio >= 0.0)) return bad("trim_gap_ratio must be >= 0");
+    if (!(p.trim_min_turn_deg >= 0.0 && p.trim_min_turn_deg <= 180.0)) return bad("trim_min_turn_deg must be in [0, 180]");
     if (!(p.output_spacing_px >= 0.25 && p.output_spacing_px <= 16.0)) return bad("output_spacing_px must be in [0.25, 16]");
     if (!(p.centre_window_px >= 0.0 && p.centre_window_px <= 16.0)) return bad("centre_window_px must be in [0, 16]");
     if (p.max_segments < 1 || p.max_segments > kMaxSegments) return bad("max_segments must be in [1, 32]");
@@ -1484,6 +1486,59 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         if (len > keep_len) {
             keep_len = len;
             keep = c;
+        }
+    }
+    // A short piece at an end of the thread, joined to it across a gap
+    // longer than itself at a turn, is more likely a speck than thread: the
+    // tip of a hairpin the steps cut across, or a false detection on the
+    // pad's edge (tiers-300013 frame 2, tiers-300003 frame 2). Joined, it
+    // draws the thread's end out over empty tissue, where the model can
+    // only be wrong. It is dropped (repeatedly, at both ends). Where the
+    // join runs straight on, the piece is the thread seen beyond an
+    // occluder and stays.
+    if (p_.trim_gap_ratio > 0.0) {
+        const double min_turn = p_.trim_min_turn_deg * kDeg;
+        const auto link_end = [&](const ChainLink& l, bool chain_back, Eigen::Vector2d& pt, Eigen::Vector2d& dir) {
+            const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
+            const bool seg_back = chain_back != l.reversed;
+            pt = seg_back ? seg_pts(l.segment)[sg.count - 1] : seg_pts(l.segment)[0];
+            dir = end_direction(seg_pts(l.segment), sg.count, seg_back);
+        };
+        auto& ch = chains[static_cast<std::size_t>(keep)];
+        int& n = chain_len[static_cast<std::size_t>(keep)];
+        for (int e = 0; e < 2; ++e) {
+            const bool back = e == 1;
+            while (n > 1) {
+                const ChainLink piece = back ? ch[static_cast<std::size_t>(n - 1)] : ch[0];
+                const ChainLink next = back ? ch[static_cast<std::size_t>(n - 2)] : ch[1];
+                // The join: from next's end (outwards dn) across the gap to
+                // the piece's near end (outwards dp).
+                Eigen::Vector2d pn, dn, pp, dp;
+                link_end(next, back, pn, dn);
+                link_end(piece, !back, pp, dp);
+                const double gap = (pp - pn).norm();
+                const double length = w_.segments[static_cast<std::size_t>(piece.segment)].length;
+                if (!(length < p_.trim_gap_ratio * gap)) break; // also a T-join's split (no gap)
+                const Eigen::Vector2d gu = (pp - pn) / gap;
+                const double turn = std::max({angle_between(dn, -dp), angle_between(dn, gu), angle_between(gu, -dp)});
+                if (!(turn > min_turn)) break;
+#ifdef SUTUREBOX_TRACER_DEBUG
+                std::fprintf(stderr, "trim: segment %d (%.1f px) joined across %.1f px at %.0f deg\n", piece.segment, length, gap,
+                             turn / kDeg);
+#endif
+                if (!back)
+                    for (int k = 0; k + 1 < n; ++k) ch[static_cast<std::size_t>(k)] = ch[static_cast<std::size_t>(k + 1)];
+                --n;
+                // The new end was a join: open.
+                closed[static_cast<std::size_t>(keep)] &= static_cast<std::uint8_t>(back ? ~kBackClosed : ~kFrontClosed);
+                // The piece becomes a chain of its own (there is room: every
+                // join removed one), left out like any other.
+                chains[static_cast<std::size_t>(nc)][0] = ChainLink{piece.segment, false};
+                chain_len[static_cast<std::size_t>(nc)] = 1;
+                closed[static_cast<std::size_t>(nc)] = 0;
+                ++nc;
+                ++stats_.trimmed_pieces;
+            }
         }
     }
     // Pieces the merge could not join at a plausible bend, but which lie

@@ -83,6 +83,8 @@ struct TracerParams {
     double rejoin_max_gap_px = 48.0;    ///< after merging, a left-out piece this close to an end of the thread joins it at any bend (0: never) ...
     double rejoin_min_length_px = 24.0; ///< ... when it is at least this long and the two ends are each other's nearest approach
     double stub_excursion_max_px = 60.0; ///< a T-join's stub up to this long is run out and back, not dropped (0: always dropped)
+    double trim_gap_ratio = 1.5;        ///< a piece at an end of the thread shorter than this x the gap it was joined across ... (0: never)
+    double trim_min_turn_deg = 30.0;    ///< ... at a turn of more than this is dropped (a speck, not thread)
 
     // -- output --------------------------------------------------------------------
     double output_spacing_px = 1.5; ///< spacing of the densified trace (not scaled: it is about pixels)
@@ -111,6 +113,7 @@ struct TraceStats {
     int dropped_segments = 0;     ///< not part of the final chain
     int rejoined_pieces = 0;      ///< left-out pieces joined to an end of the thread after the merge
     int stub_excursions = 0;      ///< T-join stubs run out and back instead of dropped
+    int trimmed_pieces = 0;       ///< short end pieces joined across a longer gap at a turn, dropped
     int stubs_on_path = 0;        ///< T-join stubs removed as a second trace of thread the path has
     int steps = 0;                ///< accepted steps of all kept candidates
     long long probes = 0;         ///< samples checked

@@ -68,6 +68,8 @@ merge:
   rejoin_max_gap_px: 48
   rejoin_min_length_px: 24
   stub_excursion_max_px: 60
+  trim_gap_ratio: 1.5
+  trim_min_turn_deg: 30
 output:
   # The ordered trace: a point every spacing_px (image pixels, not scaled),
   # each centred on the ridge of the probability map within the window.

@@ -625,3 +625,54 @@ TEST_CASE("a loop whose two ends meet at its crossing is spliced in there, not T
     CHECK(distance_to(trace, hairpin) < 3.0);
     CHECK(distance_to(trace, small_loop) < 2.0);
 }
+
+TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn, is dropped; a piece straight on stays") {
+    // The thread ends at (600, 400). A speck 14 px long (a hairpin's tip the
+    // steps cut across, a false detection on the pad's edge) lies 20 px
+    // away, at right angles: the merge joins it, which draws the thread's
+    // end out over empty tissue (tiers-300013 frame 2 with the gt masks).
+    const auto thread = sample_curve([](double t) { return Eigen::Vector2d(200.0 + 400.0 * t, 400.0); }, 300);
+    const auto speck = sample_curve([](double t) { return Eigen::Vector2d(612.0, 416.0 + 14.0 * t); }, 28);
+    sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
+    draw(img, thread, 1.0);
+    draw(img, speck, 1.0);
+    const auto reach = [](std::span<const Eigen::Vector2d> pts, const Eigen::Vector2d& at) {
+        double nearest = 1e300;
+        for (const auto& q : pts) nearest = std::min(nearest, (q - at).norm());
+        return nearest;
+    };
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " trimmed " << r->stats.trimmed_pieces);
+    CHECK(r->stats.trimmed_pieces == 1);
+    CHECK(reach(r->points, Eigen::Vector2d(612.0, 423.0)) > 10.0);
+    double worst = 0.0;
+    for (const auto& p : r->points) worst = std::max(worst, distance_to(thread, p));
+    CHECK(worst < kEndSlackPx + 0.5);
+    CHECK(check(thread, r->points).coverage > 0.97);
+    // Without the rule the speck is the thread's end.
+    TracerParams off;
+    off.trim_gap_ratio = 0.0;
+    auto plain = make_tracer(1280, 720, off);
+    auto q = plain->trace(img.view());
+    REQUIRE(q);
+    CHECK(q->stats.trimmed_pieces == 0);
+    CHECK(reach(q->points, Eigen::Vector2d(612.0, 423.0)) < 3.0);
+
+    SECTION("a piece beyond an occluder, straight on, stays") {
+        // The thread under a tool for 40 px, then 25 px of it in sight.
+        const auto before = sample_curve([](double t) { return Eigen::Vector2d(200.0 + 360.0 * t, 400.0); }, 300);
+        const auto beyond = sample_curve([](double t) { return Eigen::Vector2d(600.0 + 25.0 * t, 400.0); }, 30);
+        sb::ImageBuffer occluded(1280, 720, sb::PixelFormat::gray8);
+        draw(occluded, before, 1.0);
+        draw(occluded, beyond, 1.0);
+        auto s = tracer->trace(occluded.view());
+        REQUIRE(s);
+        INFO("segments " << s->stats.segments << " dropped " << s->stats.dropped_segments << " trimmed " << s->stats.trimmed_pieces);
+        CHECK(s->stats.trimmed_pieces == 0);
+        CHECK(s->stats.dropped_segments == 0);
+        CHECK(reach(s->points, Eigen::Vector2d(624.0, 400.0)) < 3.0);
+    }
+}
