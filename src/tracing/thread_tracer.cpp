@@ -1489,9 +1489,9 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         }
     }
     // A short piece at an end of the thread, joined to it across a gap
-    // longer than itself at a turn, is more likely a speck than thread: the
-    // tip of a hairpin the steps cut across, or a false detection on the
-    // pad's edge (tiers-300013 frame 2, tiers-300003 frame 2). Joined, it
+    // longer than itself at a turn, is more likely a speck than thread: a
+    // one-step scrap of a small loop or a hairpin's tip, a false detection
+    // on the pad's edge (tiers-300012 frame 1, tiers-300003 frame 2). Joined, it
     // draws the thread's end out over empty tissue, where the model can
     // only be wrong. It is dropped (repeatedly, at both ends). Where the
     // join runs straight on, the piece is the thread seen beyond an

@@ -627,10 +627,10 @@ TEST_CASE("a loop whose two ends meet at its crossing is spliced in there, not T
 }
 
 TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn, is dropped; a piece straight on stays") {
-    // The thread ends at (600, 400). A speck 14 px long (a hairpin's tip the
-    // steps cut across, a false detection on the pad's edge) lies 20 px
-    // away, at right angles: the merge joins it, which draws the thread's
-    // end out over empty tissue (tiers-300013 frame 2 with the gt masks).
+    // The thread ends at (600, 400). A speck 14 px long (a scrap of a small
+    // loop, a false detection on the pad's edge) lies 20 px away, at right
+    // angles: the merge joins it, which draws the thread's end out over
+    // empty tissue (tiers-300012 frame 1 with the learned detector).
     const auto thread = sample_curve([](double t) { return Eigen::Vector2d(200.0 + 400.0 * t, 400.0); }, 300);
     const auto speck = sample_curve([](double t) { return Eigen::Vector2d(612.0, 416.0 + 14.0 * t); }, 28);
     sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
