@@ -6,6 +6,7 @@
 #include <functional>
 #include <initializer_list>
 #include <random>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,13 @@ double distance_to(const std::vector<Eigen::Vector2d>& line, const Eigen::Vector
         }
     }
     return best;
+}
+
+/// How close the trace comes to `at` (the nearest of its points).
+double reach(std::span<const Eigen::Vector2d> trace, const Eigen::Vector2d& at) {
+    double nearest = 1e300;
+    for (const auto& q : trace) nearest = std::min(nearest, (q - at).norm());
+    return nearest;
 }
 
 /// A crop of a detector map from tests/data/tracing, a binary PGM (P5,
@@ -453,9 +461,7 @@ TEST_CASE("a long tail that stops short of a small loop joins it, even where the
     INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
                      << " length " << r->stats.length_px);
     // The tail's far end (about (649, 590)) is in the trace.
-    double nearest = 1e300;
-    for (const auto& q : r->points) nearest = std::min(nearest, (q - Eigen::Vector2d(649.0, 590.0)).norm());
-    CHECK(nearest < 5.0);
+    CHECK(reach(r->points, Eigen::Vector2d(649.0, 590.0)) < 5.0);
     CHECK(r->stats.length_px > 400.0);
 }
 
@@ -636,11 +642,6 @@ TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn
     sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
     draw(img, thread, 1.0);
     draw(img, speck, 1.0);
-    const auto reach = [](std::span<const Eigen::Vector2d> pts, const Eigen::Vector2d& at) {
-        double nearest = 1e300;
-        for (const auto& q : pts) nearest = std::min(nearest, (q - at).norm());
-        return nearest;
-    };
     auto tracer = make_tracer();
     auto r = tracer->trace(img.view());
     REQUIRE(r);
