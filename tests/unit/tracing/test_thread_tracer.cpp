@@ -71,6 +71,13 @@ double distance_to(const std::vector<Eigen::Vector2d>& line, const Eigen::Vector
     return best;
 }
 
+/// How far the trace strays from `line` (the farthest of its points).
+double stray(const std::vector<Eigen::Vector2d>& line, std::span<const Eigen::Vector2d> trace) {
+    double worst = 0.0;
+    for (const auto& p : trace) worst = std::max(worst, distance_to(line, p));
+    return worst;
+}
+
 /// How close the trace comes to `at` (the nearest of its points).
 double reach(std::span<const Eigen::Vector2d> trace, const Eigen::Vector2d& at) {
     double nearest = 1e300;
@@ -509,9 +516,7 @@ TEST_CASE("a piece that comes back round a hidden turn joins the thread's end; a
         INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
                          << " rejoined " << r->stats.rejoined_pieces);
         CHECK(r->stats.rejoined_pieces == 0);
-        double worst = 0.0;
-        for (const auto& p : r->points) worst = std::max(worst, distance_to(out, p));
-        CHECK(worst < kEndSlackPx + 0.5);
+        CHECK(stray(out, r->points) < kEndSlackPx + 0.5);
     }
 }
 
@@ -649,9 +654,7 @@ TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn
                      << " trimmed " << r->stats.trimmed_pieces);
     CHECK(r->stats.trimmed_pieces == 1);
     CHECK(reach(r->points, Eigen::Vector2d(612.0, 423.0)) > 10.0);
-    double worst = 0.0;
-    for (const auto& p : r->points) worst = std::max(worst, distance_to(thread, p));
-    CHECK(worst < kEndSlackPx + 0.5);
+    CHECK(stray(thread, r->points) < kEndSlackPx + 0.5);
     CHECK(check(thread, r->points).coverage > 0.97);
     // Without the rule the speck is the thread's end.
     TracerParams off;
