@@ -27,6 +27,11 @@ include(SutureboxDependencies)
 if(SUTUREBOX_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Compressed debug sections: the sanitized tree's ~170 test and tool
+  # binaries carry full debug information, 2.8 GB uncompressed, which once
+  # filled a CI machine's disk. ASan's reports and gdb read them as before.
+  add_compile_options(-gz)
+  add_link_options(-gz)
 endif()
 
 # Floating point rounded as written: no fused multiply-add contraction,
