@@ -296,6 +296,16 @@ TEST_CASE("bad tracer parameters are refused with the field's name") {
     q.beam_width = 0;
     CHECK_FALSE(ThreadTracer::create(q, 640, 480));
     CHECK_FALSE(ThreadTracer::create(TracerParams{}, 8, 8));
+    const auto refused_for = [](const TracerParams& bad) {
+        auto refused = ThreadTracer::create(bad, 640, 480);
+        return refused ? std::string("accepted") : std::string(refused.error().reason);
+    };
+    TracerParams ratio;
+    ratio.trim_gap_ratio = -1.0;
+    CHECK_THAT(refused_for(ratio), Catch::Matchers::Contains("trim_gap_ratio"));
+    TracerParams turn;
+    turn.trim_min_turn_deg = 200.0;
+    CHECK_THAT(refused_for(turn), Catch::Matchers::Contains("trim_min_turn_deg"));
 }
 
 TEST_CASE("tracing is deterministic and does not touch the heap") {
