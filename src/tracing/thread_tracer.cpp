@@ -1233,6 +1233,8 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // Every end-end merge removes a chain and every T-join splits a segment:
     // bounded by the chain count plus the segment table's room.
     for (int round = 0; nc > 1 && round < 2 * kMaxSegments; ++round) {
+        std::bitset<kMaxSegments> loop_chain; // closed_loop of every chain, this round
+        for (int c = 0; c < nc; ++c) loop_chain.set(static_cast<std::size_t>(c), closed_loop(c));
         double best = std::numeric_limits<double>::infinity();
         int bi = -1, bj = -1;
         bool bi_back = false, bj_back = false;
@@ -1247,6 +1249,13 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     const double d = g.norm();
                     if (d > max_gap) continue;
                     if (d > near_px && (end_closed(i, ib) || end_closed(j, jb))) continue;
+                    // A closed loop's own ends meet where the thread crosses
+                    // into it: it joins only there, at a corner's gap, or is
+                    // spliced in below. Its cheapest join had run straight on
+                    // across the tissue to another strand's end, and the
+                    // thread ended in the loop (tiers-300003 frame 3, gt masks).
+                    if (d > near_px && (loop_chain.test(static_cast<std::size_t>(i)) || loop_chain.test(static_cast<std::size_t>(j))))
+                        continue;
                     const double bend = angle_between(da, -db);
                     double ta = 0.0, tb = 0.0;
                     if (d > 1e-9) {
@@ -1286,8 +1295,6 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         int ti = -1, tj = -1, tlink = -1, tvert = -1;
         bool ti_back = false, t_keep_back = false;
         if (segment_total + 1 < kMaxSegments) {
-            std::bitset<kMaxSegments> loop_chain; // closed_loop of every chain, this round
-            for (int c = 0; c < nc; ++c) loop_chain.set(static_cast<std::size_t>(c), closed_loop(c));
             for (int i = 0; i < nc; ++i)
                 for (int e = 0; e < 2 && !loop_chain.test(static_cast<std::size_t>(i)); ++e) {
                     const bool ib = e != 0;

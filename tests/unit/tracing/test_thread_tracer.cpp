@@ -647,6 +647,29 @@ TEST_CASE("a loop whose two ends meet at its crossing is spliced in there, not T
     CHECK(distance_to(trace, small_loop) < 2.0);
 }
 
+TEST_CASE("a small loop at the thread's end joins where its ends meet the thread, not across a gap to another end") {
+    // The exact mask of tiers-300003 frame 3 (left) as the detection: a
+    // teardrop whose crossing lies where the thread comes down from the
+    // needle. The loop was traced as a piece of its own, its two ends 3 px
+    // apart at the crossing. Its cheapest join ran straight on, 44 px across
+    // empty tissue to another strand's end, and the thread ended in the loop
+    // (10.5 px off the mask there; mean error 0.91 px, 3D 1.14 mm, with the
+    // gt masks: 0.63 px and 0.73 mm joined at the crossing).
+    sb::ImageBuffer img = load_map_crop("teardrop_at_end_648_289.pgm", 648, 289);
+    auto tracer = make_tracer();
+    auto r = tracer->trace(img.view());
+    REQUIRE(r);
+    INFO("segments " << r->stats.segments << " merges " << r->stats.merges << " dropped " << r->stats.dropped_segments
+                     << " gap " << r->stats.gap_px << " ends " << r->points.front().transpose() << " / "
+                     << r->points.back().transpose());
+    // The loop is run round inside the thread, and neither end is in it.
+    const Eigen::Vector2d loop_centre(716.0, 308.0);
+    CHECK((r->points.front() - loop_centre).norm() > 15.0);
+    CHECK((r->points.back() - loop_centre).norm() > 15.0);
+    CHECK(r->stats.dropped_segments == 0);
+    CHECK(reach(r->points, Eigen::Vector2d(717.0, 303.0)) < 2.0); // the loop's top
+}
+
 TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn, is dropped; a piece straight on stays") {
     // The thread ends at (600, 400). A speck 14 px long (a scrap of a small
     // loop, a false detection on the pad's edge) lies 20 px away, at right
