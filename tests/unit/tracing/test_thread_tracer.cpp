@@ -653,8 +653,9 @@ TEST_CASE("a small loop at the thread's end joins where its ends meet the thread
     // needle. The loop was traced as a piece of its own, its two ends 3 px
     // apart at the crossing. Its cheapest join ran straight on, 44 px across
     // empty tissue to another strand's end, and the thread ended in the loop
-    // (10.5 px off the mask there; mean error 0.91 px, 3D 1.14 mm, with the
-    // gt masks: 0.63 px and 0.73 mm joined at the crossing).
+    // (the trace 10.5 px off the mask along that join; the frame's model
+    // scored 0.91 px and 1.14 mm, and 0.63 px and 0.73 mm once the loop
+    // joined the strands at its crossing).
     sb::ImageBuffer img = load_map_crop("teardrop_at_end_648_289.pgm", 648, 289);
     auto tracer = make_tracer();
     auto r = tracer->trace(img.view());
