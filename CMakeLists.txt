@@ -27,9 +27,10 @@ include(SutureboxDependencies)
 if(SUTUREBOX_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
-  # Compressed debug sections: the sanitized tree's ~170 test and tool
-  # binaries carry full debug information, 2.8 GB uncompressed, which once
-  # filled a CI machine's disk. ASan's reports and gdb read them as before.
+  # Compressed debug sections: the sanitized tree's test and tool binaries
+  # carry full debug information, and the tree once filled a CI machine's
+  # disk (2.8 GB after its tests; 2.1 GB compressed). ASan's reports and
+  # gdb read them as before.
   add_compile_options(-gz)
   add_link_options(-gz)
 endif()
