@@ -81,8 +81,8 @@ merge:
   stub_excursion_max_px: 60
   # A piece at an end of the thread shorter than trim_gap_ratio x the gap
   # across which it was joined, at a turn of more than trim_min_turn_deg
-  # (of the join against either end), is dropped: a speck (a hairpin's tip
-  # the steps cut across, a false detection on the pad's edge), not thread.
+  # (of the join against either end), is dropped: a speck (a scrap of a
+  # small loop or a hairpin's tip, a false detection on the pad's edge).
   # A join that runs straight on keeps its piece: the thread seen beyond an
   # occluder. 0 turns this off.
   trim_gap_ratio: 1.5

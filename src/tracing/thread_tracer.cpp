@@ -1132,14 +1132,18 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         chains[static_cast<std::size_t>(s)][0] = ChainLink{s, false};
         chain_len[static_cast<std::size_t>(s)] = 1;
     }
-    const auto chain_end = [&](int c, bool back, Eigen::Vector2d& pt, Eigen::Vector2d& dir) {
-        const auto& ch = chains[static_cast<std::size_t>(c)];
-        const ChainLink l = back ? ch[static_cast<std::size_t>(chain_len[static_cast<std::size_t>(c)] - 1)] : ch[0];
+    // The end of link `l` that faces the chain's back (or front), and the
+    // outward direction there.
+    const auto link_end = [&](const ChainLink& l, bool back, Eigen::Vector2d& pt, Eigen::Vector2d& dir) {
         const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
         // The segment's own end that is the chain's end.
         const bool seg_back = back != l.reversed;
         pt = seg_back ? seg_pts(l.segment)[sg.count - 1] : seg_pts(l.segment)[0];
         dir = end_direction(seg_pts(l.segment), sg.count, seg_back);
+    };
+    const auto chain_end = [&](int c, bool back, Eigen::Vector2d& pt, Eigen::Vector2d& dir) {
+        const auto& ch = chains[static_cast<std::size_t>(c)];
+        link_end(back ? ch[static_cast<std::size_t>(chain_len[static_cast<std::size_t>(c)] - 1)] : ch[0], back, pt, dir);
     };
     const auto chain_length = [&](int c) {
         double length = 0.0;
@@ -1505,12 +1509,6 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // occluder and stays.
     if (p_.trim_gap_ratio > 0.0) {
         const double min_turn = p_.trim_min_turn_deg * kDeg;
-        const auto link_end = [&](const ChainLink& l, bool chain_back, Eigen::Vector2d& pt, Eigen::Vector2d& dir) {
-            const Segment& sg = w_.segments[static_cast<std::size_t>(l.segment)];
-            const bool seg_back = chain_back != l.reversed;
-            pt = seg_back ? seg_pts(l.segment)[sg.count - 1] : seg_pts(l.segment)[0];
-            dir = end_direction(seg_pts(l.segment), sg.count, seg_back);
-        };
         auto& ch = chains[static_cast<std::size_t>(keep)];
         int& n = chain_len[static_cast<std::size_t>(keep)];
         for (int e = 0; e < 2; ++e) {
