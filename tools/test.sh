@@ -18,15 +18,16 @@ bash tools/setup-debian.sh
 
 # Disk: the debug tree takes about 2.1 GB once its tests have run (ASan
 # test binaries with compressed debug information, and the tests' output;
-# 2.8 GB without the compression), the release tree about 1.1 GB. A CI run once failed half-way with "No space
-# left on device", so every stage prints what is free, and the debug tree
-# is removed once its tests have passed (SB_KEEP_DEBUG_BUILD=1 keeps it,
-# for a developer who wants to rerun it).
-disk_free() { echo "disk: $(df -Pm . | awk 'NR == 2 {print $4}') MB free under $(pwd)"; }
+# 2.8 GB without the compression), the release tree about 1.1 GB. A CI run
+# once failed half-way with "No space left on device", so every stage
+# prints what is free, and the debug tree is removed once its tests have
+# passed (SB_KEEP_DEBUG_BUILD=1 keeps it, for a developer who wants to
+# rerun it).
+free_mb() { df -Pm . | awk 'NR == 2 {print $4}'; }
+disk_free() { echo "disk: $(free_mb) MB free under $(pwd)"; }
 need_mb=3000 # the debug tree at its largest, with room to spare
-free_mb="$(df -Pm . | awk 'NR == 2 {print $4}')"
-if [ "$free_mb" -lt "$need_mb" ]; then
-  echo "tools/test.sh: warning: ${free_mb} MB free under $(pwd), the stages need about ${need_mb} MB;" \
+if [ "$(free_mb)" -lt "$need_mb" ]; then
+  echo "tools/test.sh: warning: $(free_mb) MB free under $(pwd), the stages need about ${need_mb} MB;" \
        "a stage may fail with 'No space left on device'" >&2
 fi
 
