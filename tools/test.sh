@@ -10,6 +10,9 @@
 #      under qemu-user;
 #   4. the drivers (SocketCAN, /dev/watchdog, V4L2) against Debian's real
 #      kernel in a qemu VM (tools/vm/kernel-tests.sh: vcan, softdog, vivid).
+# After each CTest run, tools/check-ctest-entries.py checks that every CTest
+# entry of a Catch2 binary runs exactly the test case it names (an entry
+# whose filter matches nothing would otherwise pass without running).
 # Exits non-zero when anything fails.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -34,6 +37,7 @@ fi
 echo "== debug (ASan + UBSan) =="
 disk_free
 cmake --workflow --preset debug
+python3 tools/check-ctest-entries.py build/debug
 if [ "${SB_KEEP_DEBUG_BUILD:-0}" != 1 ]; then
   echo "removing build/debug ($(du -sm build/debug | cut -f1) MB; SB_KEEP_DEBUG_BUILD=1 keeps it)"
   rm -rf build/debug
@@ -42,6 +46,7 @@ fi
 echo "== release =="
 disk_free
 cmake --workflow --preset release
+python3 tools/check-ctest-entries.py build/release
 build/release/firmware_like/suturebox bench --ci > build/release/bench.json
 
 echo "== detector smoke training (simulator -> labels -> PyTorch -> ONNX -> C++ detector) =="
@@ -51,6 +56,7 @@ bash tests/training/smoke-training.sh build/release/firmware_like/suturebox buil
 echo "== aarch64 cross build (OpenCV-free libraries), tests under qemu-user =="
 disk_free
 cmake --workflow --preset aarch64
+python3 tools/check-ctest-entries.py build/aarch64
 
 echo "== drivers against a real kernel (qemu VM: vcan, softdog, vivid) =="
 disk_free

@@ -368,3 +368,7 @@ add_test(NAME cli:run_lockstep_fast_group_every_tick
          COMMAND ${SB_EXPECT} 0 "\"name\": \"fast\", \"period_ns\": 1000000, \"activations\": 2000, \"slips\": 0"
                  -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/run_a.json)
 set_tests_properties(cli:run_lockstep_tracks cli:run_lockstep_fast_group_every_tick PROPERTIES FIXTURES_REQUIRED run_a)
+
+# Every CLI test has the suite's time limit (tests/CMakeLists.txt).
+get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
+set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})

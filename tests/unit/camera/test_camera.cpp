@@ -124,7 +124,7 @@ TEST_CASE("the ZED camera driver: converts and rectifies, and reports timeouts, 
     CHECK((*cam)->grab(small.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::corrupt);
 }
 
-TEST_CASE("the ZED's SN<serial>.conf is read into a stereo calibration; its errors name the key") {
+TEST_CASE("the ZED's SN<serial>.conf is read into a stereo calibration, and its errors name the key") {
     sb::test::TempDir dir;
     const auto path = dir.path / "SN10027514.conf";
     {

@@ -49,7 +49,7 @@ struct Bus {
 
 } // namespace
 
-TEST_CASE("CAN codec: every frame round-trips; the CRC covers payload and identifier") {
+TEST_CASE("CAN codec: every frame round-trips and the CRC covers payload and identifier") {
     const Pose goal = pose_at(1.5, -2.25, 120.0);
     const canfd_frame servo = encode_servo_cp(3, 41, 123456, goal, 0.4);
     CHECK(servo.can_id == kServoCp + 3);
@@ -137,7 +137,7 @@ TEST_CASE("CAN transport: real canfd_frame bytes through the seam, non-blocking 
     CHECK(bus.transport->stats().received == 1);
 }
 
-TEST_CASE("CAN transport: error frames report bus-off and restart; malformed datagrams are dropped") {
+TEST_CASE("CAN transport: error frames report bus-off and restart, and malformed datagrams are dropped") {
     Bus bus;
     canfd_frame err{};
     err.can_id = CAN_ERR_FLAG | CAN_ERR_BUSOFF;
@@ -199,7 +199,7 @@ TEST_CASE("CAN transport: the kernel's receive-overflow counter and timestamps a
     CHECK(rx.timestamp_ns == 12'000'345'000);
 }
 
-TEST_CASE("the dVRK CAN link: status, heartbeat and emergency frames drive the state; commands carry sequence and CRC") {
+TEST_CASE("the dVRK CAN link: status, heartbeat and emergency frames drive the state, and commands carry sequence and CRC") {
     Bus bus;
     DvrkCanLink link(*bus.transport, 3, sb::LengthUnit::mm);
     REQUIRE(link.open());

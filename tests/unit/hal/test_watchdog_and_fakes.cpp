@@ -50,7 +50,7 @@ struct RecordingDevice final : sb::hal::WatchdogDevice {
 
 } // namespace
 
-TEST_CASE("/dev/watchdog: arm sets the timeout in whole seconds and kicks; kick is a keepalive; disarm is the magic close") {
+TEST_CASE("/dev/watchdog: arm sets the timeout in whole seconds and kicks, a kick is a keepalive, disarm is the magic close") {
     RecordingDevice dev;
     dev.grant_s = 3;
     {

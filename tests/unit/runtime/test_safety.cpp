@@ -125,7 +125,7 @@ TEST_CASE("safety: a nominal run latches nothing, commands every cycle and kicks
     CHECK_FALSE(rig.watchdog.has_tripped());
 }
 
-TEST_CASE("safety: a silent arm latches the stop within its heartbeat timeout; the arm is told to hold") {
+TEST_CASE("safety: a silent arm latches the stop within its heartbeat timeout and the arm is told to hold") {
     Rig rig;
     rig.run(100);
     rig.link.measured.position = Eigen::Vector3d(1.0, 2.0, 100.0);
@@ -262,7 +262,7 @@ TEST_CASE("safety: checkpoints out of order latch the stop") {
     CHECK_FALSE(rig.supervisor->watchdog_may_kick());
 }
 
-TEST_CASE("safety: the first fault is the one latched; a persisting cause latches again after a reset") {
+TEST_CASE("safety: the first fault is the one latched, and a persisting cause latches again after a reset") {
     Rig rig;
     rig.run(10);
     rig.link.arm_fault = true;

@@ -482,7 +482,7 @@ TEST_CASE("a long tail that stops short of a small loop joins it, even where the
     CHECK(r->stats.length_px > 400.0);
 }
 
-TEST_CASE("a piece that comes back round a hidden turn joins the thread's end; a false line crossing near it does not") {
+TEST_CASE("a piece that comes back round a hidden turn joins the thread's end, but a false line crossing near it does not") {
     // A strand to (600, 400), out of sight round a hairpin (an occluder, the
     // pad's edge), and the thread coming back 45 px away heading the other
     // way: a bend of 180 degrees over a gap the merge never joins.
@@ -530,7 +530,7 @@ TEST_CASE("a piece that comes back round a hidden turn joins the thread's end; a
     }
 }
 
-TEST_CASE("a T-join's stub is closed at the junction or run out and back; the piece beyond a hidden stretch joins the thread's end") {
+TEST_CASE("a T-join's stub is closed at the junction or run out and back, and the piece beyond a hidden stretch joins the thread's end") {
     // tiers-300005 frame 0: the thread comes from the needle to a junction,
     // where a strand runs down 30 px to a hairpin whose two sides overlap
     // (the stub) and up to the pad's back edge; it goes on out of sight
@@ -671,7 +671,7 @@ TEST_CASE("a small loop at the thread's end joins where its ends meet the thread
     CHECK(reach(r->points, Eigen::Vector2d(717.0, 303.0)) < 2.0); // the loop's top
 }
 
-TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn, is dropped; a piece straight on stays") {
+TEST_CASE("a speck beside the thread's end, joined across a longer gap at a turn, is dropped, but a piece straight on stays") {
     // The thread ends at (600, 400). A speck 14 px long (a scrap of a small
     // loop, a false detection on the pad's edge) lies 20 px away, at right
     // angles: the merge joins it, which draws the thread's end out over

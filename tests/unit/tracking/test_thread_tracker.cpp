@@ -192,7 +192,7 @@ TEST_CASE("while the tracer fails the mask term holds the model, for a bounded n
     }
 }
 
-TEST_CASE("tracking mode none traces every frame afresh; bad parameters are refused") {
+TEST_CASE("tracking mode none traces every frame afresh, and bad parameters are refused") {
     auto tracker = make_tracker(CorrectionMode::none);
     auto model = std::make_unique<ThreadModel>();
     Thread thread;
