@@ -16,20 +16,24 @@ Status CommandTask::run(const CycleContext&) noexcept {
     SafetySupervisor& s = *c_.supervisor;
     const hal::Timestamp now = c_.clock->now();
     Status sent{};
-    if (s.stopped()) {
-        // The safe stop: the arm is told to hold where it was.
+    // The safe stop: the arm is told to hold where it was last measured.
+    // Before any measurement there is no such place, and nothing is sent.
+    const auto hold = [&] {
+        if (!s.has_hold_pose()) return;
         sent = c_.link->servo_cp(s.hold_pose());
-        ++c_.held;
+        if (sent) ++c_.held;
+    };
+    if (s.stopped()) {
+        hold();
     } else {
         hal::Pose goal;
         if (c_.commands && c_.commands->goal(now, goal)) {
             if (s.check_command(goal, now)) {
                 sent = c_.link->servo_cp(goal);
-                ++c_.sent;
+                if (sent) ++c_.sent;
             } else {
                 ++c_.refused;
-                sent = c_.link->servo_cp(s.hold_pose()); // the refusal latched the stop
-                ++c_.held;
+                hold(); // the refusal latched the stop
             }
         }
     }

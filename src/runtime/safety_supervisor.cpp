@@ -21,6 +21,8 @@ const char* to_string(Fault f) noexcept {
     case Fault::command_not_finite: return "command not finite";
     case Fault::link_bus_off: return "link bus-off";
     case Fault::camera_fault: return "camera fault";
+    case Fault::arm_pose_stale: return "arm pose stale";
+    case Fault::command_without_pose: return "command without a measured pose";
     }
     return "?";
 }
@@ -91,12 +93,20 @@ bool SafetySupervisor::end_cycle(hal::Timestamp now) noexcept {
 }
 
 void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::MeasuredPose& measured, hal::Timestamp now) noexcept {
-    if (measured.is_fresh && measured.pose.position.allFinite()) {
+    if (!observing_) {
+        observing_ = true;
+        first_observed_ = now;
+    }
+    if (measured.is_fresh && measured.pose.position.allFinite() && measured.pose.orientation.coeffs().allFinite()) {
         last_measured_ = measured.pose;
+        measured_at_ = measured.measured_at;
         have_measured_ = true;
     }
+    // The heartbeat first: a silent arm is a lost heartbeat, not a stale pose.
     if (now - state.last_message_at > limits_.arm_heartbeat_timeout_ns)
         latch(Fault::arm_heartbeat_lost, "no message from the arm within its timeout", now);
+    if (now - (have_measured_ ? measured_at_ : first_observed_) > limits_.arm_pose_timeout_ns)
+        latch(Fault::arm_pose_stale, "the arm's measured pose is older than its timeout", now);
     if (state.operating_state == hal::OperatingState::fault) latch(Fault::arm_fault_state, "the controller reports FAULT", now);
     if (state.bus_off) latch(Fault::link_bus_off, "the CAN link to the arm is bus-off", now);
 }
@@ -141,19 +151,21 @@ bool SafetySupervisor::check_command(const hal::Pose& goal, hal::Timestamp now) 
         latch(Fault::command_outside_workspace, "a command outside the workspace box", now);
         return false;
     }
+    if (!have_measured_) {
+        latch(Fault::command_without_pose, "a command before the arm reported a measured pose", now);
+        return false;
+    }
     const hal::Pose& from = have_command_ ? last_command_ : last_measured_;
-    if (have_command_ || have_measured_) {
-        const double step = (goal.position - from.position).norm();
-        if (step > limits_.max_step) {
-            latch(Fault::command_step_too_large, "a command further than the step limit from the last", now);
+    const double step = (goal.position - from.position).norm();
+    if (step > limits_.max_step) {
+        latch(Fault::command_step_too_large, "a command further than the step limit from the last", now);
+        return false;
+    }
+    if (have_command_) {
+        const double dt = static_cast<double>(now - last_command_at_) * 1e-9;
+        if (dt > 0.0 && step / dt > limits_.max_speed) {
+            latch(Fault::command_too_fast, "commands faster than the speed limit", now);
             return false;
-        }
-        if (have_command_) {
-            const double dt = static_cast<double>(now - last_command_at_) * 1e-9;
-            if (dt > 0.0 && step / dt > limits_.max_speed) {
-                latch(Fault::command_too_fast, "commands faster than the speed limit", now);
-                return false;
-            }
         }
     }
     have_command_ = true;

@@ -42,9 +42,9 @@ struct FastGroupContext {
     hal::SafetyWatchdog* watchdog = nullptr;
     CommandSource* commands = nullptr;
     // What the tasks did (read by tests and the status report):
-    std::uint64_t sent = 0;
-    std::uint64_t held = 0;
-    std::uint64_t refused = 0;
+    std::uint64_t sent = 0;     ///< goals the link accepted
+    std::uint64_t held = 0;     ///< hold poses the link accepted
+    std::uint64_t refused = 0;  ///< goals the supervisor refused (never sent)
     std::uint64_t kicks = 0;
 };
 

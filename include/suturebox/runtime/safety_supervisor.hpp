@@ -6,7 +6,9 @@
 //   - the cycle's checkpoints, which must come in the expected order within
 //     the cycle's window (begin_cycle / checkpoint / end_cycle);
 //   - the arm's state from the robot link every cycle (its heartbeat is
-//     consumed with a timeout, a FAULT state is a fault);
+//     consumed with a timeout, a FAULT state is a fault, and its measured
+//     pose must stay fresh: an arm that answers while its pose goes stale
+//     is a fault too);
 //   - when perception delivered a valid thread model (it must, within a
 //     timeout, while perception is required);
 //   - every command before it is sent (workspace box, speed, step per cycle);
@@ -15,7 +17,10 @@
 //     thread.
 // The first fault is latched with its reason and time; while latched the
 // arm is told to hold where it was when the stop latched (hold_pose()),
-// commands are refused, and only operator_reset() clears it. The hardware
+// commands are refused, and only operator_reset() clears it. No command is
+// accepted before the arm has reported a measured pose, and no hold is
+// streamed without one (has_hold_pose()): a pose the arm never reported is
+// not a place to hold. The hardware
 // watchdog may be kicked only after a cycle that passed all its checkpoints
 // (watchdog_may_kick): a hung or out-of-order loop stops kicking it.
 //
@@ -47,6 +52,8 @@ enum class Fault : std::uint8_t {
     command_not_finite,
     link_bus_off,         ///< the CAN link to the arm is bus-off
     camera_fault,         ///< the camera is gone, or too many frames in a row failed
+    arm_pose_stale,       ///< the arm's newest measured pose is older than its timeout (alive or not)
+    command_without_pose, ///< a command before the arm reported any measured pose
 };
 const char* to_string(Fault f) noexcept;
 
@@ -55,6 +62,11 @@ struct SafetyLimits {
     std::span<const int> checkpoints;
     std::int64_t checkpoint_window_ns = 800'000;  ///< after the cycle's deadline
     std::int64_t arm_heartbeat_timeout_ns = 20'000'000; ///< the dVRK cuts power at 30 ms
+    /// The newest measured pose (its measured_at) may be this old. Longer
+    /// than the heartbeat timeout plus the link's telemetry latency, so that
+    /// a silent arm is reported as a lost heartbeat, and an arm that keeps
+    /// answering with a frozen or late pose as a stale pose.
+    std::int64_t arm_pose_timeout_ns = 30'000'000;
     std::int64_t perception_timeout_ns = 500'000'000;
     Eigen::AlignedBox3d workspace;                ///< commands must lie inside (the link's units)
     double max_speed = 50.0;                      ///< link units per second between commands
@@ -103,8 +115,12 @@ public:
     bool stopped() const noexcept { return latched_code_.load(std::memory_order_acquire) != 0; }
     LatchedFault latched() const noexcept;
     /// Where the arm is told to hold while stopped: its last measured pose
-    /// when the fast cycle first saw the stop. Fast-group code only.
+    /// when the fast cycle first saw the stop. Fast-group code only; valid
+    /// only when has_hold_pose().
     const hal::Pose& hold_pose() noexcept;
+    /// False until the arm has reported a measured pose: then there is no
+    /// place to hold, and nothing may be streamed to the arm.
+    bool has_hold_pose() const noexcept { return hold_taken_ || have_measured_; }
     /// The operator's explicit reset: clears the latch. A cause that is
     /// still there latches again at its next check.
     void operator_reset(hal::Timestamp now) noexcept;
@@ -121,6 +137,9 @@ private:
     bool hold_taken_ = false;
     hal::Pose last_measured_{};
     bool have_measured_ = false;
+    hal::Timestamp measured_at_{};   ///< of last_measured_
+    bool observing_ = false;         ///< observe_arm has been called
+    hal::Timestamp first_observed_{}; ///< the pose's age counts from here until the first one
     // The cycle's sequence:
     hal::Timestamp deadline_{};
     std::size_t next_checkpoint_ = 0;

@@ -41,14 +41,23 @@ TEST_CASE("threshold detector: probability 255/0 from the HSV box, every pixel o
     CHECK(std::count(prob.data(), prob.data() + prob.size_bytes(), 255) == 56);
 
     // Tracking mode ignores the prediction: the whole image, the same answer.
+    // The buffers are filled with values neither mode writes, and detect_along
+    // is checked on its own: the thread's 56 pixels of row 20 (x 4..59) at 255,
+    // everything else 0, every pixel observed.
     std::fill(prob.data(), prob.data() + prob.size_bytes(), std::uint8_t{9});
     std::fill(obs.data(), obs.data() + obs.size_bytes(), std::uint8_t{0});
     const float xy[] = {1.f, 1.f, 2.f, 2.f};
     REQUIRE(sb::diag::alloc_hook_active());
     sb::diag::AllocCounterScope scope;
     REQUIRE(d.detect_along(rgb.view(), {xy, 2}, {prob.view(), obs.view()}));
-    REQUIRE(d.detect_full(rgb.view(), {prob.view(), obs.view()}));
     CHECK(scope.process_allocations() == 0);
+    int wrong = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 64; ++x) {
+            const bool thread = y == 20 && x >= 4 && x < 60;
+            wrong += prob.view().row(y)[x] != (thread ? 255 : 0);
+        }
+    CHECK(wrong == 0);
     CHECK(std::equal(prob.data(), prob.data() + prob.size_bytes(), mask.data()));
     CHECK(std::count(obs.data(), obs.data() + obs.size_bytes(), 255) == 64 * 48);
 }

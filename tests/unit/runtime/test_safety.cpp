@@ -325,3 +325,98 @@ TEST_CASE("safety: camera faults: a device fault at once, failed frames after mo
     CHECK(s.latched().fault == Fault::camera_fault);
     CHECK(std::string(s.latched().detail) == "the camera reports a device fault");
 }
+
+TEST_CASE("safety: an arm that keeps answering while its pose stays frozen latches a stale pose, not a lost heartbeat") {
+    Rig rig;
+    rig.run(100);
+    const Eigen::Vector3d last_reported = rig.link.measured.position;
+    const std::int64_t frozen_at = rig.link.measured_cp().measured_at.ns; // tick 99's poll: 99 ms
+    REQUIRE(frozen_at == 99 * kMs);
+    rig.link.stale_pose = true;
+    rig.link.measured.position += Eigen::Vector3d(3.0, 0.0, 0.0); // the arm moves on; nobody hears of it
+    rig.run(rig.limits.arm_pose_timeout_ns / kMs - 2);
+    CHECK_FALSE(rig.supervisor->stopped()); // within the timeout
+    rig.run(4);
+    REQUIRE(rig.supervisor->stopped());
+    CHECK(rig.supervisor->latched().fault == Fault::arm_pose_stale);
+    // The first tick at which the pose is more than 30 ms old: tick 130.
+    CHECK(rig.supervisor->latched().at.ns - frozen_at == rig.limits.arm_pose_timeout_ns + kMs);
+    // The hold is the last pose the arm reported, not where it went since.
+    CHECK(rig.link.last_goal.position == last_reported);
+    CHECK(rig.link.heartbeats == rig.context.kicks); // the arm was alive all along, every cycle closed
+}
+
+TEST_CASE("safety: late messages within the heartbeat timeout are tolerated, later ones latch the lost heartbeat") {
+    Rig rig;
+    rig.link.message_delay_ns = 10 * kMs; // within both timeouts (20 ms, 30 ms)
+    rig.run(1000);
+    CHECK_FALSE(rig.supervisor->stopped());
+    CHECK(rig.context.sent == 1000);
+    CHECK(rig.context.refused == 0);
+    // From here every message needs 40 ms. The last one to arrive was sent
+    // at 989 ms (tick 999's poll, 10 ms late); the next one sent after it
+    // arrives at 1029 ms. The first tick at which 989 ms is more than 20 ms
+    // ago is 1010 ms, 11 ms after tick 999.
+    const std::int64_t injected = rig.clock.now().ns;
+    REQUIRE(injected == 999 * kMs);
+    REQUIRE(rig.link.measured_cp().measured_at.ns == 989 * kMs);
+    rig.link.message_delay_ns = 40 * kMs;
+    rig.run(40);
+    REQUIRE(rig.supervisor->stopped());
+    CHECK(rig.supervisor->latched().fault == Fault::arm_heartbeat_lost);
+    CHECK(rig.supervisor->latched().at.ns == 1010 * kMs);
+}
+
+TEST_CASE("safety: a link that refuses a command latches a task error of the command task, and the hold resumes once it accepts") {
+    Rig rig;
+    rig.run(100);
+    const auto sent_before = rig.context.sent;
+    rig.link.refuse_commands = true;
+    const std::int64_t injected = rig.clock.now().ns;
+    rig.run(1);
+    REQUIRE(rig.supervisor->stopped());
+    CHECK(rig.supervisor->latched().fault == Fault::loop_task_error);
+    CHECK(std::string(rig.supervisor->latched().detail) == "command");
+    CHECK(rig.supervisor->latched().at.ns - injected < kMs); // in the same cycle
+    CHECK(rig.context.sent == sent_before); // the refused goal is not counted as sent
+    const Eigen::Vector3d hold = rig.link.last_goal.position;
+    rig.run(10);
+    CHECK(rig.link.servo_refused == 11);
+    CHECK(rig.context.held == 0); // nothing could be sent
+    rig.link.refuse_commands = false;
+    rig.run(5);
+    CHECK(rig.context.held == 5);
+    CHECK(rig.context.sent == sent_before);
+    // The hold is the arm's last measured pose: the fake arm is where it was put.
+    CHECK(rig.link.last_goal.position == rig.goals.start);
+    // The last goal that went through: tick 99's, 99 ms at 10 mm/s along x.
+    CHECK(hold.x() == Approx(0.99).margin(1e-12));
+    CHECK(hold.z() == rig.goals.start.z());
+}
+
+TEST_CASE("safety: no command reaches the link before the arm has reported a measured pose") {
+    Rig rig;
+    rig.link.stale_pose = true; // the arm answers, but no pose has ever come
+    rig.run(5);
+    REQUIRE(rig.supervisor->stopped());
+    CHECK(rig.supervisor->latched().fault == Fault::command_without_pose);
+    CHECK(rig.supervisor->latched().at.ns == 0); // the first command, in the first cycle
+    CHECK(rig.context.refused == 1);
+    // No pose to hold at either: nothing at all was sent to the arm.
+    CHECK(rig.link.servo_calls == 0);
+    CHECK(rig.context.held == 0);
+    CHECK_FALSE(rig.supervisor->has_hold_pose());
+    // A persisting cause latches again after a reset, at the next command (tick 5).
+    rig.supervisor->operator_reset(rig.clock.now());
+    rig.run(1);
+    CHECK(rig.supervisor->latched().fault == Fault::command_without_pose);
+    CHECK(rig.supervisor->latched().at.ns == 5 * kMs);
+    // Without commands the missing pose is found stale: the first tick more
+    // than 30 ms after the supervisor first looked at the arm (0 ms).
+    rig.context.commands = nullptr;
+    rig.supervisor->operator_reset(rig.clock.now());
+    rig.run(30);
+    CHECK(rig.supervisor->latched().fault == Fault::arm_pose_stale);
+    CHECK(rig.supervisor->latched().at.ns == 31 * kMs);
+    CHECK(rig.link.servo_calls == 0);
+}

@@ -1,7 +1,8 @@
 #pragma once
 // Test fakes of the HAL with fault injection: a stereo camera whose frames
 // can be dropped, late, corrupt or of the wrong size; a robot link whose arm
-// can go silent, fault, or refuse commands; and a watchdog that records its
+// can go silent, answer with a stale pose, answer late, fault, or refuse
+// commands; and a watchdog that records its
 // kicks and trips on its own time base. Header-only, allocation-free after
 // construction; the tests of the loop and the safety supervisor drive them.
 #include <cstdint>
@@ -84,23 +85,43 @@ private:
     std::uint64_t frame_number_ = 0;
 };
 
+/// An arm that answers every poll with one message stamped `now` (minus
+/// `message_delay_ns`), carrying its pose `measured`. Its faults are the
+/// ones the supervisor must tell apart: silent (nothing arrives), alive but
+/// stale (messages arrive, the pose in them is frozen), late (every message
+/// arrives `message_delay_ns` after it was sent), FAULT, and a link that
+/// refuses commands.
 class FakeRobotLink final : public RobotLink {
 public:
     // -- fault injection ---------------------------------------------------
-    bool silent = false;        ///< the arm stops answering (no messages, last_message_at frozen)
-    bool arm_fault = false;     ///< the controller reports FAULT
+    bool silent = false;          ///< the arm stops answering (no messages, last_message_at frozen)
+    bool stale_pose = false;      ///< the arm keeps answering, but its pose and measured_at stay frozen
+    std::int64_t message_delay_ns = 0; ///< every message (and the pose in it) arrives this late
+    bool arm_fault = false;       ///< the controller reports FAULT
     bool refuse_commands = false; ///< servo_cp fails (a full transmit queue, a bus-off link)
     // -- what the link saw ------------------------------------------------
-    std::uint64_t servo_calls = 0;
+    std::uint64_t servo_calls = 0;  ///< servo_cp accepted
+    std::uint64_t servo_refused = 0; ///< servo_cp refused (refuse_commands)
     std::uint64_t heartbeats = 0;
     Pose last_goal{};
-    Pose measured{};            ///< what measured_cp() reports
+    Pose measured{};            ///< the arm's pose, reported by the next message that is not stale
 
     LengthUnit units() const noexcept override { return LengthUnit::mm; }
     Status open() override { return {}; }
     void close() noexcept override {}
     LinkState poll(Timestamp now) noexcept override {
-        if (!silent) state_.last_message_at = now;
+        fresh_ = false;
+        if (!silent) {
+            // What was sent at now - delay arrives now; a delay that grows
+            // holds the arrivals back (time never runs backwards).
+            const Timestamp sent_at = now + (-message_delay_ns);
+            if (sent_at > state_.last_message_at) state_.last_message_at = sent_at;
+            if (!stale_pose && (!reported_any_ || sent_at > reported_.measured_at)) {
+                reported_.pose = measured;
+                reported_.measured_at = sent_at;
+                reported_any_ = fresh_ = true;
+            }
+        }
         state_.operating_state = arm_fault ? OperatingState::fault : state_.operating_state;
         return state_;
     }
@@ -113,13 +134,16 @@ public:
         return {};
     }
     Status servo_cp(const Pose& goal) noexcept override {
-        if (refuse_commands) return fail(Errc::device_fault, "injected: the link refused the command");
+        if (refuse_commands) {
+            ++servo_refused;
+            return fail(Errc::device_fault, "injected: the link refused the command");
+        }
         ++servo_calls;
         last_goal = goal;
         return {};
     }
     Status servo_jaw(double) noexcept override { return {}; }
-    MeasuredPose measured_cp() const noexcept override { return {measured, state_.last_message_at, !silent}; }
+    MeasuredPose measured_cp() const noexcept override { return {reported_.pose, reported_.measured_at, fresh_}; }
     Status heartbeat(Timestamp) noexcept override {
         ++heartbeats;
         return {};
@@ -127,6 +151,9 @@ public:
 
 private:
     LinkState state_{};
+    MeasuredPose reported_{}; ///< the pose of the newest message that carried one
+    bool reported_any_ = false;
+    bool fresh_ = false;
 };
 
 /// Trips when it is not kicked within its timeout, measured on the kicks'

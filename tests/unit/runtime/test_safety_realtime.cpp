@@ -1,0 +1,210 @@
+// The safety supervisor with the real driver behind its seam and the real
+// clock: the fast group runs in real time (its own thread, MonotonicClock)
+// on the dVRK CAN link over a socketpair that carries real canfd_frame
+// bytes, and a thread on the far end plays the arm, sending its heartbeat
+// and status frames on the wall clock. The faults are the arm's own: it
+// stops its status frames but keeps its heartbeat (alive, pose stale), or
+// it goes silent. Timing bounds are generous (a loaded CI machine), but the
+// lower bounds are exact: no latch before its timeout has passed.
+#include <catch2/catch.hpp>
+
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "suturebox/hal/can/dvrk_can_link.hpp"
+#include "suturebox/runtime/fast_group.hpp"
+
+using namespace sb::hal::can;
+using sb::hal::Timestamp;
+using sb::rt::Fault;
+
+namespace {
+
+constexpr std::int64_t kMs = 1'000'000;
+constexpr int kNode = 3;
+
+/// The arm on the far end of the socketpair: every millisecond its
+/// heartbeat and a status frame (its pose), and it reads what the host sent.
+class ArmPeer {
+public:
+    std::atomic<bool> send_heartbeat{true};
+    std::atomic<bool> send_status{true};
+    sb::hal::Pose pose;
+
+    explicit ArmPeer(int fd) : fd_(fd) { pose.position = {4.0, -2.0, 120.0}; }
+    ~ArmPeer() { stop(); }
+    void start() { thread_ = std::thread([this] { run(); }); }
+    void stop() {
+        stop_.store(true);
+        if (thread_.joinable()) thread_.join();
+    }
+    /// When the last status frame was sent (taken before the send, so the
+    /// host cannot have received it earlier).
+    std::int64_t last_status_ns() const { return last_status_ns_.load(); }
+    std::int64_t last_message_ns() const { return last_message_ns_.load(); }
+    int servo_frames() const { return servo_frames_.load(); }
+    sb::hal::Pose last_servo_goal() {
+        std::lock_guard<std::mutex> lock(mutex_);
+        return last_goal_;
+    }
+
+private:
+    void put(const canfd_frame& f) {
+        const std::size_t size = (f.flags & CANFD_FDF) != 0 ? CANFD_MTU : CAN_MTU;
+        (void)::send(fd_, &f, size, MSG_DONTWAIT);
+    }
+    void run() {
+        sb::hal::MonotonicClock clock;
+        ArmStatus status;
+        status.state = sb::hal::OperatingState::enabled;
+        status.homed = true;
+        status.pose = pose;
+        while (!stop_.load()) {
+            const std::int64_t now = clock.now().ns;
+            if (send_heartbeat.load()) {
+                last_message_ns_.store(now);
+                put(encode_heartbeat(kNode, sb::hal::OperatingState::enabled));
+            }
+            if (send_status.load()) {
+                last_status_ns_.store(now);
+                last_message_ns_.store(now);
+                put(encode_status(kNode, status));
+                ++status.sequence;
+            }
+            canfd_frame f;
+            while (::recv(fd_, &f, sizeof f, MSG_DONTWAIT) > 0)
+                if (classify(f, kNode) == FrameKind::servo_cp)
+                    if (const auto servo = decode_servo_cp(f)) {
+                        std::lock_guard<std::mutex> lock(mutex_);
+                        last_goal_ = servo->goal;
+                        ++servo_frames_;
+                    }
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
+    }
+    int fd_;
+    std::thread thread_;
+    std::atomic<bool> stop_{false};
+    std::atomic<std::int64_t> last_status_ns_{0};
+    std::atomic<std::int64_t> last_message_ns_{0};
+    std::atomic<int> servo_frames_{0};
+    std::mutex mutex_;
+    sb::hal::Pose last_goal_;
+};
+
+/// The fast group (link, command, supervise) at 5 ms on the real clock.
+/// The timeouts are long for a loaded machine: 150 ms heartbeat, 300 ms
+/// pose; the cycle's window and the budgets too, so that only the arm's
+/// faults latch.
+struct RealTimeBox {
+    sb::hal::MonotonicClock clock;
+    int peer_fd = -1;
+    std::unique_ptr<SocketCanTransport> transport;
+    std::unique_ptr<DvrkCanLink> link;
+    sb::rt::SafetyLimits limits;
+    std::unique_ptr<sb::rt::SafetySupervisor> supervisor;
+    sb::rt::FastGroupContext context;
+    std::unique_ptr<sb::rt::LinkTask> link_task;
+    std::unique_ptr<sb::rt::CommandTask> command_task;
+    std::unique_ptr<sb::rt::SuperviseTask> supervise_task;
+    std::unique_ptr<sb::rt::FixedRateLoop> loop;
+    std::unique_ptr<ArmPeer> arm;
+
+    RealTimeBox() {
+        int fds[2];
+        REQUIRE(::socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0, fds) == 0);
+        transport = SocketCanTransport::from_fd(fds[0]);
+        peer_fd = fds[1];
+        link = std::make_unique<DvrkCanLink>(*transport, kNode, sb::LengthUnit::mm);
+        REQUIRE(link->open());
+        limits.checkpoints = sb::rt::kFastCheckpoints;
+        limits.checkpoint_window_ns = 500 * kMs;
+        limits.arm_heartbeat_timeout_ns = 150 * kMs;
+        limits.arm_pose_timeout_ns = 300 * kMs;
+        limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(-50, -50, 50), Eigen::Vector3d(50, 50, 150));
+        supervisor = std::make_unique<sb::rt::SafetySupervisor>(limits);
+        context = {&clock, link.get(), supervisor.get(), nullptr, nullptr};
+        link_task = std::make_unique<sb::rt::LinkTask>(context);
+        command_task = std::make_unique<sb::rt::CommandTask>(context);
+        supervise_task = std::make_unique<sb::rt::SuperviseTask>(context);
+        static const sb::rt::RateGroupSpec groups[] = {{"fast", 1, 0, -1}};
+        static const sb::rt::TaskSpec tasks[] = {{"link", 0, 5 * kMs / 3}, {"command", 0, 5 * kMs / 3}, {"supervise", 0, 5 * kMs / 3}};
+        sb::rt::ScheduleSpec spec;
+        spec.tick_ns = 5 * kMs;
+        spec.overrun_limit = 1000; // only the arm's faults may latch: a preempted task is not one here
+        spec.groups = groups;
+        spec.tasks = tasks;
+        sb::rt::Task* list[] = {link_task.get(), command_task.get(), supervise_task.get()};
+        sb::rt::ScheduleProblem problem;
+        auto made = sb::rt::FixedRateLoop::create(spec, list, supervisor.get(), problem);
+        INFO(problem.reason);
+        REQUIRE(made.has_value());
+        loop = std::move(*made);
+        arm = std::make_unique<ArmPeer>(peer_fd);
+    }
+    ~RealTimeBox() {
+        loop->stop();
+        arm->stop();
+        ::close(peer_fd);
+    }
+    void start() {
+        arm->start();
+        REQUIRE(loop->start(clock));
+    }
+    /// Waits (at most `limit_ms`) for the supervisor to latch.
+    bool wait_for_stop(int limit_ms) const {
+        for (int i = 0; i < limit_ms && !supervisor->stopped(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        return supervisor->stopped();
+    }
+};
+
+} // namespace
+
+TEST_CASE("safety, real time, CAN link: an arm that keeps its heartbeat but stops its status latches a stale pose, and the hold is its last pose") {
+    RealTimeBox box;
+    box.start();
+    std::this_thread::sleep_for(std::chrono::milliseconds(400)); // longer than both timeouts
+    INFO("latched early: " << sb::rt::to_string(box.supervisor->latched().fault) << ", " << box.supervisor->latched().detail);
+    REQUIRE_FALSE(box.supervisor->stopped());
+    CHECK(box.arm->servo_frames() == 0); // no goals, no stop: nothing streamed
+    box.arm->send_status.store(false);
+    REQUIRE(box.wait_for_stop(3000));
+    const auto latched = box.supervisor->latched();
+    CHECK(latched.fault == Fault::arm_pose_stale);
+    // Not before the pose was 300 ms old; well within a second of it.
+    const std::int64_t after_last_status = latched.at.ns - box.arm->last_status_ns();
+    CHECK(after_last_status > box.limits.arm_pose_timeout_ns);
+    CHECK(after_last_status < box.limits.arm_pose_timeout_ns + 1000 * kMs);
+    // The reaction, over the real link: servo_cp at the last measured pose.
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    box.loop->stop();
+    CHECK(box.arm->servo_frames() > 0);
+    CHECK((box.arm->last_servo_goal().position - box.arm->pose.position).norm() < 1e-3);
+    CHECK(box.supervisor->stopped());
+}
+
+TEST_CASE("safety, real time, CAN link: an arm that goes silent latches a lost heartbeat, and the hold is its last pose") {
+    RealTimeBox box;
+    box.start();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    INFO("latched early: " << sb::rt::to_string(box.supervisor->latched().fault) << ", " << box.supervisor->latched().detail);
+    REQUIRE_FALSE(box.supervisor->stopped());
+    box.arm->send_status.store(false);
+    box.arm->send_heartbeat.store(false);
+    REQUIRE(box.wait_for_stop(3000));
+    const auto latched = box.supervisor->latched();
+    CHECK(latched.fault == Fault::arm_heartbeat_lost);
+    const std::int64_t after_last_message = latched.at.ns - box.arm->last_message_ns();
+    CHECK(after_last_message > box.limits.arm_heartbeat_timeout_ns);
+    CHECK(after_last_message < box.limits.arm_heartbeat_timeout_ns + 1000 * kMs);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    box.loop->stop();
+    CHECK(box.arm->servo_frames() > 0);
+    CHECK((box.arm->last_servo_goal().position - box.arm->pose.position).norm() < 1e-3);
+}
