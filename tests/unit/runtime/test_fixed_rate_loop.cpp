@@ -129,31 +129,67 @@ TEST_CASE("lockstep: an injected overrun is counted, and the leaky counter's lim
 }
 
 TEST_CASE("lockstep: missed cycles are skipped, never burst") {
-    LockstepClock clock;
-    CostTask link(&clock, 100'000), perception(&clock, 80'000'000); // 80 ms work in a 33 ms period
-    RecordingSink sink;
-    auto loop = make_loop({&link, &perception}, &sink);
-    REQUIRE(loop->run_lockstep(clock, 1000));
-    const auto& fast = loop->group_stats(0);
-    const auto& slow = loop->group_stats(1);
-    // Each perception run (80 ms) overruns its 33 ms period: the activation
-    // whose window has passed is skipped, the current one starts late within
-    // its window; every grid point is run or skipped once, none twice.
-    CHECK(slow.activations >= 10);
-    CHECK(slow.slips >= slow.activations - 1);
-    CHECK(slow.activations + slow.slips <= 1000 / 33 + 1);
-    CHECK(loop->task_stats(1).overruns == slow.activations);
-    const auto& runs = perception.starts();
-    for (std::size_t i = 1; i < runs.size(); ++i) REQUIRE(runs[i] - runs[i - 1] >= 66'000'000);
-    // One thread models one CPU: the fast group waits for perception, and
-    // its missed ticks are skipped too, not run in a burst afterwards.
-    CHECK(fast.slips > 0);
-    const auto grid_points = static_cast<std::uint64_t>(clock.now().ns / 1'000'000) + 1; // time ran past the 1000 ticks
-    CHECK(fast.activations + fast.slips <= grid_points);
-    CHECK(fast.activations + fast.slips >= grid_points - 81);
-    const auto& starts = link.starts();
-    for (std::size_t i = 1; i < starts.size(); ++i) REQUIRE(starts[i] - starts[i - 1] >= 900'000);
-    CHECK(fast.wake_latency.max_ns < 1'000'000); // a late start stays within its own period
+    // One thread models one CPU: a task that runs long holds the other
+    // group up, and every grid point it made a group miss is skipped and
+    // counted as a slip, not run late in a burst. The figures below are
+    // worked out by hand from the rule in FixedRateLoop's header (an
+    // activation may start late within its own period; past it, the stale
+    // ones are skipped), tick by tick.
+    SECTION("perception (80 ms) overruns its 33 ms period") {
+        LockstepClock clock;
+        CostTask link(&clock, 100'000), perception(&clock, 80'000'000);
+        RecordingSink sink;
+        auto loop = make_loop({&link, &perception}, &sink);
+        REQUIRE(loop->run_lockstep(clock, 1000));
+        const auto& fast = loop->group_stats(0);
+        const auto& slow = loop->group_stats(1);
+        // Perception's run j starts where run j-1 ended, 0.1 ms + 80 j ms
+        // (the link's 0.1 ms at tick 0 first), because that instant still
+        // lies in the window of grid point floor((0.1 + 80 j) / 33): points
+        // 0, 2, 4, 7, 9, 12, 14, 16, 19, 21, 24, 26, 29 run (13), the other
+        // 18 of 0..30 (tick 990 is the last of the 1000) are skipped.
+        CHECK(slow.activations == 13);
+        CHECK(slow.slips == 18);
+        REQUIRE(perception.starts().size() == 13);
+        for (std::size_t j = 0; j < 13; ++j) CHECK(perception.starts()[j] == 100'000 + 80'000'000 * static_cast<std::int64_t>(j));
+        CHECK(loop->task_stats(1).overruns == 13);
+        // The fast group: each time its tick comes round, perception has
+        // started again, so it runs at tick 0 only; its grid points 1..1039
+        // (the clock ends at 1040.1 ms) are all skipped.
+        CHECK(fast.activations == 1);
+        CHECK(fast.slips == 1039);
+        CHECK(clock.now().ns == 1'040'100'000);
+    }
+    SECTION("perception (20 ms) fits its period, the fast group waits for it") {
+        LockstepClock clock;
+        CostTask link(&clock, 100'000), perception(&clock, 20'000'000);
+        RecordingSink sink;
+        auto loop = make_loop({&link, &perception}, &sink);
+        REQUIRE(loop->run_lockstep(clock, 1000));
+        const auto& fast = loop->group_stats(0);
+        const auto& slow = loop->group_stats(1);
+        // Every 33 ms: the link at 33 k, perception 33 k + 0.1 to + 20.1;
+        // the fast ticks 33 k + 1 .. + 19 have passed (19 slips); tick
+        // 33 k + 20 runs late within its period (at + 20.1, latency 0.1 ms),
+        // then 21 .. 32 on time: 14 runs. 30 such blocks up to tick 989;
+        // tick 990 runs, perception to 1010.1, and 991 .. 1009 are skipped.
+        CHECK(slow.activations == 31);
+        CHECK(slow.slips == 0);
+        CHECK(fast.activations == 30 * 14 + 1);
+        CHECK(fast.slips == 30 * 19 + 19);
+        CHECK(fast.wake_latency.max_ns == 100'000);
+        CHECK(fast.wake_latency.count == fast.activations);
+        // Never a burst: the closest two fast runs are tick 33 k + 20's late
+        // start (+ 20.1) and tick + 21's on-time one.
+        const auto& starts = link.starts();
+        std::int64_t closest = 1'000'000;
+        for (std::size_t i = 1; i < starts.size(); ++i) closest = std::min(closest, starts[i] - starts[i - 1]);
+        CHECK(closest == 900'000);
+        CHECK(starts[0] == 0);
+        CHECK(starts[1] == 20'100'000); // tick 20, late within its period
+        CHECK(starts[2] == 21'000'000); // tick 21, on time
+        CHECK(sink.faults.empty());
+    }
 }
 
 TEST_CASE("lockstep: a task error is reported and the loop goes on") {
@@ -185,9 +221,29 @@ TEST_CASE("lockstep runs are bit-identical run after run") {
             out.insert(out.end(), s.wake_latency.histogram.begin(), s.wake_latency.histogram.end());
         }
         out.insert(out.end(), link.starts().begin(), link.starts().end());
+        out.insert(out.end(), perception.starts().begin(), perception.starts().end());
         return out;
     };
-    CHECK(run() == run());
+    const std::vector<std::uint64_t> first = run();
+    CHECK(first == run());
+    // And what the run is, worked out by hand (the rule of "missed cycles
+    // are skipped" above): perception's runs follow each other back to back
+    // from 0.12 ms (after the link's tick 0), 40 ms each; the fast group
+    // gets its tick only when a run ends inside the tick on which the next
+    // perception grid point falls: 0.12 + 40 n = 33 k + 0.12 first for
+    // n = 33, at 1320.12 ms. After it perception goes on from 1320.24 ms.
+    // Runs by tick 1999: 33 + 18 perception (grid points 0..60), 2 fast.
+    const auto field = [&](int g, int i) { return first[static_cast<std::size_t>(g * (4 + sb::rt::kHistogramBuckets) + i)]; };
+    CHECK(field(0, 0) == 2);    // fast activations
+    CHECK(field(0, 1) == 1998); // fast slips: its grid points up to 1999 (2000.24 ms when it last looked)
+    CHECK(field(1, 0) == 51);   // perception activations
+    CHECK(field(1, 1) == 10);   // perception slips: 61 grid points, 51 run
+    const std::size_t starts_at = 2 * (4 + sb::rt::kHistogramBuckets);
+    REQUIRE(first.size() == starts_at + 2 + 51);
+    CHECK(first[starts_at] == 0);
+    CHECK(first[starts_at + 1] == 1'320'120'000);
+    for (std::size_t j = 0; j < 33; ++j) CHECK(first[starts_at + 2 + j] == 120'000 + 40'000'000 * j);
+    for (std::size_t i = 0; i < 18; ++i) CHECK(first[starts_at + 2 + 33 + i] == 1'320'240'000 + 40'000'000 * i);
 }
 
 TEST_CASE("10,000 lockstep cycles of the link and the tracker touch the heap zero times") {
@@ -243,17 +299,26 @@ TEST_CASE("10,000 lockstep cycles of the link and the tracker touch the heap zer
 
 TEST_CASE("real time: the fast group is not held up by a stalled perception task") {
     sb::hal::MonotonicClock clock;
-    // The fast group's task does nothing; perception sleeps 60 ms in a 30 ms
-    // period, as a stalled stage would.
-    struct Idle final : sb::rt::Task {
-        sb::Status run(const CycleContext&) noexcept override { return {}; }
-    } link;
-    struct Stall final : sb::rt::Task {
-        sb::Status run(const CycleContext&) noexcept override {
-            std::this_thread::sleep_for(std::chrono::milliseconds(60));
+    // Each task records the grid point it ran for and its wake-up latency,
+    // so that every grid point can be accounted for: run once, or counted
+    // as a slip, never both, never twice.
+    struct Record {
+        std::uint64_t activation;
+        std::int64_t latency_ns;
+    };
+    struct RecordingTask : sb::rt::Task {
+        std::vector<Record> runs;
+        std::int64_t sleep_ms = 0;
+        RecordingTask() { runs.reserve(10'000); }
+        sb::Status run(const CycleContext& c) noexcept override {
+            if (runs.size() < runs.capacity()) runs.push_back({c.activation, c.wake_latency_ns});
+            if (sleep_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms));
             return {};
         }
-    } perception;
+    } link, perception;
+    // The fast group's task does nothing; perception sleeps 60 ms in a 30 ms
+    // period, as a stalled stage would.
+    perception.sleep_ms = 60;
     RecordingSink sink;
     const RateGroupSpec groups[] = {{"fast", 1, 0, -1}, {"perception", 30, 0, -1}};
     const TaskSpec tasks[] = {{"link", 0, 500'000}, {"perception", 1, 25'000'000}};
@@ -261,16 +326,61 @@ TEST_CASE("real time: the fast group is not held up by a stalled perception task
     spec.groups = groups;
     spec.tasks = tasks;
     auto loop = make_loop({&link, &perception}, &sink, spec);
+    const Timestamp before = clock.now();
     REQUIRE(loop->start(clock));
     std::this_thread::sleep_for(std::chrono::milliseconds(400));
     loop->stop();
+    const std::int64_t elapsed_ns = clock.now() - before;
+
+    // Exact, whatever the machine's load: a run that woke L after its grid
+    // point comes after exactly floor(L / period) skipped points, every
+    // slip is such a skipped point, and nothing ever ran early.
+    const auto accounted = [&](const RecordingTask& task, int g) {
+        const sb::rt::GroupStats& st = loop->group_stats(g);
+        const std::int64_t period = loop->period_ns(g);
+        REQUIRE(task.runs.size() == st.activations);
+        REQUIRE_FALSE(task.runs.empty());
+        std::uint64_t skipped = 0;
+        int wrong = 0;
+        for (std::size_t i = 0; i < task.runs.size(); ++i) {
+            const std::uint64_t expected_next = i == 0 ? 0 : task.runs[i - 1].activation + 1;
+            const Record& r = task.runs[i];
+            wrong += r.latency_ns < 0;
+            wrong += r.activation < expected_next;
+            wrong += r.activation - expected_next != static_cast<std::uint64_t>(r.latency_ns / period);
+            skipped += r.activation - expected_next;
+        }
+        CHECK(wrong == 0);
+        CHECK(skipped == st.slips);
+        CHECK(st.wake_latency.count == st.activations);
+        CHECK(st.wake_latency.min_ns >= 0);
+    };
+    accounted(link, 0);
+    accounted(perception, 1);
+
     const auto& fast = loop->group_stats(0);
     const auto& slow = loop->group_stats(1);
-    // Generous bounds: about 400 fast activations and 6 perception ones.
-    CHECK(fast.activations + fast.slips >= 300);
-    CHECK(fast.activations >= 200);
+    // Every grid point from the start to the last one run is accounted for,
+    // and there are as many as the time the loop ran (1 ms each, the first
+    // a tick after start()).
+    const std::uint64_t points = fast.activations + fast.slips;
+    CHECK(points == link.runs.back().activation + 1);
+    CHECK(static_cast<std::int64_t>(points) * 1'000'000 <= elapsed_ns);
+    CHECK(static_cast<std::int64_t>(points) >= 400 - 5);
+    // Perception's stall (60 ms in its 30 ms period) never held the fast
+    // group up: generous bounds for a loaded machine, but not half the
+    // ticks lost: at least three quarters of them ran, and the median
+    // wake-up came within the period.
+    CHECK(fast.activations * 4 >= points * 3);
+    std::uint64_t within_period = 0;
+    for (const auto& r : link.runs) within_period += r.latency_ns < 1'000'000;
+    CHECK(within_period * 2 >= fast.activations);
+    // Every perception run (at least 60 ms) misses the next grid point.
     CHECK(slow.activations >= 3);
     CHECK(slow.activations <= 8);
     CHECK(slow.slips >= slow.activations - 1);
-    CHECK(loop->task_stats(1).overruns >= 3);
+    CHECK(loop->task_stats(1).overruns == slow.activations);
+    // The leaky overrun counter reaches its limit at the fifth overrun in a
+    // row (+4 each, limit 20), and says so once.
+    CHECK(sink.faults.size() == (slow.activations >= 5 ? 1u : 0u));
 }

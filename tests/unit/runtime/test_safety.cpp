@@ -135,7 +135,9 @@ TEST_CASE("safety: a silent arm latches the stop within its heartbeat timeout an
     rig.run(100);
     REQUIRE(rig.supervisor->stopped());
     CHECK(rig.supervisor->latched().fault == Fault::arm_heartbeat_lost);
-    CHECK(rig.latched_after_ns(injected) <= rig.limits.arm_heartbeat_timeout_ns + kMs);
+    // The last message came with tick 100's poll; tick 121 is the first at
+    // which it is more than 20 ms old.
+    CHECK(rig.latched_after_ns(injected) == rig.limits.arm_heartbeat_timeout_ns + kMs);
     CHECK(rig.context.held > 0);
     CHECK(rig.link.last_goal.position == Eigen::Vector3d(1.0, 2.0, 100.0));
     // Latched: the arm answering again changes nothing until the operator resets.
@@ -208,7 +210,7 @@ TEST_CASE("safety: every command is checked against the workspace, the step and 
     }
     REQUIRE(rig.supervisor->stopped());
     CHECK(rig.context.refused == 1);
-    CHECK(rig.context.sent <= sent_before + 4); // the refused goal itself was never sent
+    CHECK(rig.context.sent == sent_before); // each fault latched on the first goal after the change, which was never sent
     const auto goal_after_stop = rig.link.last_goal.position;
     rig.run(10);
     CHECK(rig.link.last_goal.position == goal_after_stop); // holding, no new goals
@@ -239,8 +241,14 @@ TEST_CASE("safety: a stalled fast task trips the supervisor in that cycle and a 
         CHECK(rig.latched_after_ns(injected) <= 6 * kMs);
         CHECK(rig.context.kicks == kicks_before); // that cycle did not kick
         const auto slips = rig.loop->group_stats(0).slips;
-        rig.run(1); // the missed ticks are skipped when the loop gets to them
-        CHECK(rig.loop->group_stats(0).slips >= slips + 4);
+        // The stall ran tick 10 to 15 ms: ticks 11..14 are skipped when the
+        // loop gets to them, tick 15 runs.
+        rig.run(1);
+        CHECK(rig.loop->group_stats(0).slips == slips + 4);
+        const auto activations = rig.loop->group_stats(0).activations;
+        rig.run(4); // ticks 12..15: only 15 runs
+        CHECK(rig.loop->group_stats(0).activations == activations + 1);
+        CHECK(rig.loop->group_stats(0).slips == slips + 4);
     }
     SECTION("a 2 s hang: nothing kicks the watchdog, which trips") {
         rig.stall.next_ns = 2000 * kMs;
