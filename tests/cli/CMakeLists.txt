@@ -11,6 +11,13 @@ function(sb_cli_test name rc regex)
   add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${rc} ${regex} -- ${ARGN})
 endfunction()
 
+# sb_cli_expect(<name> RC <rc> MATCH <regex>... COMMAND <command>...): the
+# output must have a line matching each regex.
+function(sb_cli_expect name)
+  cmake_parse_arguments(ARG "" "RC" "MATCH;COMMAND" ${ARGN})
+  add_test(NAME cli:${name} COMMAND ${SB_EXPECT} ${ARG_RC} ${ARG_MATCH} -- ${ARG_COMMAND})
+endfunction()
+
 foreach(cmd calib check-seq demo sim label detect reconstruct track eval bench jitter run version)
   sb_cli_test(help_lists_${cmd} 0 "^  ${cmd} " ${SB_BIN} --help)
   sb_cli_test(${cmd}_has_own_help 0 "usage: suturebox ${cmd}" ${SB_BIN} ${cmd} --help)
@@ -70,8 +77,19 @@ foreach(file sequence.yml calib.yml 000003_L.ppm 000003_R.ppm 000002_uv_L.ppm 00
            COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/sim_a/${file} ${SB_OUT}/sim_b/${file})
   set_tests_properties(cli:sim_deterministic_${file} PROPERTIES FIXTURES_REQUIRED "sim_a;sim_b")
 endforeach()
+# Their digests are pinned too (see above), and what docs/simulator.md
+# promises of each is checked: frames 0.2 s apart (5 fps), the no-loop
+# trajectory never crossing itself, the one-loop one crossing.
+set(SB_SIM_DIGEST_tracking-noloop f7f818130eacb0f3)
+set(SB_SIM_DIGEST_tracking-oneloop acc642cda16b0f65)
+set(SB_SIM_DIGEST_tailshorten 5c2b085c6cf87ee4)
+set(SB_SIM_PROMISE_tracking-noloop "frame   2  t=   3\\.400 s  tier 1  [a-z_]+  crossings 0")
+set(SB_SIM_PROMISE_tracking-oneloop "frame   0  t=   3\\.000 s  tier [2-4]  [a-z_]+  crossings [1-9]")
+set(SB_SIM_PROMISE_tailshorten "frame   2  t=   1\\.900 s  tier 1 ")
 foreach(scenario tracking-noloop tracking-oneloop tailshorten)
-  sb_cli_test(sim_${scenario} 0 "digest [0-9a-f]+" ${SB_BIN} sim generate --scenario ${scenario} --seed 1 --frames 3 --no-uv --out ${SB_OUT}/sim_${scenario})
+  sb_cli_expect(sim_${scenario} RC 0
+    MATCH "^digest ${SB_SIM_DIGEST_${scenario}}$" "${SB_SIM_PROMISE_${scenario}}"
+    COMMAND ${SB_BIN} sim generate --scenario ${scenario} --seed 1 --frames 3 --no-uv --out ${SB_OUT}/sim_${scenario})
   set_tests_properties(cli:sim_${scenario} PROPERTIES FIXTURES_SETUP sim_${scenario})
   sb_cli_test(sim_${scenario}_is_a_valid_sequence 0 "frames: 3" ${SB_BIN} check-seq ${SB_OUT}/sim_${scenario})
   set_tests_properties(cli:sim_${scenario}_is_a_valid_sequence PROPERTIES FIXTURES_REQUIRED sim_${scenario})
@@ -147,8 +165,22 @@ set_tests_properties(cli:eval_reconstruction_truth PROPERTIES FIXTURES_REQUIRED 
 # The split into frames whose truth stays in sight and the rest
 # (tools/eval/visible_frames.py): the truth against itself, and two evals of
 # different sequences refused.
-sb_cli_test(visible_frames_truth 0 "in sight +\\| +[0-4] \\| +[0-4] \\|"
-            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/visible_frames.py ${SB_OUT}/eval_truth.json ${SB_OUT}/eval_truth.json)
+# On sim_a, frames 0 and 2 are the ones whose truth runs hidden (behind the
+# pad's edge) further than 15 px from the visible masks; the truth covers
+# its own masks whole in both groups.
+sb_cli_expect(visible_frames_truth RC 0
+  MATCH "in sight +\\| +2 \\| +2 \\| .* \\| +100\\.0$" "hidden +\\| +2 \\| +2 \\| .* \\| +100\\.0$" "^hidden: sim_a f0, sim_a f2$"
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/visible_frames.py ${SB_OUT}/eval_truth.json ${SB_OUT}/eval_truth.json)
+# Hand-written evals (tests/data/eval/visible_*.json) whose pooled figures
+# are worked out by hand: in sight are frames 0 (truth max 3 px) and 1
+# (15 px, the bound itself); 2 (15.01 px) and the rejected 3 are hidden.
+# In sight: mean (0.5 x 100 + 1.0 x 300) / 400 = 0.875 px, max 9, coverage
+# (190 + 100) / 300 = 96.7 %; hidden: frame 2 alone is scored.
+sb_cli_expect(visible_frames_hand_figures RC 0
+  MATCH "^in sight   \\|      2 \\|      2 \\|   0\\.875 \\|   9\\.00 \\|       96\\.7$"
+        "^hidden     \\|      2 \\|      1 \\|   4\\.000 \\|  20\\.00 \\|       50\\.0$"
+        "^hidden: fixture f2, fixture f3$"
+  COMMAND python3 ${PROJECT_SOURCE_DIR}/tools/eval/visible_frames.py ${SB_DATA}/eval/visible_truth.json ${SB_DATA}/eval/visible_model.json)
 set_tests_properties(cli:visible_frames_truth PROPERTIES FIXTURES_REQUIRED eval_truth)
 set_tests_properties(cli:eval_reconstruction_truth PROPERTIES FIXTURES_SETUP eval_truth)
 sb_cli_test(visible_frames_other_frames 2 "the two files do not score the same frames"
@@ -162,10 +194,12 @@ sb_cli_test(gt_curve_result_bad_max 2 "--max-px needs a number, got 'far'"
 set_tests_properties(cli:gt_curve_result_bad_max PROPERTIES FIXTURES_REQUIRED sim_a)
 # A curve cut where it leaves the detection maps (tools/eval/cut_hidden_result.py):
 # the truth of sim_a against the fixture detector's maps of the same frames.
-sb_cli_test(cut_hidden_result_det 0 "cut_hidden_result: .*cut_det_net\\.yml: [0-4] models, [0-4] of them cut"
+# The fixture detector's maps of sim_a lose the thread of frames 0 and 1
+# (its models there keep no piece near them) and part of it in 2 and 3.
+sb_cli_test(cut_hidden_result_det 0 "cut_hidden_result: .*cut_det_net\\.yml: 4 models: 0 whole, 2 cut, 2 with no piece left within 15 px; 2 written$"
             /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/cut_hidden_result.py ${SB_OUT}/det_net ${SB_OUT}/truth_sim_a.yml ${SB_OUT}/cut_det_net.yml)
 set_tests_properties(cli:cut_hidden_result_det PROPERTIES FIXTURES_REQUIRED "det_net;truth_a" FIXTURES_SETUP cut_a)
-sb_cli_test(eval_reconstruction_cut 0 "Rejected \\(frames\\) +\\|"
+sb_cli_test(eval_reconstruction_cut 0 "Rejected \\(frames\\) +\\| +1/1 \\| +1/1 \\| +0/1 \\| +0/1 \\| +2/4$"
             ${SB_BIN} eval reconstruction ${SB_OUT}/det_net --result ${SB_OUT}/cut_det_net.yml --json ${SB_OUT}/eval_cut.json --allow-missing)
 set_tests_properties(cli:eval_reconstruction_cut PROPERTIES FIXTURES_REQUIRED "det_net;cut_a")
 sb_cli_test(cut_hidden_result_needs_maps 2 "has no det_left"
@@ -227,7 +261,9 @@ set_tests_properties(cli:reconstruct_demo_eval_reprojection cli:reconstruct_demo
 # reconstructed twice from its recorded masks (det maps on a white background).
 set(SB_ENDO_MAKE ${SB_DATA}/endoscope/make-endoscope-sequence.py)
 set(SB_ENDO_SEQ ${SB_OUT}/endoscope)
-add_test(NAME cli:endoscope_make_sequence COMMAND python3 ${SB_ENDO_MAKE} ${SB_ENDO_SEQ})
+# Its promise (the script's docstring): three threads 60-90 mm long, 640x480, a 6 mm baseline.
+sb_cli_test(endoscope_make_sequence 0 "endoscope: 3 frames 640x480, baseline 6 mm, thread lengths ([6-8][0-9]|90)\\.[0-9], ([6-8][0-9]|90)\\.[0-9], ([6-8][0-9]|90)\\.[0-9] mm$"
+            python3 ${SB_ENDO_MAKE} ${SB_ENDO_SEQ})
 add_test(NAME cli:endoscope_make_sequence_again COMMAND python3 ${SB_ENDO_MAKE} ${SB_OUT}/endoscope_again)
 set_tests_properties(cli:endoscope_make_sequence PROPERTIES FIXTURES_SETUP endoscope)
 set_tests_properties(cli:endoscope_make_sequence_again PROPERTIES FIXTURES_SETUP endoscope_again)
@@ -236,6 +272,35 @@ foreach(file sequence.yml calib.yml 000002_L.ppm 000002_det_R.pgm)
            COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_ENDO_SEQ}/${file} ${SB_OUT}/endoscope_again/${file})
   set_tests_properties(cli:endoscope_generator_deterministic_${file} PROPERTIES FIXTURES_REQUIRED "endoscope;endoscope_again")
 endforeach()
+# The generator's curves and masks agree: its true centre line, scored as
+# a model against its own masks, lies on them (a point on the centre line
+# of a line 3-5 px wide is within 1 px of one of its pixels) and covers
+# nearly all of them (the 2 px coverage radius misses some of the widest
+# ends), with no 3D error.
+sb_cli_test(endoscope_truth_result 0 "3 frames with the true centre line, 0 without"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/gt_curve_result.py ${SB_ENDO_SEQ} ${SB_OUT}/truth_endo.yml)
+set_tests_properties(cli:endoscope_truth_result PROPERTIES FIXTURES_REQUIRED endoscope FIXTURES_SETUP truth_endo)
+sb_cli_expect(endoscope_truth_lies_on_its_masks RC 0
+  MATCH "Mean reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-4][0-9] *$" "Max reproj\\. err\\. \\(px\\) .*\\| +0\\.[0-9]+ *$"
+        "GT coverage \\(%\\) .*\\| +(9[5-9]\\.[0-9]|100\\.0) *$" "3D error max \\(mm\\) .*\\| +0\\.000 *$"
+  COMMAND ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/truth_endo.yml --json ${SB_OUT}/truth_endo_eval.json)
+set_tests_properties(cli:endoscope_truth_lies_on_its_masks PROPERTIES FIXTURES_REQUIRED "endoscope;truth_endo")
+# cut_hidden_result on models moved by hand (tests/cli/make-cut-fixture.py):
+# frame 0 the truth (whole), frame 1 its second half out of the images (cut
+# to the first half, within 15 px of the masks), frame 2 all of it (nothing
+# left, so eval rejects it).
+sb_cli_test(cut_fixture_make 0 "cut_fixture\\.yml: 3 models"
+            /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/make-cut-fixture.py ${SB_ENDO_SEQ} ${SB_OUT}/cut_fixture.yml)
+set_tests_properties(cli:cut_fixture_make PROPERTIES FIXTURES_REQUIRED endoscope FIXTURES_SETUP cut_fixture)
+sb_cli_test(cut_hidden_result_hand_models 0 "cut_fixture_cut\\.yml: 3 models: 1 whole, 1 cut, 1 with no piece left within 15 px; 2 written$"
+            /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/eval/cut_hidden_result.py ${SB_ENDO_SEQ} ${SB_OUT}/cut_fixture.yml ${SB_OUT}/cut_fixture_cut.yml)
+set_tests_properties(cli:cut_hidden_result_hand_models PROPERTIES FIXTURES_REQUIRED "endoscope;cut_fixture" FIXTURES_SETUP cut_fixture_cut)
+sb_cli_expect(eval_reconstruction_hand_cut_models RC 0
+  MATCH "frame +0  tier 1  reproj mean 0\\.[0-9]+ max 0\\.[0-9]+ px  coverage (9[5-9]|100)\\.[0-9]%"
+        "frame +1  tier 1  reproj mean [0-9]\\.[0-9]+ max (1[0-5]|[0-9])\\.[0-9]+ px  coverage (4[5-9]|5[0-5])\\.[0-9]%"
+        "frame +2  tier 1  rejected \\(ok: 0\\)" "Rejected \\(frames\\) +\\| +1/3 "
+  COMMAND ${SB_BIN} eval reconstruction ${SB_ENDO_SEQ} --result ${SB_OUT}/cut_fixture_cut.yml --json ${SB_OUT}/cut_fixture_eval.json --allow-missing)
+set_tests_properties(cli:eval_reconstruction_hand_cut_models PROPERTIES FIXTURES_REQUIRED "endoscope;cut_fixture_cut")
 sb_cli_test(endoscope_is_a_valid_sequence 0 "images: 640 x 480 RGB \\(P6\\), rectified" ${SB_BIN} check-seq ${SB_ENDO_SEQ})
 sb_cli_test(reconstruct_endoscope_a 0 "reconstruct: 3 of 3 frames reconstructed" ${SB_BIN} reconstruct ${SB_ENDO_SEQ} --out ${SB_OUT}/rec_endo_a.yml --detections recorded ${SB_REC_CONFIG})
 sb_cli_test(reconstruct_endoscope_b 0 "reconstruct: 3 of 3 frames reconstructed" ${SB_BIN} reconstruct ${SB_ENDO_SEQ} --out ${SB_OUT}/rec_endo_b.yml --detections recorded ${SB_REC_CONFIG})

@@ -39,7 +39,9 @@ def main(argv):
         fail(f"{result}: not a suture-result file")
     o = open_result(out, rs.getNode("units").string() or "mm")
     rframes = rs.getNode("frames")
-    cut = kept = 0
+    # Every model read is one of: kept whole (nowhere far), cut to its
+    # longest piece, or dropped (no piece of two points or more is left).
+    models = whole = cut = dropped = 0
     for i in range(rframes.size()):
         rf = rframes.at(i)
         index = int(rf.getNode("index").real())
@@ -48,16 +50,21 @@ def main(argv):
             fail(f"{result}: frame index {index} is not in {seq}")
         piece = None
         if curve is not None:
+            models += 1
             dense, _ = resample(curve.astype(np.float64), 5 * SAMPLES)
             if dense is not None:
                 far = np.zeros(len(dense), bool)
                 for key, P in zip(("det_left", "det_right"), mats):
                     far |= pixel_distance(distance_to_thread(seq, by_index[index], key, THRESHOLD), dense, P) > max_px
-                cut += int(far.any())
                 piece = longest_piece(dense, far)
-        kept += int(write_frame(o, index, piece))
+                if piece is not None:
+                    whole += int(not far.any())
+                    cut += int(far.any())
+        written = write_frame(o, index, piece)
+        dropped += int(curve is not None and not written)
     close_result(o)
-    print(f"cut_hidden_result: {out}: {kept} models, {cut} of them cut")
+    print(f"cut_hidden_result: {out}: {models} models: {whole} whole, {cut} cut, {dropped} with no piece left "
+          f"within {max_px:g} px; {whole + cut} written")
     return 0
 
 

@@ -224,6 +224,7 @@ def main():
     write_calib(os.path.join(out, "calib.yml"))
     seq = ("%YAML:1.0\n---\n# Synthetic stereo endoscope recording (tests/data/endoscope/make-endoscope-sequence.py).\n"
            "format: suture-seq\nversion: 1\ncalibration: \"calib.yml\"\nrectified: 1\nunits: mm\nframes:\n")
+    lengths = []
     for i in range(FRAMES):
         while True:
             pts = make_curve(rng)
@@ -237,6 +238,7 @@ def main():
         if pts[-1][1] / pts[-1][2] < pts[0][1] / pts[0][2]:
             pts.reverse()
         gt = resample(pts, GT_SPACING_MM)
+        lengths.append(sum(math.dist(a, b) for a, b in zip(pts, pts[1:])))
         names = {}
         for right in (False, True):
             side = "R" if right else "L"
@@ -257,6 +259,8 @@ def main():
         seq += "      tier: 1\n"
     with open(os.path.join(out, "sequence.yml"), "w", newline="\n") as f:
         f.write(seq)
+    print("make-endoscope-sequence: %s: %d frames %dx%d, baseline %g mm, thread lengths %s mm"
+          % (out, FRAMES, WIDTH, HEIGHT, BASELINE_MM, ", ".join("%.1f" % n for n in lengths)))
     return 0
 
 

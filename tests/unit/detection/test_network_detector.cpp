@@ -274,6 +274,10 @@ TEST_CASE("network detector is bit-identical on repeat") {
     REQUIRE((*d)->detect_full(rgb.view(), a.view()));
     REQUIRE((*d)->detect_full(rgb.view(), b.view()));
     CHECK(same(a.prob, b.prob));
+    // And what it is: the bright thread (crossing x = 0 at mid-height)
+    // scores above the dim background, and the full pass observes it all.
+    CHECK(a.prob.view().row(kH / 2)[1] > a.prob.view().row(5)[20]);
+    CHECK(count_value(a.obs, 255) == kW * kH);
     REQUIRE((*d)->detect_along(rgb.view(), {xy, 3}, a.view()));
     REQUIRE((*d)->detect_full(rgb.view(), b.view())); // something else in between
     REQUIRE((*d)->detect_along(rgb.view(), {xy, 3}, b.view()));

@@ -281,6 +281,22 @@ TEST_CASE("two identical runs give identical trajectories bit for bit") {
     CHECK_FALSE(same_bits(a.back(), other.back()));
     // The arm really moved, and the noise is small.
     CHECK((a.back().truth.position - a.front().truth.position).norm() > 10.0);
+    // And what the run is, from its configuration alone: the goals move
+    // faster than the arm may (up to 0.9 mm per ms), so it follows at its
+    // speed limit: never more than 50 mm/s x 10 ms = 0.5 mm per host cycle,
+    // and close to it while it chases the goal.
+    const PsmConfig limits;
+    const double max_step_mm = limits.max_speed_mm_s * 0.010;
+    double longest = 0.0;
+    for (std::size_t i = 1; i < a.size(); ++i) longest = std::max(longest, (a[i].truth.position - a[i - 1].truth.position).norm());
+    CHECK(longest <= max_step_mm * (1.0 + 1e-9));
+    CHECK(longest >= 0.9 * max_step_mm);
+    // Drops: 10% of about 3,000 status messages (500 Hz for 6 s) seen as
+    // sequence gaps, and 5% of the about 1,200 commands and heartbeats the
+    // controller reports missing: about 360, binomial spread about 20.
+    INFO("messages dropped: " << a.back().dropped);
+    CHECK(a.back().dropped >= 280);
+    CHECK(a.back().dropped <= 440);
 }
 
 TEST_CASE("measurement noise is small, zero mean and deterministic") {

@@ -321,6 +321,11 @@ TEST_CASE("same inputs give the same trajectory bit for bit") {
         REQUIRE(t->reset(poly->span()));
         const Eigen::Vector3d a0 = t->anchor();
         for (int f = 1; f <= 6; ++f) REQUIRE(t->step(1.0 / 30.0, a0 + Eigen::Vector3d(0.0, 0.5 * f, 0.3 * f)));
+        // And what the steps did, from their inputs: the anchor is where the
+        // sixth step put it, 3 mm along y and 1.8 mm up, and the 100 mm
+        // thread is still 100 mm long (within 1%).
+        CHECK((t->anchor() - (a0 + Eigen::Vector3d(0.0, 3.0, 1.8))).norm() < 1e-9);
+        CHECK(t->polyline_length() == Approx(100.0).epsilon(0.01));
         return t->state_hash();
     };
     const auto a = run(11), b = run(11), c = run(12);

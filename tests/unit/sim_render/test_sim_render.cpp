@@ -337,6 +337,23 @@ TEST_CASE("rendering is deterministic and the frame seed changes only the noise"
     REQUIRE(r1.render(tf.frame, a.all()).has_value());
     REQUIRE(r2.render(tf.frame, b.all()).has_value());
     CHECK(hash_all(a) == hash_all(b));
+    // And what was rendered, by the pinhole model alone: the thread's nodes
+    // from the needle down to the wound (in the air, nothing in front of
+    // them) lie on the left mask, within a pixel, wherever they fall inside
+    // this small (320x240) image.
+    int on_mask = 0, in_image = 0;
+    for (std::size_t k = 10; k < 150; ++k) {
+        const Eigen::Vector2d uv = project(rig, tf.nodes[k], 0);
+        const int u = round_px(uv.x()), v = round_px(uv.y());
+        if (u < 1 || v < 1 || u >= rig.width - 1 || v >= rig.height - 1) continue;
+        ++in_image;
+        bool hit = false;
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) hit = hit || at(a.mask_left, u + dx, v + dy) == 255;
+        on_mask += hit;
+    }
+    CHECK(in_image >= 100);
+    CHECK(on_mask == in_image);
     FrameState next = tf.frame;
     next.frame_seed = 5;
     REQUIRE(r2.render(next, b.all()).has_value());

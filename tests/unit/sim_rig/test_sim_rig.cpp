@@ -183,6 +183,7 @@ TEST_CASE("sim camera frames are deterministic and do not allocate") {
     sb::ImageBuffer lb(320, 240, sb::PixelFormat::rgb8), rb(320, 240, sb::PixelFormat::rgb8);
     const sb::hal::Timestamp far{10'000'000'000};
     std::uint64_t allocations = 0;
+    sb::hal::Timestamp first_capture{};
     for (int k = 0; k < 3; ++k) {
         sb::diag::AllocCounterScope scope;
         const auto ma = ca.grab(la.view(), ra.view(), far);
@@ -192,7 +193,14 @@ TEST_CASE("sim camera frames are deterministic and do not allocate") {
         REQUIRE(mb.status == sb::hal::FrameStatus::ok);
         CHECK(hash_image(la) == hash_image(lb));
         CHECK(hash_image(ra) == hash_image(rb));
+        // And when it is: frame k at k camera periods (30 fps) after the first.
+        CHECK(ma.frame_number == static_cast<std::uint64_t>(k));
+        if (k == 0) first_capture = ma.capture_time;
+        CHECK(ma.capture_time - first_capture == k * 33'333'333);
     }
     CHECK(allocations == 0);
     CHECK(a->thread().state_hash() == b->thread().state_hash());
+    // The thread of 120 mm keeps its length through the frames (a stiff
+    // rope: within 1%).
+    CHECK(a->thread().polyline_length() == Approx(120.0).epsilon(0.01));
 }

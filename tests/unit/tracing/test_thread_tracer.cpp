@@ -311,7 +311,8 @@ TEST_CASE("bad tracer parameters are refused with the field's name") {
 TEST_CASE("tracing is deterministic and does not touch the heap") {
     sb::ImageBuffer img(1280, 720, sb::PixelFormat::gray8);
     const Curve c = [](double t) { return Eigen::Vector2d(200.0 + 800.0 * t, 360.0 + 150.0 * std::sin(5.0 * t)); };
-    draw(img, sample_curve(c, 400), 1.0);
+    const auto truth = sample_curve(c, 400);
+    draw(img, truth, 1.0);
     std::mt19937 rng(11);
     for (int k = 0; k < 2000; ++k) {
         const int x = static_cast<int>(rng() % 1280), y = static_cast<int>(rng() % 720);
@@ -321,6 +322,12 @@ TEST_CASE("tracing is deterministic and does not touch the heap") {
     auto first = tracer->trace(img.view());
     REQUIRE(first);
     const std::vector<Eigen::Vector2d> a(first->points.begin(), first->points.end());
+    // What the trace is, independently of the tracer: the drawn curve, end
+    // to end (200, 360) to (1000, 360 + 150 sin 5), through the speckle.
+    CHECK(stray(truth, a) < 2.0);
+    CHECK(reach(a, c(0.0)) < 3.0);
+    CHECK(reach(a, c(1.0)) < 3.0);
+    CHECK(reach(a, c(0.5)) < 2.0);
     sb::diag::AllocCounterScope scope;
     for (int round = 0; round < 5; ++round) {
         auto r = tracer->trace(img.view());

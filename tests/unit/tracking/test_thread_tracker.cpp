@@ -126,6 +126,10 @@ TEST_CASE("the tracker gives the same model bit for bit on the same frames") {
             const Eigen::Vector3d pa = ma->curve.control_point(i), pb = mb->curve.control_point(i);
             REQUIRE(std::memcmp(pa.data(), pb.data(), sizeof(double) * 3) == 0);
         }
+        // And the model is the thread that was drawn: on it, and as long.
+        INFO("frame " << frame);
+        CHECK(mean_distance(*ma, thread) < 0.5);
+        CHECK(ma->arc_length.total_length() == Approx(thread.length()).epsilon(0.03));
     }
 }
 
