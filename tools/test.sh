@@ -5,6 +5,8 @@
 #      EIGEN_RUNTIME_NO_MALLOC, all tests (the tree is removed afterwards:
 #      it is the largest; SB_KEEP_DEBUG_BUILD=1 keeps it);
 #   2. release build (what the rig runs), all tests, a quick benchmark run,
+#      the mutation check (tests/mutation: each hand-written mutant of the
+#      safety-critical code, built in a scratch copy, must make CTest fail)
 #      and the detector's smoke training (tests/training/smoke-training.sh);
 #   3. aarch64 cross build of the OpenCV-free libraries and their tests, run
 #      under qemu-user;
@@ -48,6 +50,10 @@ disk_free
 cmake --workflow --preset release
 python3 tools/check-ctest-entries.py build/release
 build/release/firmware_like/suturebox bench --ci > build/release/bench.json
+
+echo "== mutation check (hand-written mutants of the safety-critical code must fail CTest) =="
+disk_free
+python3 tests/mutation/check-mutants.py
 
 echo "== detector smoke training (simulator -> labels -> PyTorch -> ONNX -> C++ detector) =="
 disk_free

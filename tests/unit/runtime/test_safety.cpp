@@ -216,6 +216,20 @@ TEST_CASE("safety: every command is checked against the workspace, the step and 
     CHECK(rig.link.last_goal.position == goal_after_stop); // holding, no new goals
 }
 
+TEST_CASE("safety: while a stop is latched every command is refused, and the first fault stays the one latched") {
+    Rig rig;
+    rig.run(10);
+    rig.supervisor->latch(Fault::camera_fault, "injected", rig.clock.now());
+    // A good goal, a step from the last one: refused because of the stop alone.
+    sb::hal::Pose goal;
+    goal.position = rig.link.last_goal.position + Eigen::Vector3d(0.01, 0.0, 0.0);
+    CHECK_FALSE(rig.supervisor->check_command(goal, rig.clock.now() + kMs));
+    CHECK(rig.supervisor->latched().fault == Fault::camera_fault);
+    CHECK(std::string(rig.supervisor->latched().detail) == "injected");
+    rig.supervisor->operator_reset(rig.clock.now() + kMs);
+    CHECK(rig.supervisor->check_command(goal, rig.clock.now() + kMs));
+}
+
 TEST_CASE("safety: a fast task that overruns every cycle reaches the leaky counter's limit") {
     Rig rig;
     rig.run(10);
