@@ -11,6 +11,7 @@
 #include <cstring>
 #include <memory>
 
+#include "can_socketpair.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/hal/can/dvrk_can_link.hpp"
 
@@ -28,24 +29,7 @@ Pose pose_at(double x, double y, double z) {
     return p;
 }
 
-/// A socketpair: the transport on one end, the test (the arm, or the bus) on the other.
-struct Bus {
-    int peer = -1;
-    std::unique_ptr<SocketCanTransport> transport;
-    Bus() {
-        int fds[2];
-        REQUIRE(::socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0, fds) == 0);
-        transport = SocketCanTransport::from_fd(fds[0]);
-        peer = fds[1];
-    }
-    ~Bus() { ::close(peer); }
-    void put(const canfd_frame& f, std::size_t size = CANFD_MTU) { REQUIRE(::send(peer, &f, size, 0) == static_cast<ssize_t>(size)); }
-    bool take(canfd_frame& f, ssize_t* size = nullptr) {
-        const ssize_t n = ::recv(peer, &f, sizeof f, MSG_DONTWAIT);
-        if (size) *size = n;
-        return n > 0;
-    }
-};
+using Bus = sb::test::CanSocketPair;
 
 } // namespace
 

@@ -80,6 +80,19 @@ std::unique_ptr<FixedRateLoop> make_loop(std::vector<sb::rt::Task*> tasks, sb::r
     return std::move(*loop);
 }
 
+/// The link (0.1 ms a tick) and a perception task of the given cost on
+/// the 1 kHz table, run `ticks` ticks in lockstep.
+struct LinkAndPerception {
+    LockstepClock clock;
+    CostTask link, perception;
+    RecordingSink sink;
+    std::unique_ptr<FixedRateLoop> loop;
+    LinkAndPerception(std::int64_t perception_ns, std::uint64_t ticks) : link(&clock, 100'000), perception(&clock, perception_ns) {
+        loop = make_loop({&link, &perception}, &sink);
+        REQUIRE(loop->run_lockstep(clock, ticks));
+    }
+};
+
 } // namespace
 
 TEST_CASE("lockstep: every group runs on its divider at its deadline") {
@@ -136,13 +149,10 @@ TEST_CASE("lockstep: missed cycles are skipped, never burst") {
     // activation may start late within its own period; past it, the stale
     // ones are skipped), tick by tick.
     SECTION("perception (80 ms) overruns its 33 ms period") {
-        LockstepClock clock;
-        CostTask link(&clock, 100'000), perception(&clock, 80'000'000);
-        RecordingSink sink;
-        auto loop = make_loop({&link, &perception}, &sink);
-        REQUIRE(loop->run_lockstep(clock, 1000));
-        const auto& fast = loop->group_stats(0);
-        const auto& slow = loop->group_stats(1);
+        LinkAndPerception run(80'000'000, 1000);
+        const auto& fast = run.loop->group_stats(0);
+        const auto& slow = run.loop->group_stats(1);
+        const CostTask& perception = run.perception;
         // Perception's run j starts where run j-1 ended, 0.1 ms + 80 j ms
         // (the link's 0.1 ms at tick 0 first), because that instant still
         // lies in the window of grid point floor((0.1 + 80 j) / 33): points
@@ -152,22 +162,18 @@ TEST_CASE("lockstep: missed cycles are skipped, never burst") {
         CHECK(slow.slips == 18);
         REQUIRE(perception.starts().size() == 13);
         for (std::size_t j = 0; j < 13; ++j) CHECK(perception.starts()[j] == 100'000 + 80'000'000 * static_cast<std::int64_t>(j));
-        CHECK(loop->task_stats(1).overruns == 13);
+        CHECK(run.loop->task_stats(1).overruns == 13);
         // The fast group: each time its tick comes round, perception has
         // started again, so it runs at tick 0 only; its grid points 1..1039
         // (the clock ends at 1040.1 ms) are all skipped.
         CHECK(fast.activations == 1);
         CHECK(fast.slips == 1039);
-        CHECK(clock.now().ns == 1'040'100'000);
+        CHECK(run.clock.now().ns == 1'040'100'000);
     }
     SECTION("perception (20 ms) fits its period, the fast group waits for it") {
-        LockstepClock clock;
-        CostTask link(&clock, 100'000), perception(&clock, 20'000'000);
-        RecordingSink sink;
-        auto loop = make_loop({&link, &perception}, &sink);
-        REQUIRE(loop->run_lockstep(clock, 1000));
-        const auto& fast = loop->group_stats(0);
-        const auto& slow = loop->group_stats(1);
+        LinkAndPerception run(20'000'000, 1000);
+        const auto& fast = run.loop->group_stats(0);
+        const auto& slow = run.loop->group_stats(1);
         // Every 33 ms: the link at 33 k, perception 33 k + 0.1 to + 20.1;
         // the fast ticks 33 k + 1 .. + 19 have passed (19 slips); tick
         // 33 k + 20 runs late within its period (at + 20.1, latency 0.1 ms),
@@ -181,14 +187,14 @@ TEST_CASE("lockstep: missed cycles are skipped, never burst") {
         CHECK(fast.wake_latency.count == fast.activations);
         // Never a burst: the closest two fast runs are tick 33 k + 20's late
         // start (+ 20.1) and tick + 21's on-time one.
-        const auto& starts = link.starts();
+        const auto& starts = run.link.starts();
         std::int64_t closest = 1'000'000;
         for (std::size_t i = 1; i < starts.size(); ++i) closest = std::min(closest, starts[i] - starts[i - 1]);
         CHECK(closest == 900'000);
         CHECK(starts[0] == 0);
         CHECK(starts[1] == 20'100'000); // tick 20, late within its period
         CHECK(starts[2] == 21'000'000); // tick 21, on time
-        CHECK(sink.faults.empty());
+        CHECK(run.sink.faults.empty());
     }
 }
 

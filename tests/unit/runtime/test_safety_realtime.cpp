@@ -17,6 +17,7 @@
 #include <mutex>
 #include <thread>
 
+#include "can_socketpair.hpp"
 #include "suturebox/hal/can/dvrk_can_link.hpp"
 #include "suturebox/runtime/fast_group.hpp"
 
@@ -104,8 +105,7 @@ private:
 /// faults latch.
 struct RealTimeBox {
     sb::hal::MonotonicClock clock;
-    int peer_fd = -1;
-    std::unique_ptr<SocketCanTransport> transport;
+    sb::test::CanSocketPair bus;
     std::unique_ptr<DvrkCanLink> link;
     sb::rt::SafetyLimits limits;
     std::unique_ptr<sb::rt::SafetySupervisor> supervisor;
@@ -117,11 +117,7 @@ struct RealTimeBox {
     std::unique_ptr<ArmPeer> arm;
 
     RealTimeBox() {
-        int fds[2];
-        REQUIRE(::socketpair(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK, 0, fds) == 0);
-        transport = SocketCanTransport::from_fd(fds[0]);
-        peer_fd = fds[1];
-        link = std::make_unique<DvrkCanLink>(*transport, kNode, sb::LengthUnit::mm);
+        link = std::make_unique<DvrkCanLink>(*bus.transport, kNode, sb::LengthUnit::mm);
         REQUIRE(link->open());
         limits.checkpoints = sb::rt::kFastCheckpoints;
         limits.checkpoint_window_ns = 500 * kMs;
@@ -146,21 +142,34 @@ struct RealTimeBox {
         INFO(problem.reason);
         REQUIRE(made.has_value());
         loop = std::move(*made);
-        arm = std::make_unique<ArmPeer>(peer_fd);
+        arm = std::make_unique<ArmPeer>(bus.peer);
     }
     ~RealTimeBox() {
         loop->stop();
         arm->stop();
-        ::close(peer_fd);
     }
-    void start() {
+    /// Starts the arm and the loop, and runs them `ms` without a fault.
+    void run_nominal(int ms) {
         arm->start();
         REQUIRE(loop->start(clock));
+        std::this_thread::sleep_for(std::chrono::milliseconds(ms));
+        INFO("latched early: " << sb::rt::to_string(supervisor->latched().fault) << ", " << supervisor->latched().detail);
+        REQUIRE_FALSE(supervisor->stopped());
     }
-    /// Waits (at most `limit_ms`) for the supervisor to latch.
-    bool wait_for_stop(int limit_ms) const {
-        for (int i = 0; i < limit_ms && !supervisor->stopped(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-        return supervisor->stopped();
+    /// Waits (at most 3 s) for the supervisor to latch; the latched fault.
+    sb::rt::LatchedFault wait_for_stop() const {
+        for (int i = 0; i < 3000 && !supervisor->stopped(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        REQUIRE(supervisor->stopped());
+        return supervisor->latched();
+    }
+    /// The reaction, over the real link: 50 ms later the loop has streamed
+    /// servo_cp at the arm's last measured pose. Stops the loop.
+    void check_hold_streamed() {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        loop->stop();
+        CHECK(arm->servo_frames() > 0);
+        CHECK((arm->last_servo_goal().position - arm->pose.position).norm() < 1e-3);
+        CHECK(supervisor->stopped());
     }
 };
 
@@ -168,43 +177,27 @@ struct RealTimeBox {
 
 TEST_CASE("safety, real time, CAN link: an arm that keeps its heartbeat but stops its status latches a stale pose, and the hold is its last pose") {
     RealTimeBox box;
-    box.start();
-    std::this_thread::sleep_for(std::chrono::milliseconds(400)); // longer than both timeouts
-    INFO("latched early: " << sb::rt::to_string(box.supervisor->latched().fault) << ", " << box.supervisor->latched().detail);
-    REQUIRE_FALSE(box.supervisor->stopped());
+    box.run_nominal(400); // longer than both timeouts
     CHECK(box.arm->servo_frames() == 0); // no goals, no stop: nothing streamed
     box.arm->send_status.store(false);
-    REQUIRE(box.wait_for_stop(3000));
-    const auto latched = box.supervisor->latched();
+    const auto latched = box.wait_for_stop();
     CHECK(latched.fault == Fault::arm_pose_stale);
     // Not before the pose was 300 ms old; well within a second of it.
     const std::int64_t after_last_status = latched.at.ns - box.arm->last_status_ns();
     CHECK(after_last_status > box.limits.arm_pose_timeout_ns);
     CHECK(after_last_status < box.limits.arm_pose_timeout_ns + 1000 * kMs);
-    // The reaction, over the real link: servo_cp at the last measured pose.
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    box.loop->stop();
-    CHECK(box.arm->servo_frames() > 0);
-    CHECK((box.arm->last_servo_goal().position - box.arm->pose.position).norm() < 1e-3);
-    CHECK(box.supervisor->stopped());
+    box.check_hold_streamed();
 }
 
 TEST_CASE("safety, real time, CAN link: an arm that goes silent latches a lost heartbeat, and the hold is its last pose") {
     RealTimeBox box;
-    box.start();
-    std::this_thread::sleep_for(std::chrono::milliseconds(200));
-    INFO("latched early: " << sb::rt::to_string(box.supervisor->latched().fault) << ", " << box.supervisor->latched().detail);
-    REQUIRE_FALSE(box.supervisor->stopped());
+    box.run_nominal(200);
     box.arm->send_status.store(false);
     box.arm->send_heartbeat.store(false);
-    REQUIRE(box.wait_for_stop(3000));
-    const auto latched = box.supervisor->latched();
+    const auto latched = box.wait_for_stop();
     CHECK(latched.fault == Fault::arm_heartbeat_lost);
     const std::int64_t after_last_message = latched.at.ns - box.arm->last_message_ns();
     CHECK(after_last_message > box.limits.arm_heartbeat_timeout_ns);
     CHECK(after_last_message < box.limits.arm_heartbeat_timeout_ns + 1000 * kMs);
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    box.loop->stop();
-    CHECK(box.arm->servo_frames() > 0);
-    CHECK((box.arm->last_servo_goal().position - box.arm->pose.position).norm() < 1e-3);
+    box.check_hold_streamed();
 }
