@@ -95,17 +95,17 @@ bool SafetySupervisor::end_cycle(hal::Timestamp now) noexcept {
 void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::MeasuredPose& measured, hal::Timestamp now) noexcept {
     if (!observing_) {
         observing_ = true;
-        first_observed_ = now;
+        pose_since_ = now;
     }
     if (measured.is_fresh && measured.pose.position.allFinite() && measured.pose.orientation.coeffs().allFinite()) {
         last_measured_ = measured.pose;
-        measured_at_ = measured.measured_at;
+        pose_since_ = measured.measured_at;
         have_measured_ = true;
     }
     // The heartbeat first: a silent arm is a lost heartbeat, not a stale pose.
     if (now - state.last_message_at > limits_.arm_heartbeat_timeout_ns)
         latch(Fault::arm_heartbeat_lost, "no message from the arm within its timeout", now);
-    if (now - (have_measured_ ? measured_at_ : first_observed_) > limits_.arm_pose_timeout_ns)
+    if (now - pose_since_ > limits_.arm_pose_timeout_ns)
         latch(Fault::arm_pose_stale, "the arm's measured pose is older than its timeout", now);
     if (state.operating_state == hal::OperatingState::fault) latch(Fault::arm_fault_state, "the controller reports FAULT", now);
     if (state.bus_off) latch(Fault::link_bus_off, "the CAN link to the arm is bus-off", now);

@@ -41,7 +41,7 @@ def main(argv):
     rframes = rs.getNode("frames")
     # Every model read is one of: kept whole (nowhere far), cut to its
     # longest piece, or dropped (no piece of two points or more is left).
-    models = whole = cut = dropped = 0
+    whole = cut = dropped = 0
     for i in range(rframes.size()):
         rf = rframes.at(i)
         index = int(rf.getNode("index").real())
@@ -50,21 +50,22 @@ def main(argv):
             fail(f"{result}: frame index {index} is not in {seq}")
         piece = None
         if curve is not None:
-            models += 1
             dense, _ = resample(curve.astype(np.float64), 5 * SAMPLES)
             if dense is not None:
                 far = np.zeros(len(dense), bool)
                 for key, P in zip(("det_left", "det_right"), mats):
                     far |= pixel_distance(distance_to_thread(seq, by_index[index], key, THRESHOLD), dense, P) > max_px
                 piece = longest_piece(dense, far)
-                if piece is not None:
-                    whole += int(not far.any())
-                    cut += int(far.any())
-        written = write_frame(o, index, piece)
-        dropped += int(curve is not None and not written)
+            if piece is None:
+                dropped += 1
+            elif far.any():
+                cut += 1
+            else:
+                whole += 1
+        write_frame(o, index, piece)
     close_result(o)
-    print(f"cut_hidden_result: {out}: {models} models: {whole} whole, {cut} cut, {dropped} with no piece left "
-          f"within {max_px:g} px; {whole + cut} written")
+    print(f"cut_hidden_result: {out}: {whole + cut + dropped} models: {whole} whole, {cut} cut, {dropped} with no "
+          f"piece left within {max_px:g} px; {whole + cut} written")
     return 0
 
 

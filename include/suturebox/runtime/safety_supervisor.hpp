@@ -120,7 +120,7 @@ public:
     const hal::Pose& hold_pose() noexcept;
     /// False until the arm has reported a measured pose: then there is no
     /// place to hold, and nothing may be streamed to the arm.
-    bool has_hold_pose() const noexcept { return hold_taken_ || have_measured_; }
+    bool has_hold_pose() const noexcept { return have_measured_; }
     /// The operator's explicit reset: clears the latch. A cause that is
     /// still there latches again at its next check.
     void operator_reset(hal::Timestamp now) noexcept;
@@ -137,9 +137,10 @@ private:
     bool hold_taken_ = false;
     hal::Pose last_measured_{};
     bool have_measured_ = false;
-    hal::Timestamp measured_at_{};   ///< of last_measured_
-    bool observing_ = false;         ///< observe_arm has been called
-    hal::Timestamp first_observed_{}; ///< the pose's age counts from here until the first one
+    /// The pose's age counts from here: the newest pose's measured_at, and
+    /// before the first pose the first observe_arm.
+    hal::Timestamp pose_since_{};
+    bool observing_ = false; ///< observe_arm has been called
     // The cycle's sequence:
     hal::Timestamp deadline_{};
     std::size_t next_checkpoint_ = 0;

@@ -114,7 +114,7 @@ public:
         if (!silent) {
             // What was sent at now - delay arrives now; a delay that grows
             // holds the arrivals back (time never runs backwards).
-            const Timestamp sent_at = now + (-message_delay_ns);
+            const Timestamp sent_at{now.ns - message_delay_ns};
             if (sent_at > state_.last_message_at) state_.last_message_at = sent_at;
             if (!stale_pose && (!reported_any_ || sent_at > reported_.measured_at)) {
                 reported_.pose = measured;
