@@ -22,6 +22,7 @@ add_executable(suturebox
   cmd_track.cpp
   cmd_jitter.cpp
   cmd_run.cpp
+  trial_run.cpp
   perception_run.cpp
   tracking_config.cpp
   detector_run.cpp
@@ -31,5 +32,5 @@ add_executable(suturebox
   detection_config.cpp)
 target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSION}")
 target_link_libraries(suturebox PRIVATE
-  sb::core sb::nurbs sb::geometry sb::reconstruction sb::tracking sb::runtime sb::perception sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter sb::eval_metrics
+  sb::core sb::nurbs sb::geometry sb::reconstruction sb::tracking sb::runtime sb::tailshorten sb::perception sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter sb::eval_metrics
   opencv::core opencv::imgproc sb::warnings)

@@ -1,137 +1,123 @@
-// `suturebox run`: the control box's loop in lockstep against the simulated
-// rig (docs/runtime.md):
+// `suturebox run`: the control box's main job, the tail-shortening task
+// (module 5), in lockstep against the simulated rig:
 //
-//   run [--seconds N] [--scenario tailshorten|tracking-noloop|tracking-oneloop]
-//       [--seed N] [--period-ms MS] [--full-batches K] [--config RIG.yml]
-//       [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
-//       [--wall-times] [--json FILE]
+//   run [--sim] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
+//       [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
+//       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
 //
-// Start-up: the named scenario's first scene (hal/sim), its rig handed
-// over at its first frame; the U-Net, the tracker, the supervisor, the
-// fast group (link, command, supervise on the SimPsm, a simulated
-// watchdog) and the perception group (PerceptionTask on the SimStereoCamera
-// at one frame per perception period); the loop's table checked. Then
-// N seconds of 1 ms ticks: before each tick the simulated world (arm and
-// thread physics) is advanced to it, then the loop runs the tick. There is
-// no command source yet (the tail-shortening state machine is to come): the
-// arm is not enabled and holds.
+// One trial (the default): a `trial` scene drawn from the seed, the
+// operator's start at once, the loop (trial_run.hpp) until the machine is
+// done or aborted or N simulated seconds have passed; a progress line per
+// simulated second and at every state change, then the outcome with the
+// true final tail and the time, and the machine's transitions. --log FILE
+// writes the run log (CSV, a row per perception cycle).
 //
-// Output: one JSON object: per group and per task the loop's statistics
-// (on the lockstep clock: simulated time, so the same run gives the same
-// bytes), the perception counters, the tracking result (the last model
-// against the simulated thread's true centre line) and the supervisor's
-// state (with --json FILE: into FILE, and a one-line summary on stdout).
-// --wall-times adds each task's wall-clock run time (measured with
-// the HAL's monotonic clock; not reproducible by nature). Exit code 1 when
-// the supervisor latched a stop.
+// N trials (--trials N, seeds S .. S+N-1): in J worker processes (default
+// 2, the machine's cores; each runs OpenCV on one thread), a progress line
+// per finished trial, a table at the end, and with --report FILE the
+// report as JSON: trials, successes, success_rate,
+// mean_abs_tail_error_cm, mean_time_s, over_pulled, failures (seed and
+// cause of each) and every trial's outcome. Lockstep: the same seed gives
+// the same outcome, whatever J is.
+//
+// Exit code 0 when every trial succeeded, 1 otherwise.
+#include <poll.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <limits>
-#include <memory>
+#include <cstring>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "cli_args.hpp"
 #include "commands.hpp"
 #include "detection_config.hpp"
-#include "detector_run.hpp"
 #include "rig_config.hpp"
 #include "tracer_config.hpp"
 #include "tracking_config.hpp"
-#include "suturebox/geometry/segment_distance.hpp"
-#include "suturebox/hal/fakes.hpp"
-#include "suturebox/perception/perception_task.hpp"
-#include "suturebox/runtime/fast_group.hpp"
-#include "suturebox/runtime/fixed_rate_loop.hpp"
-#include "suturebox/sim/scenarios.hpp"
-#include "suturebox/sim/rectified_stereo_rig.hpp"
+#include "trial_run.hpp"
 
 namespace sb::app {
 
 namespace {
 
 constexpr const char* kWho = "suturebox run";
-constexpr std::int64_t kTickNs = 1'000'000;
 
 int usage() {
     std::fprintf(stderr,
-                 "usage: suturebox run [--seconds N] [--scenario tailshorten|tracking-noloop|tracking-oneloop]\n"
-                 "                     [--seed N] [--period-ms MS] [--full-batches K] [--config RIG.yml]\n"
-                 "                     [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]\n"
-                 "                     [--wall-times] [--json FILE]\n"
-                 "  Runs the control loop in lockstep against the simulated rig for N seconds (default 5):\n"
-                 "  the fast group (1 kHz: link, command, supervise) on the simulated arm and the perception\n"
-                 "  group (the U-Net and the tracker, one camera frame every MS ms, default 200) on the\n"
-                 "  simulated camera; prints the loop's statistics, the perception counters and the tracking\n"
-                 "  result as JSON (the same run gives the same bytes). --full-batches: a full-frame pass\n"
-                 "  spread over activations, K forwards each (default 0: whole). --wall-times adds each\n"
-                 "  task's wall-clock run time (not reproducible). Defaults: scenario tailshorten, seed 1,\n"
-                 "  %s, %s, %s, %s.\n",
+                 "usage: suturebox run [--sim] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
+                 "                     [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
+                 "                     [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
+                 "                     [--detector DETECTOR.yml]\n"
+                 "  The tail-shortening task against the simulated rig, in lockstep: the arm lifts the needle,\n"
+                 "  finds the wound, measures the tail and pulls until 3 cm remain. One trial (seed S, default 1)\n"
+                 "  with its progress and outcome, or N trials (seeds S..S+N-1) on J processes (default 2) with a\n"
+                 "  report (--report FILE: JSON). --seconds: the limit of simulated time per trial (default 90);\n"
+                 "  --period-ms: the perception period (default 100); --log FILE: the run log (CSV, one trial);\n"
+                 "  --fault heartbeat|camera-drop|occlusion|needle-slip|perception-stall: injected mid-pull.\n"
+                 "  Defaults: %s, %s, %s, %s.\n",
                  kDefaultRigConfig, kDefaultTracerConfig, kDefaultTrackingConfig, kDefaultDetectorConfig);
     return kExitBadInput;
 }
 
-/// Wall-clock run time of a task, on the HAL's monotonic clock (--wall-times).
-class WallTimedTask final : public rt::Task {
-public:
-    WallTimedTask(rt::Task& inner, const hal::Clock& wall) noexcept : inner_(inner), wall_(wall) {}
-    Status run(const rt::CycleContext& cycle) noexcept override {
-        const hal::Timestamp t0 = wall_.now();
-        Status s = inner_.run(cycle);
-        stats.add(wall_.now() - t0);
-        return s;
-    }
-    rt::TimingStats stats;
-
-private:
-    rt::Task& inner_;
-    const hal::Clock& wall_;
-};
-
-void print_timing(std::FILE* out, const rt::TimingStats& t) {
-    std::fprintf(out, "{\"count\": %llu, \"min\": %lld, \"mean\": %.0f, \"max\": %lld}",
-                 static_cast<unsigned long long>(t.count), static_cast<long long>(t.count ? t.min_ns : 0), t.mean_ns(),
-                 static_cast<long long>(t.max_ns));
-}
-
-struct TruthError {
-    double mean = 0.0, max = 0.0, coverage = 0.0;
-};
-
-/// The model against the simulated thread's centre line now (left camera
-/// frame, mm): mean and max distance of 200 model points to it, and the
-/// fraction of the true centre line's nodes within 3 mm of the model.
-TruthError truth_error(const recon::ThreadModel& model, const sim::SimRig& rig) {
-    std::vector<Eigen::Vector3d> truth;
-    for (const auto& p : rig.thread().nodes()) truth.push_back(rig.to_left_camera(p));
-    constexpr int kSamples = 200;
-    std::vector<Eigen::Vector3d> pts;
-    const double u0 = model.curve.u_min(), u1 = model.curve.u_max();
-    for (int i = 0; i < kSamples; ++i) pts.push_back(model.curve.point(u0 + (u1 - u0) * i / (kSamples - 1)));
-    TruthError e;
-    for (const auto& p : pts) {
-        double d = std::numeric_limits<double>::infinity();
-        for (std::size_t j = 0; j + 1 < truth.size(); ++j) d = std::min(d, geo::segment_distance(p, truth[j], truth[j + 1]));
-        e.mean += d / kSamples;
-        e.max = std::max(e.max, d);
-    }
-    int near = 0;
-    for (const auto& q : truth) {
-        double d = std::numeric_limits<double>::infinity();
-        for (std::size_t j = 0; j + 1 < pts.size(); ++j) d = std::min(d, geo::segment_distance(q, pts[j], pts[j + 1]));
-        near += d <= 3.0 ? 1 : 0;
-    }
-    e.coverage = truth.empty() ? 0.0 : static_cast<double>(near) / static_cast<double>(truth.size());
-    return e;
-}
-
-/// Whether a start-up file loaded; if not, its error is printed.
 template <class Loaded>
 bool loaded(const Loaded& file) {
     if (file) return true;
     std::fprintf(stderr, "%s: %s\n", kWho, file.error().message().c_str());
     return false;
+}
+
+bool write_all(int fd, const std::string& s) {
+    std::size_t off = 0;
+    while (off < s.size()) {
+        const ssize_t n = ::write(fd, s.data() + off, s.size() - off);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) return false;
+        off += static_cast<std::size_t>(n);
+    }
+    return true;
+}
+
+/// A number out of one trial's JSON line (written by trial_json).
+double number_of(const std::string& json, const char* key) {
+    const std::string k = std::string("\"") + key + "\": ";
+    const auto at = json.find(k);
+    return at == std::string::npos ? std::nan("") : std::strtod(json.c_str() + at + k.size(), nullptr);
+}
+bool flag_of(const std::string& json, const char* key) {
+    return json.find(std::string("\"") + key + "\": true") != std::string::npos;
+}
+std::string string_of(const std::string& json, const char* key) {
+    const std::string k = std::string("\"") + key + "\": \"";
+    const auto at = json.find(k);
+    if (at == std::string::npos) return "";
+    std::string out;
+    for (std::size_t i = at + k.size(); i < json.size() && json[i] != '"'; ++i) {
+        if (json[i] == '\\' && i + 1 < json.size()) ++i;
+        out += json[i];
+    }
+    return out;
+}
+
+void print_outcome(const TrialOutcome& o) {
+    std::printf("trial seed %llu: %s. final state %s; true tail %.1f mm at the end (%.1f at the start, lowest %.1f); "
+                "estimated %.1f mm; %.1f s simulated (%.1f s wall)%s%s\n",
+                static_cast<unsigned long long>(o.seed), o.success ? "SUCCESS" : "FAILURE", o.final_state.c_str(),
+                o.true_tail_final_mm, o.true_tail_start_mm, o.true_tail_min_mm, o.estimated_tail_mm, o.time_s, o.wall_s,
+                o.camera_moved ? "; camera moved from its calibration" : "", o.over_pulled ? "; OVER-PULLED" : "");
+    if (!o.success) std::printf("  cause: %s\n", o.cause.c_str());
+    std::printf("  safety: %s; commands sent %llu, refused %llu; frames %llu, models %llu, lost %llu; overruns %llu\n",
+                o.safety_fault.c_str(), static_cast<unsigned long long>(o.commands_sent),
+                static_cast<unsigned long long>(o.commands_refused), static_cast<unsigned long long>(o.frames),
+                static_cast<unsigned long long>(o.models), static_cast<unsigned long long>(o.lost),
+                static_cast<unsigned long long>(o.overruns));
+    for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
 }
 
 } // namespace
@@ -143,243 +129,235 @@ int run_run(const Args& args_in) {
         return kExitOk;
     }
     bool bad = false;
-    const bool wall_times = take_flag(args, "--wall-times");
-    const auto seconds_opt = take_option(args, "--seconds", bad);
-    const std::string scenario_name = take_option(args, "--scenario", bad).value_or("tailshorten");
+    take_flag(args, "--sim"); // the only backend so far, and the default
     const auto seed_opt = take_option(args, "--seed", bad);
+    const auto trials_opt = take_option(args, "--trials", bad);
+    const auto jobs_opt = take_option(args, "--jobs", bad);
+    const auto report_path = take_option(args, "--report", bad);
+    const auto log_path = take_option(args, "--log", bad);
+    const auto seconds_opt = take_option(args, "--seconds", bad);
     const auto period_opt = take_option(args, "--period-ms", bad);
     const auto batches_opt = take_option(args, "--full-batches", bad);
+    const std::string fault = take_option(args, "--fault", bad).value_or("none");
     const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRigConfig);
     const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracerConfig);
     const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTrackingConfig);
     const std::string detector_path = take_option(args, "--detector", bad).value_or(kDefaultDetectorConfig);
-    const auto json_path = take_option(args, "--json", bad);
     if (bad || !args.empty()) return usage();
 
-    const auto seconds = seconds_opt ? parse_integer(*seconds_opt) : std::optional<long long>(5);
-    if (!seconds || *seconds < 1 || *seconds > 3600) {
-        std::fprintf(stderr, "%s: --seconds must be a whole number in [1, 3600]\n", kWho);
+    const auto number = [&](const std::optional<std::string>& v, long long fallback, long long lo, long long hi,
+                            const char* what) -> std::optional<long long> {
+        const auto n = v ? parse_integer(*v) : std::optional<long long>(fallback);
+        if (!n || *n < lo || *n > hi) {
+            std::fprintf(stderr, "%s: %s must be a whole number in [%lld, %lld]\n", kWho, what, lo, hi);
+            return std::nullopt;
+        }
+        return n;
+    };
+    const auto seed = number(seed_opt, 1, 0, 1LL << 40, "--seed");
+    const auto trials = number(trials_opt, 1, 1, 10000, "--trials");
+    const auto jobs = number(jobs_opt, 2, 1, 64, "--jobs");
+    const auto seconds = number(seconds_opt, 90, 1, 3600, "--seconds");
+    const auto period_ms = number(period_opt, 100, 10, 1000, "--period-ms");
+    const auto full_batches = number(batches_opt, 0, 0, 10000, "--full-batches");
+    if (!seed || !trials || !jobs || !seconds || !period_ms || !full_batches) return kExitBadInput;
+    static const char* const kFaults[] = {"none", "heartbeat", "camera-drop", "occlusion", "needle-slip", "perception-stall"};
+    if (std::none_of(std::begin(kFaults), std::end(kFaults), [&](const char* f) { return fault == f; })) {
+        std::fprintf(stderr, "%s: --fault must be heartbeat, camera-drop, occlusion, needle-slip or perception-stall\n", kWho);
         return kExitBadInput;
     }
-    const auto seed = seed_opt ? parse_integer(*seed_opt) : std::optional<long long>(1);
-    if (!seed || *seed < 0) {
-        std::fprintf(stderr, "%s: --seed must be a whole number >= 0\n", kWho);
-        return kExitBadInput;
-    }
-    const auto period_ms = period_opt ? parse_integer(*period_opt) : std::optional<long long>(200);
-    if (!period_ms || *period_ms < 10 || *period_ms > 1000) {
-        std::fprintf(stderr, "%s: --period-ms must be a whole number in [10, 1000]\n", kWho);
-        return kExitBadInput;
-    }
-    const auto full_batches = batches_opt ? parse_integer(*batches_opt) : std::optional<long long>(0);
-    if (!full_batches || *full_batches < 0 || *full_batches > 10000) {
-        std::fprintf(stderr, "%s: --full-batches must be a whole number in [0, 10000]\n", kWho);
-        return kExitBadInput;
-    }
-    const auto kind = sim::parse_scenario_kind(scenario_name);
-    if (!kind || *kind == sim::ScenarioKind::tiers) {
-        std::fprintf(stderr, "%s: --scenario must be tailshorten, tracking-noloop or tracking-oneloop\n", kWho);
+    if (log_path && *trials != 1) {
+        std::fprintf(stderr, "%s: --log writes one trial's run log: use it without --trials\n", kWho);
         return kExitBadInput;
     }
 
-    // ---- start-up: configuration, the simulated rig, the modules, the loop ----
     auto rig_config = load_rig_config(rig_path);
     auto tracer = load_tracer_params(tracer_path);
     auto tracking = load_tracking_params(tracking_path);
     auto detector_settings = load_detector_settings(detector_path);
-    // Every bad start-up file is reported, not only the first.
     const bool files_ok = loaded(rig_config) & loaded(tracer) & loaded(tracking) & loaded(detector_settings);
     if (!files_ok) return kExitBadInput;
-    auto gen = sim::ScenarioGenerator::create(*kind, sim::ScenarioOptions{static_cast<std::uint64_t>(*seed), 1, 0.0});
-    if (!gen) {
-        std::fprintf(stderr, "%s: %s\n", kWho, gen.error().reason);
-        return kExitBadInput;
-    }
-    const sim::StereoCameraRig cam = (*gen)->camera();
-    {
-        ImageBuffer l(cam.width, cam.height, PixelFormat::rgb8), r(cam.width, cam.height, PixelFormat::rgb8);
-        sim::ScenarioFrame first;
-        if (auto s = (*gen)->next(sim::RenderTargets{l.view(), r.view(), {}, {}, {}, {}}, first); !s) {
-            std::fprintf(stderr, "%s: scenario %s, seed %lld: %s\n", kWho, scenario_name.c_str(), *seed, s.error().reason);
+
+    TrialSetup setup;
+    setup.period_ms = static_cast<int>(*period_ms);
+    setup.full_batches = static_cast<int>(*full_batches);
+    setup.max_seconds = static_cast<double>(*seconds);
+    setup.rig = &*rig_config;
+    setup.tracer = &*tracer;
+    setup.tracking = &*tracking;
+    setup.detector = &*detector_settings;
+    setup.fault = fault;
+
+    if (*trials == 1) {
+        setup.seed = static_cast<std::uint64_t>(*seed);
+        std::FILE* log = nullptr;
+        if (log_path) {
+            log = std::fopen(log_path->c_str(), "wx"); // never over an existing file
+            if (!log) {
+                std::fprintf(stderr, "%s: cannot create %s (it must not exist): %s\n", kWho, log_path->c_str(),
+                             std::strerror(errno));
+                return kExitBadInput;
+            }
+        }
+        setup.run_log = log;
+        setup.progress = stdout;
+        std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; the operator's start at 0 s\n",
+                    static_cast<unsigned long long>(setup.seed));
+        const TrialOutcome o = run_trial(setup);
+        if (log && std::fclose(log) != 0) {
+            std::fprintf(stderr, "%s: cannot write %s\n", kWho, log_path->c_str());
             return kExitFailed;
         }
-    }
-    std::unique_ptr<sim::SimRig> rig = (*gen)->take_rig();
-    if (!rig) {
-        std::fprintf(stderr, "%s: the scenario handed over no rig\n", kWho);
-        return kExitInternal;
-    }
-    auto made = make_detector("network", *detector_settings, cam.width, cam.height);
-    if (!made) {
-        std::fprintf(stderr, "%s: %s\n", kWho, made.error().message().c_str());
-        return kExitBadInput;
-    }
-    auto stereo = sim::rectified_stereo(cam);
-    if (!stereo) {
-        std::fprintf(stderr, "%s: the simulated camera's projections are unusable: %s\n", kWho, stereo.error().reason);
-        return kExitInternal;
-    }
-    auto tracker = track::ThreadTracker::create(*stereo, *tracer, reconstruction_params(*rig_config), *tracking, cam.width,
-                                                cam.height, Eigen::Matrix4d(cam.T_world_left.matrix()));
-    if (!tracker) {
-        std::fprintf(stderr, "%s: %s: %s\n", kWho, tracking_path.c_str(), tracker.error().reason);
-        return kExitBadInput;
-    }
-
-    const std::int64_t period_ns = *period_ms * kTickNs;
-    hal::LockstepClock clock(rig->now());
-    sim::SimStereoCamera camera(*rig, period_ns);
-    hal::FakeWatchdog watchdog; // the simulated rig's watchdog: it records its kicks
-    rt::SafetyLimits limits;
-    limits.checkpoints = rt::kFastCheckpoints;
-    const auto& ws = rig->arm().config().workspace;
-    limits.workspace = Eigen::AlignedBox3d(ws.min, ws.max);
-    rt::SafetySupervisor supervisor(limits);
-    rt::FastGroupContext fast{&clock, &rig->arm(), &supervisor, &watchdog, nullptr};
-    rt::LinkTask link_task(fast);
-    rt::CommandTask command_task(fast);
-    rt::SuperviseTask supervise_task(fast);
-    perception::PerceptionTaskConfig pc;
-    pc.full_batches_per_activation = static_cast<int>(*full_batches);
-    auto perception =
-        perception::PerceptionTask::create(clock, camera, *made->detector, **tracker, supervisor, pc);
-    if (!perception) {
-        std::fprintf(stderr, "%s: %s\n", kWho, perception.error().reason);
-        return kExitBadInput;
-    }
-    if (auto s = watchdog.arm(100'000'000); !s) {
-        std::fprintf(stderr, "%s: %s\n", kWho, s.error().reason);
-        return kExitInternal;
-    }
-    if (auto s = camera.start(); !s) {
-        std::fprintf(stderr, "%s: camera: %s\n", kWho, s.error().reason);
-        return kExitInternal;
-    }
-
-    const rt::RateGroupSpec groups[] = {{"fast", 1, 0, -1}, {"perception", static_cast<int>(*period_ms), 0, -1}};
-    const rt::TaskSpec tasks[] = {{"link", 0, 300'000},
-                                  {"command", 0, 200'000},
-                                  {"supervise", 0, 200'000},
-                                  {"perception", 1, period_ns - kTickNs}};
-    hal::MonotonicClock wall;
-    std::vector<std::unique_ptr<WallTimedTask>> timed;
-    std::vector<rt::Task*> task_ptrs = {&link_task, &command_task, &supervise_task, perception->get()};
-    if (wall_times)
-        for (rt::Task*& t : task_ptrs) {
-            timed.push_back(std::make_unique<WallTimedTask>(*t, wall));
-            t = timed.back().get();
-        }
-    rt::ScheduleSpec spec;
-    spec.tick_ns = kTickNs;
-    spec.groups = groups;
-    spec.tasks = tasks;
-    rt::ScheduleProblem problem;
-    auto loop = rt::FixedRateLoop::create(spec, task_ptrs, &supervisor, problem);
-    if (!loop) {
-        std::fprintf(stderr, "%s: schedule: %s (%s)\n", kWho, problem.reason, problem.name);
-        return kExitInternal;
-    }
-
-    // ---- the run: the world to each tick, then the loop's tick ----
-    const hal::Timestamp start = clock.now();
-    const std::uint64_t ticks = static_cast<std::uint64_t>(*seconds) * 1000u;
-    for (std::uint64_t k = 0; k < ticks; ++k) {
-        const hal::Timestamp t = start + static_cast<std::int64_t>(k) * kTickNs;
-        if (t > rig->now())
-            if (auto a = rig->advance_to(t); !a) {
-                std::fprintf(stderr, "%s: the simulated rig at %.3f s: %s\n", kWho, static_cast<double>(t - start) * 1e-9,
-                             a.error().reason);
+        print_outcome(o);
+        if (report_path) {
+            std::FILE* f = std::fopen(report_path->c_str(), "w");
+            const std::string j = trial_json(o) + "\n";
+            if (!f || std::fwrite(j.data(), 1, j.size(), f) != j.size() || std::fclose(f) != 0) {
+                std::fprintf(stderr, "%s: cannot write %s\n", kWho, report_path->c_str());
                 return kExitFailed;
             }
-        if (auto s = (*loop)->run_lockstep(clock, 1); !s) {
-            std::fprintf(stderr, "%s: loop: %s\n", kWho, s.error().reason);
-            return kExitInternal;
         }
+        if (!o.ran) return kExitBadInput;
+        return o.success ? kExitOk : kExitFailed;
     }
 
-    // ---- the report ----
-    std::FILE* out = stdout;
-    if (json_path) {
-        out = std::fopen(json_path->c_str(), "w");
-        if (!out) {
-            std::fprintf(stderr, "%s: cannot write %s\n", kWho, json_path->c_str());
-            return kExitBadInput;
+    // ---- N trials on J worker processes ----
+    const int workers = static_cast<int>(std::min(*jobs, *trials));
+    DetectorSettings one_thread = *detector_settings;
+    if (workers > 1) one_thread.threads = 1; // a core per worker
+    setup.detector = &one_thread;
+    std::fflush(stdout);
+    std::vector<int> fds;
+    std::vector<pid_t> pids;
+    for (int w = 0; w < workers; ++w) {
+        int p[2];
+        if (::pipe(p) != 0) {
+            std::fprintf(stderr, "%s: pipe: %s\n", kWho, std::strerror(errno));
+            return kExitInternal;
+        }
+        const pid_t pid = ::fork();
+        if (pid < 0) {
+            std::fprintf(stderr, "%s: fork: %s\n", kWho, std::strerror(errno));
+            return kExitInternal;
+        }
+        if (pid == 0) {
+            ::close(p[0]);
+            for (long long i = w; i < *trials; i += workers) {
+                TrialSetup s = setup;
+                s.seed = static_cast<std::uint64_t>(*seed + i);
+                const std::string line = trial_json(run_trial(s)) + "\n";
+                if (!write_all(p[1], line)) ::_exit(3);
+            }
+            ::close(p[1]);
+            ::_exit(0);
+        }
+        ::close(p[1]);
+        fds.push_back(p[0]);
+        pids.push_back(pid);
+    }
+    std::map<std::uint64_t, std::string> results;
+    std::vector<std::string> partial(fds.size());
+    std::vector<bool> open(fds.size(), true);
+    const auto t_wall0 = std::chrono::steady_clock::now();
+    while (std::any_of(open.begin(), open.end(), [](bool b) { return b; })) {
+        std::vector<pollfd> pf;
+        std::vector<std::size_t> which;
+        for (std::size_t i = 0; i < fds.size(); ++i)
+            if (open[i]) {
+                pf.push_back(pollfd{fds[i], POLLIN, 0});
+                which.push_back(i);
+            }
+        if (::poll(pf.data(), pf.size(), -1) < 0) {
+            if (errno == EINTR) continue;
+            break;
+        }
+        for (std::size_t j = 0; j < pf.size(); ++j) {
+            if (!(pf[j].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+            const std::size_t i = which[j];
+            char buf[4096];
+            const ssize_t n = ::read(fds[i], buf, sizeof buf);
+            if (n <= 0) {
+                if (n < 0 && errno == EINTR) continue;
+                open[i] = false;
+                ::close(fds[i]);
+                continue;
+            }
+            partial[i].append(buf, static_cast<std::size_t>(n));
+            for (std::size_t nl; (nl = partial[i].find('\n')) != std::string::npos;) {
+                const std::string line = partial[i].substr(0, nl);
+                partial[i].erase(0, nl + 1);
+                const auto s = static_cast<std::uint64_t>(number_of(line, "seed"));
+                results[s] = line;
+                const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_wall0).count();
+                std::printf("[%3zu/%lld %6.0f s] seed %llu: %s, true tail %.1f mm, %.1f s%s%s\n", results.size(), *trials,
+                            wall, static_cast<unsigned long long>(s), flag_of(line, "success") ? "success" : "FAILURE",
+                            number_of(line, "true_tail_final_mm"), number_of(line, "time_s"),
+                            flag_of(line, "success") ? "" : ": ", flag_of(line, "success") ? "" : string_of(line, "cause").c_str());
+                std::fflush(stdout);
+            }
         }
     }
-    const rt::FixedRateLoop& L = **loop;
-    const perception::PerceptionTask& P = **perception;
-    const perception::PerceptionCounters& k = P.counters();
-    std::fprintf(out, "{\n  \"command\": \"run\",\n  \"mode\": \"lockstep\",\n  \"scenario\": \"%s\",\n  \"seed\": %lld,\n",
-                 scenario_name.c_str(), *seed);
-    std::fprintf(out, "  \"seconds\": %lld,\n  \"tick_ns\": %lld,\n  \"detector\": \"%s\",\n", *seconds,
-                 static_cast<long long>(kTickNs), made->detector->name());
-    std::fprintf(out, "  \"groups\": [\n");
-    for (int g = 0; g < L.group_count(); ++g) {
-        const rt::GroupStats& s = L.group_stats(g);
-        std::fprintf(out, "    {\"name\": \"%s\", \"period_ns\": %lld, \"activations\": %llu, \"slips\": %llu, \"wake_latency_ns\": ",
-                     L.group_spec(g).name, static_cast<long long>(L.period_ns(g)),
-                     static_cast<unsigned long long>(s.activations), static_cast<unsigned long long>(s.slips));
-        print_timing(out, s.wake_latency);
-        std::fprintf(out, ", \"duration_ns\": ");
-        print_timing(out, s.duration);
-        std::fprintf(out, "}%s\n", g + 1 < L.group_count() ? "," : "");
+    bool workers_ok = true;
+    for (pid_t pid : pids) {
+        int st = 0;
+        ::waitpid(pid, &st, 0);
+        workers_ok = workers_ok && WIFEXITED(st) && WEXITSTATUS(st) == 0;
     }
-    std::fprintf(out, "  ],\n  \"tasks\": [\n");
-    for (int t = 0; t < L.task_count(); ++t) {
-        const rt::TaskStats& s = L.task_stats(t);
-        const rt::TaskSpec& ts = L.task_spec(t);
-        std::fprintf(out,
-                     "    {\"name\": \"%s\", \"group\": \"%s\", \"budget_ns\": %lld, \"runs\": %llu, \"overruns\": %llu, "
-                     "\"errors\": %llu, \"last_error\": \"%s\", \"duration_ns\": ",
-                     ts.name, L.group_spec(ts.group).name, static_cast<long long>(ts.budget_ns),
-                     static_cast<unsigned long long>(s.runs), static_cast<unsigned long long>(s.overruns),
-                     static_cast<unsigned long long>(s.errors), s.last_error);
-        print_timing(out, s.duration);
-        if (wall_times) {
-            std::fprintf(out, ", \"wall_ns\": ");
-            print_timing(out, timed[static_cast<std::size_t>(t)]->stats);
+    if (!workers_ok || results.size() != static_cast<std::size_t>(*trials)) {
+        std::fprintf(stderr, "%s: %zu of %lld trials reported (a worker failed)\n", kWho, results.size(), *trials);
+        return kExitInternal;
+    }
+    int successes = 0, over = 0, ran = 0;
+    double err_sum = 0.0, time_sum = 0.0;
+    std::string failures;
+    for (const auto& [s, line] : results) {
+        if (!flag_of(line, "ran")) {
+            failures += (failures.empty() ? "" : ", ") + std::string("{\"seed\": ") + std::to_string(s) + ", \"cause\": \"" +
+                        string_of(line, "cause") + "\"}";
+            continue;
         }
-        std::fprintf(out, "}%s\n", t + 1 < L.task_count() ? "," : "");
-    }
-    const auto u = [](std::uint64_t v) { return static_cast<unsigned long long>(v); };
-    std::fprintf(out, "  ],\n  \"perception\": {\"activations\": %llu, \"frames_ok\": %llu, \"frames_timeout\": %llu, "
-                      "\"frames_dropped\": %llu, \"frames_corrupt\": %llu, \"frames_end_of_stream\": %llu, "
-                      "\"frames_device_fault\": %llu, \"frames_lost\": %llu, \"frames_unused\": %llu, \"full_passes\": %llu, "
-                      "\"along_passes\": %llu, \"init\": %llu, \"tracked\": %llu, \"reinit\": %llu, \"lost\": %llu, "
-                      "\"models_delivered\": %llu},\n",
-                 u(k.activations), u(k.frames_ok), u(k.frames_timeout), u(k.frames_dropped), u(k.frames_corrupt),
-                 u(k.frames_end_of_stream), u(k.frames_device_fault), u(k.frames_lost), u(k.frames_unused),
-                 u(k.full_passes), u(k.along_passes), u(k.init), u(k.tracked), u(k.reinit), u(k.lost),
-                 u(k.models_delivered));
-    std::fprintf(out, "  \"tracking\": {\"has_model\": %s, \"last_state\": \"%s\"", P.has_model() ? "true" : "false",
-                 track::to_string(P.last_report().state));
-    if (P.has_model()) {
-        const recon::ThreadModel& m = P.model();
-        const TruthError e = truth_error(m, *rig);
-        const Eigen::Vector3d head = m.curve.point(m.curve.u_min()), tail = m.curve.point(m.curve.u_max());
-        std::fprintf(out,
-                     ", \"frame_number\": %llu, \"capture_ns\": %lld, \"head_mm\": [%.3f, %.3f, %.3f], "
-                     "\"tail_mm\": [%.3f, %.3f, %.3f], \"vs_truth_mm\": {\"mean\": %.3f, \"max\": %.3f, \"coverage\": %.3f}",
-                     u(k.last_frame_number), static_cast<long long>(k.last_capture.ns), head.x(), head.y(), head.z(),
-                     tail.x(), tail.y(), tail.z(), e.mean, e.max, e.coverage);
-    }
-    const rt::LatchedFault f = supervisor.latched();
-    std::fprintf(out, "},\n  \"fast\": {\"sent\": %llu, \"held\": %llu, \"refused\": %llu, \"kicks\": %llu},\n", u(fast.sent),
-                 u(fast.held), u(fast.refused), u(fast.kicks));
-    std::fprintf(out, "  \"safety\": {\"stopped\": %s, \"fault\": \"%s\", \"detail\": \"%s\", \"at_ns\": %lld}\n}\n",
-                 supervisor.stopped() ? "true" : "false", rt::to_string(f.fault), f.detail,
-                 static_cast<long long>(f.at.ns));
-    if (json_path) {
-        if (std::fclose(out) != 0) {
-            std::fprintf(stderr, "%s: cannot write %s\n", kWho, json_path->c_str());
-            return kExitBadInput;
+        ++ran;
+        const bool ok = flag_of(line, "success");
+        successes += ok ? 1 : 0;
+        over += flag_of(line, "over_pulled") ? 1 : 0;
+        err_sum += std::abs(number_of(line, "true_tail_final_mm") - 30.0);
+        time_sum += number_of(line, "time_s");
+        if (!ok) {
+            std::string cause;
+            for (char c : string_of(line, "cause")) cause += (c == '"' || c == '\\') ? '\'' : c;
+            failures += (failures.empty() ? "" : ", ") + std::string("{\"seed\": ") + std::to_string(s) + ", \"cause\": \"" +
+                        cause + "\"}";
         }
-        std::printf("run: %lld s in lockstep, %llu frames, %llu models (init %llu, tracked %llu, reinit %llu, lost %llu), "
-                    "safety: %s -> %s\n",
-                    *seconds, u(k.activations), u(k.models_delivered), u(k.init), u(k.tracked), u(k.reinit), u(k.lost),
-                    supervisor.stopped() ? rt::to_string(f.fault) : "none", json_path->c_str());
     }
-    return supervisor.stopped() ? kExitFailed : kExitOk;
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_wall0).count();
+    const double n = static_cast<double>(*trials);
+    const double mae_cm = ran ? err_sum / ran / 10.0 : std::nan("");
+    const double mean_t = ran ? time_sum / ran : std::nan("");
+    std::printf("\n  trials  successes  success rate  mean |tail - 3 cm|  mean time  over-pulled  wall\n");
+    std::printf("  %6lld  %9d  %11.1f%%  %15.3f cm  %7.1f s  %11d  %4.0f s\n", *trials, successes,
+                100.0 * successes / n, mae_cm, mean_t, over, wall);
+    if (report_path) {
+        std::FILE* f = std::fopen(report_path->c_str(), "w");
+        std::string j = "{\n  \"command\": \"run\",\n  \"seed\": " + std::to_string(*seed) +
+                        ",\n  \"trials\": " + std::to_string(*trials) + ",\n  \"successes\": " + std::to_string(successes);
+        char b[256];
+        std::snprintf(b, sizeof b, ",\n  \"success_rate\": %.4f,\n  \"mean_abs_tail_error_cm\": %.4f,\n  \"mean_time_s\": %.3f",
+                      successes / n, mae_cm, mean_t);
+        j += b;
+        j += ",\n  \"over_pulled\": " + std::to_string(over) + ",\n  \"fault\": \"" + fault + "\"";
+        std::snprintf(b, sizeof b, ",\n  \"wall_s\": %.1f,\n  \"jobs\": %d", wall, workers);
+        j += b;
+        j += ",\n  \"failures\": [" + failures + "],\n  \"outcomes\": [\n";
+        std::size_t i = 0;
+        for (const auto& [s, line] : results) j += "    " + line + (++i < results.size() ? ",\n" : "\n");
+        j += "  ]\n}\n";
+        if (!f || std::fwrite(j.data(), 1, j.size(), f) != j.size() || std::fclose(f) != 0) {
+            std::fprintf(stderr, "%s: cannot write %s\n", kWho, report_path->c_str());
+            return kExitFailed;
+        }
+        std::printf("report -> %s\n", report_path->c_str());
+    }
+    return successes == static_cast<int>(*trials) ? kExitOk : kExitFailed;
 }
 
 } // namespace sb::app

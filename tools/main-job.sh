@@ -2,8 +2,12 @@
 # The README's main-job command: installs what is needed on a fresh Debian 12
 # machine, builds the release binary and runs the main job.
 #
-# Until the tail-shortening task exists (issues 4-7), the main job is the most
-# complete end-to-end path there is: `suturebox demo`, which writes a
+# The main job is the tail-shortening task (module 5) on the simulated rig:
+# `suturebox run --seed 4`, one trial in lockstep with the U-Net, the
+# tracker and the state machine in the loop, its progress and its outcome
+# (seed 4 is one the machine succeeds on; `run --trials N` gives the
+# success rate). Then the perception pipeline on its own, as before:
+# `suturebox demo`, which writes a
 # synthetic recorded sequence, reconstructs the thread from it through
 # rectified stereo geometry and NURBS fitting, writes result.yml and checks it
 # against the ground truth; then the simulated rig records the start of a
@@ -19,6 +23,9 @@ bash tools/setup-debian.sh
 cmake --preset release
 cmake --build --preset release --target suturebox
 out="${1:-out}"
+mkdir -p "$out"
+rm -f "$out/trial-run-log.csv"
+build/release/firmware_like/suturebox run --seed 4 --log "$out/trial-run-log.csv" --report "$out/trial.json"
 build/release/firmware_like/suturebox demo --out "$out/demo"
 build/release/firmware_like/suturebox sim generate --scenario tailshorten --seed 1 --out "$out/sim-tailshorten"
 # Module 1 on that recording: the committed U-Net's probability maps

@@ -7,6 +7,7 @@ Status LinkTask::run(const CycleContext& cycle) noexcept {
     s.begin_cycle(cycle.deadline);
     const hal::Timestamp now = c_.clock->now();
     const hal::LinkState state = c_.link->poll(now);
+    c_.last_state = state;
     s.observe_arm(state, c_.link->measured_cp(), now);
     s.checkpoint(kLinkPolled, c_.clock->now());
     return {};

@@ -406,33 +406,45 @@ set_tests_properties(cli:track_network_oneloop_states cli:track_network_oneloop_
 sb_cli_test(jitter_short 0 "\"ours\": \\{\"samples\": [1-9][0-9]+, \"p50_us\": [0-9]+" ${SB_BIN} jitter --seconds 0.3 --no-cyclictest)
 sb_cli_test(jitter_bad_interval 2 "--interval-us in \\[100, 10000\\]" ${SB_BIN} jitter --interval-us 5)
 
-# run (issue 7): the control loop in lockstep against the simulated rig, the
-# U-Net and the tracker in the perception group. Two runs give the same
-# JSON bit for bit; the thread is tracked (every frame after the first),
-# the supervisor stays clear, the fast group ran every tick.
+# run (issue 22): the tail-shortening trial, the loop in lockstep against
+# the simulated rig with the U-Net, the tracker and the state machine. Seed
+# 4 succeeds (the true tail 52.5 mm at the start, 31.8 at the end); two runs
+# give the same report bit for bit; the injected faults end in their
+# documented states, the tail never pulled below 2 cm.
 set(SB_RUN_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DETECTOR})
 sb_cli_test(run_bad_seconds 2 "--seconds must be a whole number in \\[1, 3600\\]" ${SB_BIN} run --seconds 0 ${SB_RUN_CONFIG})
-sb_cli_test(run_bad_scenario 2 "--scenario must be tailshorten, tracking-noloop or tracking-oneloop" ${SB_BIN} run --scenario tiers ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_period 2 "--period-ms must be a whole number in \\[10, 1000\\]" ${SB_BIN} run --period-ms 5 ${SB_RUN_CONFIG})
+sb_cli_test(run_bad_fault 2 "--fault must be heartbeat, camera-drop" ${SB_BIN} run --fault meteor ${SB_RUN_CONFIG})
+sb_cli_test(run_log_with_trials 2 "--log writes one trial's run log" ${SB_BIN} run --trials 2 --log x.csv ${SB_RUN_CONFIG})
 sb_cli_test(run_missing_detector_file 2 "no-such-detector\\.yml" ${SB_BIN} run --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DATA}/config/no-such-detector.yml)
 add_test(NAME cli:run_out_dir COMMAND ${CMAKE_COMMAND} -E make_directory ${SB_OUT})
 set_tests_properties(cli:run_out_dir PROPERTIES FIXTURES_SETUP run_out_dir)
 foreach(r a b)
-  sb_cli_test(run_lockstep_${r} 0 "run: 2 s in lockstep, 10 frames, 10 models .*safety: none" ${SB_BIN} run --seconds 2 --json ${SB_OUT}/run_${r}.json ${SB_RUN_CONFIG})
-  set_tests_properties(cli:run_lockstep_${r} PROPERTIES FIXTURES_SETUP run_${r} FIXTURES_REQUIRED run_out_dir)
+  sb_cli_expect(run_trial_${r} RC 0
+                MATCH "^trial seed 4: SUCCESS\\. final state done; true tail 31\\.8 mm at the end \\(52\\.5 at the start, lowest 31\\.8\\)"
+                      "confirm -> done: the tail is confirmed at the target"
+                      "safety: none; commands sent [0-9]+, refused 0"
+                COMMAND ${SB_BIN} run --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
+  set_tests_properties(cli:run_trial_${r} PROPERTIES FIXTURES_SETUP run_${r} FIXTURES_REQUIRED run_out_dir)
 endforeach()
-add_test(NAME cli:run_lockstep_is_bit_identical
-         COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/run_a.json ${SB_OUT}/run_b.json)
-set_tests_properties(cli:run_lockstep_is_bit_identical PROPERTIES FIXTURES_REQUIRED "run_a;run_b")
-# 2 s at 5 Hz: 10 frames, the first initialises, the other nine are tracked;
-# 2,000 fast ticks, none slipped, every one kicked the watchdog.
-add_test(NAME cli:run_lockstep_tracks
-         COMMAND ${SB_EXPECT} 0 "\"init\": 1, \"tracked\": 9, \"reinit\": 0, \"lost\": 0, \"models_delivered\": 10"
-                 -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/run_a.json)
-add_test(NAME cli:run_lockstep_fast_group_every_tick
-         COMMAND ${SB_EXPECT} 0 "\"name\": \"fast\", \"period_ns\": 1000000, \"activations\": 2000, \"slips\": 0"
-                 -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/run_a.json)
-set_tests_properties(cli:run_lockstep_tracks cli:run_lockstep_fast_group_every_tick PROPERTIES FIXTURES_REQUIRED run_a)
+add_test(NAME cli:run_trial_is_bit_identical
+         COMMAND ${CMAKE_COMMAND} -E compare_files ${SB_OUT}/trial_a.json ${SB_OUT}/trial_b.json)
+set_tests_properties(cli:run_trial_is_bit_identical PROPERTIES FIXTURES_REQUIRED "run_a;run_b")
+# The arm's link goes silent 0.3 s into the pull: the supervisor latches
+# the heartbeat fault, the machine aborts, the tail stays where it was.
+sb_cli_expect(run_fault_heartbeat RC 1
+              MATCH "cause: aborted: the safety supervisor latched a safe stop \\(arm heartbeat lost\\)"
+                    "lowest 3[0-9]\\.[0-9]\\)"
+              COMMAND ${SB_BIN} run --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
+# A perception stall of a second: the supervisor's perception timeout.
+sb_cli_expect(run_fault_perception_stall RC 1
+              MATCH "cause: aborted: the safety supervisor latched a safe stop \\(perception timeout\\)"
+                    "lowest 3[0-9]\\.[0-9]\\)"
+              COMMAND ${SB_BIN} run --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
+# The model lost under the tool for a second: the machine holds, then goes on and succeeds.
+sb_cli_expect(run_fault_occlusion RC 0
+              MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
+              COMMAND ${SB_BIN} run --seed 4 --fault occlusion ${SB_RUN_CONFIG})
 
 # Every CLI test has the suite's time limit (tests/CMakeLists.txt).
 get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)

@@ -41,6 +41,9 @@ struct FastGroupContext {
     SafetySupervisor* supervisor = nullptr;
     hal::SafetyWatchdog* watchdog = nullptr;
     CommandSource* commands = nullptr;
+    /// The link's state as LinkTask last polled it (this cycle's, for the
+    /// command source).
+    hal::LinkState last_state{};
     // What the tasks did (read by tests and the status report):
     std::uint64_t sent = 0;     ///< goals the link accepted
     std::uint64_t held = 0;     ///< hold poses the link accepted

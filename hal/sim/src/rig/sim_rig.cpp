@@ -69,6 +69,13 @@ Result<std::unique_ptr<SimRig>> SimRig::create(const SimRigConfig& config) {
 
 Eigen::Vector3d SimRig::swage_now() const noexcept { return needle_swage_point(needle()); }
 
+void SimRig::inject_needle_slip() noexcept {
+    if (needle_slipped_) return;
+    slipped_needle_ = needle();
+    slipped_swage_ = needle_swage_point(slipped_needle_);
+    needle_slipped_ = true;
+}
+
 Status SimRig::reset_thread(std::span<const Eigen::Vector3d> polyline, const ThreadResetOptions& options) noexcept {
     if (polyline.empty()) return fail(Errc::invalid_argument, "SimRig: empty thread polyline");
     // The needle end must be in the jaws: a layout made for another grip
@@ -85,13 +92,20 @@ Status SimRig::advance_to(hal::Timestamp t) noexcept {
     while (now_ < t) {
         const hal::Timestamp next = std::min(t, now_ + chunk_ns);
         if (auto a = arm_->advance(next); !a) return a;
-        if (auto s = thread_->step(static_cast<double>(next - now_) * 1e-9, swage_now()); !s) return s;
+        // A slipped needle stays where it slipped; the arm moves on without it.
+        if (!needle_slipped_) slipped_swage_ = swage_now();
+        if (auto s = thread_->step(static_cast<double>(next - now_) * 1e-9, slipped_swage_); !s) return s;
         now_ = next;
     }
     return {};
 }
 
 NeedlePose SimRig::needle() const noexcept {
+    if (needle_slipped_) {
+        // Drawn where it slipped, its swage at the thread's end.
+        NeedlePose n = slipped_needle_;
+        return n;
+    }
     const hal::Pose p = arm_->true_pose();
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = p.orientation.normalized().toRotationMatrix();

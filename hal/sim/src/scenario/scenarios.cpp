@@ -14,13 +14,14 @@ const char* to_string(ScenarioKind k) noexcept {
         case ScenarioKind::tracking_noloop: return "tracking-noloop";
         case ScenarioKind::tracking_oneloop: return "tracking-oneloop";
         case ScenarioKind::tailshorten: return "tailshorten";
+        case ScenarioKind::trial: return "trial";
     }
     return "?";
 }
 
 std::optional<ScenarioKind> parse_scenario_kind(std::string_view name) noexcept {
     for (ScenarioKind k : {ScenarioKind::tiers, ScenarioKind::tracking_noloop, ScenarioKind::tracking_oneloop,
-                           ScenarioKind::tailshorten})
+                           ScenarioKind::tailshorten, ScenarioKind::trial})
         if (name == to_string(k)) return k;
     return std::nullopt;
 }
@@ -48,6 +49,7 @@ struct ScenarioGenerator::Scene {
     double speed_mm_s = 10.0;
     double settle_s = 1.5; ///< before the first recorded frame (arm power-up and the thread coming to rest)
     int tier_wanted = 0;   ///< tiers scenario: the tier this scene must be
+    bool camera_moved = false; ///< trial: the rendering camera differs from the calibration
 };
 
 namespace {
@@ -150,6 +152,41 @@ Scene draw_scene(ScenarioKind kind, int tier, const StereoCameraRig& camera, Rng
             s.path_a = wound + Eigen::Vector3d(rng.uniform(-25.0, 25.0), rng.uniform(5.0, 30.0), rng.uniform(35.0, 60.0));
             needle_side = rng.uniform(120.0, 160.0); // the excess on the insertion side
             tail.length = rng.uniform(40.0, 150.0);
+            break;
+        }
+        case ScenarioKind::trial: {
+            // The gripper holds the needle close above the wound (the paper:
+            // "the robot grasps the needle close to the wound"); one
+            // horizontal stroke must be able to pull the tail to 3 cm with
+            // the needle still in view, which bounds the tail and the
+            // needle side together.
+            s.path_a = wound + Eigen::Vector3d(rng.uniform(-20.0, 20.0), rng.uniform(5.0, 25.0), rng.uniform(35.0, 55.0));
+            needle_side = (s.path_a - wound).norm() + rng.uniform(10.0, 25.0);
+            tail.length = rng.uniform(50.0, 100.0);
+            if (rng.chance(1.0 / 3.0)) {
+                tail.loop_radius = rng.uniform(6.0, 12.0);
+                tail.loop_turn_rad = rng.uniform(2.15, 2.5) * M_PI;
+                tail.loop_at = rng.uniform(5.0, std::max(6.0, tail.length - tail.loop_turn_rad * tail.loop_radius - 10.0));
+                tail.loop_sign = rng.chance(0.5) ? 1.0 : -1.0;
+            }
+            // The reach of a PSM over the pad (the default box is the
+            // scripted scenes' smaller one).
+            s.rig.psm.workspace.min = Eigen::Vector3d(-160.0, -110.0, 3.0);
+            s.rig.psm.workspace.max = Eigen::Vector3d(160.0, 110.0, 170.0);
+            if (rng.chance(0.25)) {
+                // The camera knocked slightly since its calibration: the
+                // renderer uses the moved camera, the calibration (camera())
+                // stays the nominal one.
+                Eigen::Vector3d axis(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+                if (axis.norm() < 1e-3) axis = Eigen::Vector3d::UnitX();
+                Eigen::Vector3d shift(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+                if (shift.norm() < 1e-3) shift = Eigen::Vector3d::UnitY();
+                const double angle = 0.2 * M_PI / 180.0;
+                s.rig.camera.T_world_left = s.rig.camera.T_world_left *
+                                            Eigen::AngleAxisd(angle, axis.normalized()) *
+                                            Eigen::Translation3d(shift.normalized() * 1.0);
+                s.camera_moved = true;
+            }
             break;
         }
     }
@@ -280,7 +317,8 @@ bool meets_condition(ScenarioKind kind, const Scene& s, const SceneCheck& c) {
                                                               : c.max_crossings_left == 0 && c.max_crossings_right == 0;
         case ScenarioKind::tracking_noloop: return c.max_crossings_left == 0 && c.max_crossings_right == 0;
         case ScenarioKind::tracking_oneloop: return c.max_crossings_left >= 1;
-        case ScenarioKind::tailshorten: return true;
+        case ScenarioKind::tailshorten:
+        case ScenarioKind::trial: return true;
     }
     return false;
 }
@@ -299,7 +337,9 @@ Result<std::unique_ptr<ScenarioGenerator>> ScenarioGenerator::create(ScenarioKin
     g->kind_ = kind;
     g->options_ = options;
     if (g->options_.fps == 0.0) g->options_.fps = 5.0;
-    const int default_frames = kind == ScenarioKind::tiers ? 20 : kind == ScenarioKind::tailshorten ? 3 : 30;
+    const int default_frames = kind == ScenarioKind::tiers                                        ? 20
+                               : kind == ScenarioKind::tailshorten || kind == ScenarioKind::trial ? 3
+                                                                                                  : 30;
     g->frames_ = options.frames > 0 ? options.frames : default_frames;
     return g;
 }
@@ -326,6 +366,8 @@ Status ScenarioGenerator::start_scene(int scene_index) {
     }
     return fail(Errc::not_converged, "scenario: no scene met the scenario's condition in kMaxSceneAttempts draws");
 }
+
+bool ScenarioGenerator::camera_moved() const noexcept { return scene_ && scene_->camera_moved; }
 
 std::unique_ptr<SimRig> ScenarioGenerator::take_rig() noexcept {
     if (rig_) taken_ = true;

@@ -18,6 +18,14 @@
 //                    thread on the insertion side, the tail placed at
 //                    random but fully in view of both cameras; the arm
 //                    holds still.
+//  trial             a tail-shortening trial's scene (suturebox run): as
+//                    tailshorten, drawn as a lab varies its trials (tail
+//                    50-110 mm on the pad and over its edge, a loop in a
+//                    third of them, the needle side 50-75 mm, lighting, and
+//                    in a quarter of them the camera moved from its
+//                    calibration by about 1 mm and 0.2 deg), with the
+//                    arm's reach large enough for the pull; the arm holds
+//                    still and disabled until the control box takes over.
 //
 // Every random choice comes from the seed (scene k of a seed from its own
 // forked stream), so a seed names the same sequence bit for bit. A scene
@@ -40,7 +48,7 @@
 
 namespace sb::sim {
 
-enum class ScenarioKind : std::uint8_t { tiers, tracking_noloop, tracking_oneloop, tailshorten };
+enum class ScenarioKind : std::uint8_t { tiers, tracking_noloop, tracking_oneloop, tailshorten, trial };
 
 const char* to_string(ScenarioKind k) noexcept;
 std::optional<ScenarioKind> parse_scenario_kind(std::string_view name) noexcept;
@@ -78,6 +86,10 @@ public:
     /// Produces the next frame: renders it into the non-empty targets and
     /// fills `meta`. Errc::invalid_argument after the last frame.
     Status next(const RenderTargets& targets, ScenarioFrame& meta);
+
+    /// Trial scenes: whether the current scene's rendering camera was moved
+    /// from the calibration (camera()).
+    bool camera_moved() const noexcept;
 
     /// The rig of the current scene (after the first next()).
     const SimRig* rig() const noexcept { return rig_.get(); }

@@ -99,6 +99,12 @@ public:
     const SimRigConfig& config() const noexcept { return config_; }
     const Phantom& phantom() const noexcept { return config_.scene.phantom; }
 
+    /// Fault injection: the needle slips out of the jaws now and stays
+    /// where it was (with the thread's needle end), the arm moves on
+    /// without it.
+    void inject_needle_slip() noexcept;
+    bool needle_slipped() const noexcept { return needle_slipped_; }
+
     /// Ground truth of the current instant.
     NeedlePose needle() const noexcept;
     GripperPose gripper() const noexcept;
@@ -114,6 +120,9 @@ private:
     std::unique_ptr<SimPsm> arm_;
     std::unique_ptr<StereoRenderer> renderer_;
     hal::Timestamp now_{};
+    bool needle_slipped_ = false;
+    NeedlePose slipped_needle_{};
+    Eigen::Vector3d slipped_swage_ = Eigen::Vector3d::Zero();
 };
 
 /// The simulated rig's camera behind the StereoCamera HAL: every grab

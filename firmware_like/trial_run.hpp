@@ -1,0 +1,67 @@
+#pragma once
+// One simulated tail-shortening trial in lockstep (`suturebox run`): the
+// control box's loop (fast group: link, command through the supervisor,
+// supervise; perception group: the U-Net and the tracker, then the
+// tail-shortening machine) against the simulated rig of a `trial` scene.
+// The machine sees only the model, the arm's measured pose and the clock;
+// the simulator's truth is read here, after each tick, for the outcome only.
+#include <cstdint>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "detection_config.hpp"
+#include "rig_config.hpp"
+#include "suturebox/reconstruction/thread_reconstructor.hpp"
+#include "suturebox/tracing/thread_tracer.hpp"
+#include "suturebox/tracking/thread_tracker.hpp"
+
+namespace sb::app {
+
+struct TrialSetup {
+    std::uint64_t seed = 1;
+    int period_ms = 100;         ///< perception period
+    int full_batches = 0;        ///< forwards of a full pass per activation (0: whole)
+    double max_seconds = 90.0;   ///< simulated time from the operator's start
+    const RigConfig* rig = nullptr;
+    const trace::TracerParams* tracer = nullptr;
+    const track::TrackingParams* tracking = nullptr;
+    const DetectorSettings* detector = nullptr;
+    std::FILE* progress = nullptr; ///< a line per simulated second (null: none)
+    std::FILE* run_log = nullptr;  ///< CSV, a row per perception cycle (null: none)
+    /// Fault injection (tests, `--fault`): none, heartbeat (the arm's link
+    /// goes silent mid-pull), camera-drop (a second of frames lost
+    /// mid-pull), occlusion (no detections for a second mid-pull, as under
+    /// the tool), needle-slip (the needle leaves the jaws mid-pull),
+    /// perception-stall (the perception task stops running mid-pull).
+    std::string fault = "none";
+};
+
+struct TrialOutcome {
+    std::uint64_t seed = 0;
+    bool ran = false;            ///< the trial ran (false: set-up failed; `cause` says why)
+    bool success = false;        ///< the machine finished and the true tail is within 1 cm of 3 cm
+    bool over_pulled = false;    ///< the true tail went below 2 cm at some point
+    std::string final_state;
+    std::string cause;           ///< failures: why (the machine's abort reason, or the miss)
+    double true_tail_start_mm = 0.0;
+    double true_tail_final_mm = 0.0;
+    double true_tail_min_mm = 0.0;
+    double estimated_tail_mm = 0.0; ///< the machine's confirmed (or last) estimate
+    double time_s = 0.0;         ///< simulated, from the operator's start to done/aborted (or the limit)
+    double wall_s = 0.0;
+    bool camera_moved = false;
+    int re_pulls = 0;
+    std::string safety_fault;    ///< the supervisor's latched fault ("none")
+    std::uint64_t frames = 0, models = 0, lost = 0, reinit = 0;
+    std::uint64_t commands_sent = 0, commands_refused = 0, overruns = 0;
+    std::vector<std::string> transitions; ///< "t_s from -> to: reason"
+};
+
+/// Runs one trial. Never throws; a set-up failure is reported in the outcome.
+TrialOutcome run_trial(const TrialSetup& setup);
+
+/// The outcome as one JSON object (one line).
+std::string trial_json(const TrialOutcome& o);
+
+} // namespace sb::app

@@ -1,0 +1,628 @@
+#include "suturebox/tailshorten/tail_shortening.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace sb::tail {
+
+const char* to_string(State s) noexcept {
+    switch (s) {
+        case State::idle: return "idle";
+        case State::wait_arm: return "wait_arm";
+        case State::acquire: return "acquire";
+        case State::lift: return "lift";
+        case State::localize: return "localize";
+        case State::pull: return "pull";
+        case State::settle: return "settle";
+        case State::confirm: return "confirm";
+        case State::hold: return "hold";
+        case State::paused: return "paused";
+        case State::done: return "done";
+        case State::aborted: return "aborted";
+    }
+    return "?";
+}
+
+const char* to_string(OperatorCommand c) noexcept {
+    switch (c) {
+        case OperatorCommand::none: return "none";
+        case OperatorCommand::start: return "start";
+        case OperatorCommand::pause: return "pause";
+        case OperatorCommand::resume: return "resume";
+        case OperatorCommand::stop: return "stop";
+        case OperatorCommand::reset: return "reset";
+    }
+    return "?";
+}
+
+namespace {
+
+constexpr double kNs = 1e-9;
+
+/// Median of the first n values (n <= N), by a bounded insertion sort of a copy.
+template <std::size_t N>
+double median_of(const std::array<double, N>& v, int n) noexcept {
+    std::array<double, N> s = v;
+    const auto un = static_cast<std::size_t>(std::clamp(n, 1, static_cast<int>(N)));
+    for (std::size_t i = 1; i < un; ++i)
+        for (std::size_t j = i; j > 0 && s[j - 1] > s[j]; --j) std::swap(s[j - 1], s[j]);
+    return un % 2 ? s[un / 2] : 0.5 * (s[un / 2 - 1] + s[un / 2]);
+}
+
+Eigen::Vector3d horizontal(const Eigen::Vector3d& v) noexcept { return {v.x(), v.y(), 0.0}; }
+
+Eigen::Vector3d rotate_z(const Eigen::Vector3d& v, double a) noexcept {
+    const double c = std::cos(a), s = std::sin(a);
+    return {c * v.x() - s * v.y(), s * v.x() + c * v.y(), v.z()};
+}
+
+} // namespace
+
+TailShorteningMachine::TailShorteningMachine(const TailShorteningConfig& config) noexcept : config_(config) {}
+
+int TailShorteningMachine::transition_count() const noexcept {
+    return static_cast<int>(std::min<std::uint64_t>(transitions_total_, kTransitionLogCapacity));
+}
+
+const Transition& TailShorteningMachine::transition(int i) const noexcept {
+    const std::uint64_t first = transitions_total_ > kTransitionLogCapacity ? transitions_total_ - kTransitionLogCapacity : 0;
+    return log_[static_cast<std::size_t>((first + static_cast<std::uint64_t>(i)) % kTransitionLogCapacity)];
+}
+
+void TailShorteningMachine::enter(State to, const char* reason, hal::Timestamp now) noexcept {
+    localize_misses_ = 0;
+    Transition& t = log_[static_cast<std::size_t>(transitions_total_ % kTransitionLogCapacity)];
+    t.at = now;
+    t.from = state_;
+    t.to = to;
+    t.reason = reason;
+    t.tail_mm = estimate_.valid ? estimate_.tail_mm : std::numeric_limits<double>::quiet_NaN();
+    ++transitions_total_;
+    state_ = to;
+    entered_ = now;
+    window_count_ = 0;
+    all_well_ = false;
+    if (to == State::done || to == State::aborted) finished_at_ = now;
+}
+
+void TailShorteningMachine::abort(const char* reason, hal::Timestamp now) noexcept {
+    abort_reason_ = reason;
+    target_.mode = target_.mode == TargetMode::none ? TargetMode::none : TargetMode::stand;
+    enter(State::aborted, reason, now);
+}
+
+void TailShorteningMachine::go_hold(const char* reason, hal::Timestamp now) noexcept {
+    if (state_ != State::hold) resume_to_ = state_ <= State::acquire ? state_ : State::localize;
+    target_.mode = target_.mode == TargetMode::none ? TargetMode::none : TargetMode::stand;
+    enter(State::hold, reason, now);
+}
+
+double TailShorteningMachine::state_age_s(hal::Timestamp now) const noexcept {
+    return static_cast<double>(now.ns - entered_.ns) * kNs;
+}
+
+bool TailShorteningMachine::arm_ready(const StepInputs& in) const noexcept {
+    return in.arm.valid && in.arm.state == hal::OperatingState::enabled && in.arm.homed && !in.arm.busy &&
+           static_cast<double>(in.now.ns - in.arm.measured_at.ns) * kNs <= config_.max_arm_pose_age_s;
+}
+
+bool TailShorteningMachine::take_model(const StepInputs& in, const char*& why) noexcept {
+    why = "";
+    if (!in.model || in.model_count == last_model_count_) return false;
+    last_model_count_ = in.model_count;
+    if (static_cast<double>(in.now.ns - in.model_capture.ns) * kNs > config_.max_model_age_s) {
+        why = "the model is stale";
+        return false;
+    }
+    sample_model(*in.model, config_.T_world_camera, samples_);
+    if (!samples_.finite || samples_.length < 20.0) {
+        why = "the model is not finite, or too short to be the thread";
+        return false;
+    }
+    // The length is checked where the tail is measured along the model:
+    // while lifting and localizing a wrong model fails localisation anyway.
+    const bool measuring = state_ == State::pull || state_ == State::confirm || state_ == State::settle;
+    if (have_reference_ && measuring &&
+        std::abs(samples_.length - reference_length_) > 15.0 + config_.max_length_change * reference_length_) {
+        why = "the model's length jumped from the thread's";
+        return false;
+    }
+    return true;
+}
+
+Eigen::Vector3d TailShorteningMachine::clamp_to_reach(const Eigen::Vector3d& p) const noexcept {
+    const Eigen::Vector3d m = Eigen::Vector3d::Constant(config_.workspace_margin_mm);
+    return p.cwiseMax(config_.workspace.min() + m).cwiseMin(config_.workspace.max() - m);
+}
+
+namespace {
+
+/// Distance from `from` along unit `d` to the edge of [lo, hi].
+double room_in_box(const Eigen::Vector3d& from, const Eigen::Vector3d& d, const Eigen::Vector3d& lo,
+                   const Eigen::Vector3d& hi) noexcept {
+    double room = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] > 1e-9) room = std::min(room, (hi[a] - from[a]) / d[a]);
+        if (d[a] < -1e-9) room = std::min(room, (lo[a] - from[a]) / d[a]);
+    }
+    return std::max(room, 0.0);
+}
+
+} // namespace
+
+double TailShorteningMachine::room_along(const Eigen::Vector3d& from, const Eigen::Vector3d& d) const noexcept {
+    const Eigen::Vector3d lo = config_.workspace.min().array() + config_.workspace_margin_mm;
+    const Eigen::Vector3d hi = config_.workspace.max().array() - config_.workspace_margin_mm;
+    return room_in_box(from, d, lo, hi);
+}
+
+double TailShorteningMachine::pull_room(const Eigen::Vector3d& tip, const Eigen::Vector3d& d) const noexcept {
+    const double r = room_along(tip, d);
+    if (!have_needle_offset_) return r;
+    return std::min(r, room_in_box(tip + needle_offset_, d, config_.needle_region.min(), config_.needle_region.max()));
+}
+
+void TailShorteningMachine::push_tail(double tail) noexcept {
+    for (std::size_t i = recent_tail_.size() - 1; i > 0; --i) recent_tail_[i] = recent_tail_[i - 1];
+    recent_tail_[0] = tail;
+    recent_count_ = std::min(recent_count_ + 1, static_cast<int>(recent_tail_.size()));
+    estimate_.valid = true;
+    estimate_.last_mm = tail;
+    estimate_.tail_mm = median_recent(config_.pull_median_models);
+}
+
+double TailShorteningMachine::median_recent(int n) const noexcept {
+    return median_of(recent_tail_, std::min(n, recent_count_));
+}
+
+const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
+    const hal::Timestamp now = in.now;
+    const bool terminal = state_ == State::done || state_ == State::aborted;
+    switch (in.command) {
+        case OperatorCommand::start:
+            if (state_ == State::idle) {
+                started_at_ = now;
+                enter(State::wait_arm, "the operator's start", now);
+            }
+            break;
+        case OperatorCommand::pause:
+            if (!terminal && state_ != State::idle && state_ != State::paused) {
+                resume_to_ = state_ <= State::acquire ? state_ : State::localize;
+                if (target_.mode != TargetMode::none) target_.mode = TargetMode::stand;
+                enter(State::paused, "the operator's pause", now);
+            }
+            break;
+        case OperatorCommand::resume:
+            if (state_ == State::paused) enter(resume_to_, "the operator's resume", now);
+            break;
+        case OperatorCommand::stop:
+            if (!terminal && state_ != State::idle) abort("the operator's stop", now);
+            break;
+        case OperatorCommand::reset:
+            if (terminal) {
+                target_ = ArmTarget{};
+                estimate_ = TailEstimate{};
+                have_reference_ = false;
+                have_last_tail_ = false;
+                have_needle_offset_ = false;
+                recent_count_ = 0;
+                re_pulls_ = 0;
+                length_count_ = 0;
+                taut_streak_ = 0;
+                ever_taut_ = false;
+                abort_reason_ = "";
+                enter(State::idle, "the operator's reset", now);
+            }
+            break;
+        case OperatorCommand::none: break;
+    }
+    if (state_ == State::idle || state_ == State::done || state_ == State::aborted) return target_;
+    if (in.safety_stopped) {
+        target_.mode = TargetMode::none; // the fast group streams the supervisor's hold
+        abort("the safety supervisor latched a safe stop", now);
+        return target_;
+    }
+    switch (state_) {
+        case State::wait_arm: step_wait_arm(in); break;
+        case State::acquire: step_acquire(in); break;
+        case State::lift: step_lift(in); break;
+        case State::localize: step_localize(in); break;
+        case State::pull: step_pull(in); break;
+        case State::settle: step_settle(in); break;
+        case State::confirm: step_confirm(in); break;
+        case State::hold: step_hold(in); break;
+        case State::paused: step_paused(in); break;
+        default: break;
+    }
+    return target_;
+}
+
+void TailShorteningMachine::step_wait_arm(const StepInputs& in) noexcept {
+    target_.mode = TargetMode::none;
+    if (arm_ready(in)) {
+        target_.mode = TargetMode::stand;
+        length_count_ = 0;
+        enter(State::acquire, "the arm is enabled and homed, its pose fresh", in.now);
+        return;
+    }
+    if (state_age_s(in.now) > config_.wait_arm_timeout_s) abort("the arm did not become ready in time", in.now);
+}
+
+bool TailShorteningMachine::alive(const StepInputs& in) noexcept {
+    if (!arm_ready(in)) {
+        target_.mode = TargetMode::none;
+        go_hold("the arm is not enabled, or its pose is stale", in.now);
+        return false;
+    }
+    if (!in.model || static_cast<double>(in.now.ns - in.model_capture.ns) * kNs > config_.max_model_age_s) {
+        go_hold("no fresh model", in.now);
+        return false;
+    }
+    if (in.camera_fault) {
+        go_hold("the camera reports failing frames", in.now);
+        return false;
+    }
+    return true;
+}
+
+void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
+    target_.mode = TargetMode::stand;
+    if (state_age_s(in.now) > config_.acquire_timeout_s) {
+        abort("no usable model of the thread in time", in.now);
+        return;
+    }
+    if (!arm_ready(in)) {
+        go_hold("the arm is not enabled, or its pose is stale", in.now);
+        return;
+    }
+    const char* why = "";
+    if (!take_model(in, why)) return;
+    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
+    ++length_count_;
+    if (length_count_ < 3) return;
+    reference_length_ = median_of(lengths_, std::min(length_count_, static_cast<int>(lengths_.size())));
+    have_reference_ = true;
+    lift_start_ = in.arm.pose.position;
+    taut_streak_ = 0;
+    enter(State::lift, "the thread's model is steady", in.now);
+}
+
+void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
+    if (!alive(in)) return;
+    if (state_age_s(in.now) > config_.lift_timeout_s) {
+        abort("no taut needle side while lifting, in time", in.now);
+        return;
+    }
+    const Eigen::Vector3d top = clamp_to_reach(lift_start_ + Eigen::Vector3d(0.0, 0.0, config_.max_lift_mm));
+    target_.mode = TargetMode::move;
+    target_.position = Eigen::Vector3d(in.arm.pose.position.x(), in.arm.pose.position.y(), top.z());
+    target_.speed_mm_s = config_.lift_speed_mm_s;
+    if (in.arm.pose.position.z() >= top.z() - 1.0) {
+        target_.mode = TargetMode::stand;
+        abort("lifted as far as allowed without a taut needle side", in.now);
+        return;
+    }
+    // Once the needle side was seen taut, lifting further pulls the tail
+    // through blind: only a little more is allowed.
+    if (ever_taut_ && in.arm.pose.position.z() >= taut_lift_z_ + config_.max_lift_after_taut_mm) {
+        target_.mode = TargetMode::stand;
+        abort("the needle side was taut but the wound cannot be located again", in.now);
+        return;
+    }
+    const char* why = "";
+    if (!take_model(in, why)) {
+        if (*why) go_hold(why, in.now);
+        return;
+    }
+    const WoundFix fix = localize_wound(samples_, config_.localize);
+    last_fix_ = fix;
+    // The model is noisy: a localisation may miss now and then on a taut
+    // needle side. A miss counts against the streak, a moved angle point
+    // starts it again.
+    if (!fix.found) {
+        if (++taut_misses_ > config_.max_taut_misses) taut_streak_ = 0;
+        return;
+    }
+    // Interactive perception: the angle point must stay put while the
+    // needle rises (a bend in thread still hanging moves with it).
+    if (taut_streak_ > 0 && (fix.wound - last_taut_wound_).norm() <= config_.max_taut_wound_motion_mm) {
+        ++taut_streak_;
+    } else {
+        taut_streak_ = 1;
+        taut_misses_ = 0;
+        last_taut_wound_ = fix.wound;          // the streak's first fix
+        last_taut_needle_z_ = samples_.point[0].z();
+    }
+    const bool risen = samples_.point[0].z() - last_taut_needle_z_ >= config_.taut_min_rise_mm;
+    if (!ever_taut_ && taut_streak_ >= config_.taut_models && risen) {
+        ever_taut_ = true;
+        taut_lift_z_ = in.arm.pose.position.z();
+    }
+    // Lifting a taut thread pulls the tail through: stop at once when the
+    // tail is already near the target.
+    if ((taut_streak_ >= config_.taut_models && risen) ||
+        fix.tail_mm <= config_.target_tail_mm + config_.done_tolerance_mm) {
+        target_.mode = TargetMode::stand;
+        enter(State::localize, "the needle side is taut: a straight segment and a sharp angle that stays put", in.now);
+    }
+}
+
+void TailShorteningMachine::start_pull(const StepInputs& in, double speed_cap) noexcept {
+    pull_origin_ = in.arm.pose.position;
+    pull_start_tail_ = estimate_.tail_mm;
+    recent_count_ = 0;
+    push_tail(pull_start_tail_);
+    target_.speed_mm_s = std::min(speed_cap, config_.max_pull_speed_mm_s);
+    enter(State::pull, "the wound is located and the tail is long: pull", in.now);
+}
+
+void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
+    target_.mode = TargetMode::stand;
+    if (!alive(in)) return;
+    if (state_age_s(in.now) > config_.localize_timeout_s) {
+        abort("the wound could not be located steadily in time", in.now);
+        return;
+    }
+    const char* why = "";
+    if (!take_model(in, why)) {
+        if (*why) go_hold(why, in.now);
+        return;
+    }
+    const WoundFix fix = localize_wound(samples_, config_.localize);
+    last_fix_ = fix;
+    if (!fix.found) {
+        // The thread relaxed while the arm stood: lift on (after a few
+        // misses; one may be the model's noise).
+        if (++localize_misses_ > config_.max_taut_misses) {
+            taut_streak_ = 0;
+            enter(State::lift, fix.why, in.now);
+        }
+        return;
+    }
+    const auto cap = static_cast<int>(window_tail_.size());
+    const int slot = window_count_ % cap;
+    window_tail_[static_cast<std::size_t>(slot)] = fix.tail_mm;
+    window_wound_[static_cast<std::size_t>(slot)] = fix.wound;
+    ++window_count_;
+    const int n = std::min(window_count_, config_.localize_models);
+    if (window_count_ < config_.localize_models) return;
+    // The newest n fixes must agree.
+    std::array<double, 16> xs{}, ys{}, zs{}, ts{};
+    for (int i = 0; i < n; ++i) {
+        const auto k = static_cast<std::size_t>((window_count_ - 1 - i) % cap);
+        xs[static_cast<std::size_t>(i)] = window_wound_[k].x();
+        ys[static_cast<std::size_t>(i)] = window_wound_[k].y();
+        zs[static_cast<std::size_t>(i)] = window_wound_[k].z();
+        ts[static_cast<std::size_t>(i)] = window_tail_[k];
+    }
+    const Eigen::Vector3d wound(median_of(xs, n), median_of(ys, n), median_of(zs, n));
+    for (int i = 0; i < n; ++i) {
+        const auto k = static_cast<std::size_t>((window_count_ - 1 - i) % cap);
+        if ((window_wound_[k] - wound).norm() > config_.max_wound_spread_mm) return; // not steady yet
+    }
+    estimate_.wound = wound;
+    recent_count_ = 0;
+    push_tail(median_of(ts, n));
+    estimate_.tail_mm = median_of(ts, n);
+    last_tail_ = estimate_.tail_mm;
+    have_last_tail_ = true;
+    needle_offset_ = samples_.point[0] - in.arm.pose.position;
+    have_needle_offset_ = true;
+    // The length the pull is checked against: the model's now, taut (the
+    // slack thread's model at acquire may differ from the taut one's).
+    reference_length_ = samples_.length;
+    if (estimate_.tail_mm <= config_.target_tail_mm + config_.done_tolerance_mm) {
+        enter(State::confirm, "the wound is located and the tail is already at the target", in.now);
+        return;
+    }
+    // The pull direction: horizontal, away from the wound (the needle's
+    // side of it), the one of a few candidates with room for the pull the
+    // tail needs.
+    Eigen::Vector3d away = horizontal(samples_.point[0] - wound);
+    if (away.norm() < 10.0) {
+        // The needle stands over the wound: away from the tail instead.
+        const auto far = static_cast<std::size_t>(std::min(kModelSamples - 1, fix.index + 20));
+        away = -horizontal(samples_.point[far] - wound);
+    }
+    if (away.norm() < 1e-6) away = Eigen::Vector3d::UnitX();
+    away.normalize();
+    const Eigen::Vector3d tip = in.arm.pose.position;
+    const Eigen::Vector3d needle = samples_.point[0];
+    const double h = needle.z() - wound.z();
+    const double taut = (needle - wound).norm();
+    const double need_len = taut + (estimate_.tail_mm - config_.target_tail_mm) + 10.0;
+    const double need_x = std::sqrt(std::max(0.0, need_len * need_len - h * h));
+    double best_room = -1.0;
+    Eigen::Vector3d best = away;
+    constexpr std::array<double, 12> kTurns = {0.0, 0.35, -0.35, 0.7, -0.7, 1.05, -1.05, 1.57, -1.57, 2.1, -2.1, 3.14};
+    for (double a : kTurns) {
+        const Eigen::Vector3d d = rotate_z(away, a);
+        // Travel needed along d for the needle's horizontal distance from the wound to reach need_x.
+        const Eigen::Vector3d r0 = horizontal(needle - wound);
+        const double b = r0.dot(d), c = r0.squaredNorm() - need_x * need_x;
+        const double travel = -b + std::sqrt(std::max(0.0, b * b - c));
+        const double room = pull_room(tip, d);
+        if (room >= travel) {
+            best = d;
+            best_room = travel;
+            break; // the first candidate (closest to `away`) with room
+        }
+    }
+    if (best_room < 0.0) {
+        abort("no horizontal pull direction has room for the tail's pull in the arm's reach", in.now);
+        return;
+    }
+    pull_direction_ = best;
+    start_pull(in, config_.max_pull_speed_mm_s);
+}
+
+void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
+    if (!alive(in)) return;
+    if (state_age_s(in.now) > config_.pull_timeout_s) {
+        target_.mode = TargetMode::stand;
+        abort("the pull did not reach the target in time", in.now);
+        return;
+    }
+    const Eigen::Vector3d tip = in.arm.pose.position;
+    estimate_.pulled_mm = (tip - pull_origin_).dot(pull_direction_);
+    // The tail the arm's motion alone predicts: the needle side grew by as
+    // much as the needle's distance from the wound did (it is taut).
+    const Eigen::Vector3d needle_now = tip + needle_offset_;
+    const Eigen::Vector3d needle_then = pull_origin_ + needle_offset_;
+    const double grown = (needle_now - estimate_.wound).norm() - (needle_then - estimate_.wound).norm();
+    const double kinematic_tail = pull_start_tail_ - grown;
+    const double room = pull_room(tip, pull_direction_);
+    target_.mode = TargetMode::move;
+    target_.position = clamp_to_reach(tip + pull_direction_ * std::max(room, 0.0));
+    if (room < 0.5) {
+        target_.mode = TargetMode::stand;
+        abort("the arm reached the edge of its reach with the tail still long", in.now);
+        return;
+    }
+    // Never pull on where the arm's own motion says the tail is gone.
+    if (kinematic_tail <= config_.target_tail_mm - 5.0) {
+        target_.mode = TargetMode::stand;
+        enter(State::settle, "the arm's travel alone says the tail is at the target: stop and look", in.now);
+        return;
+    }
+    const char* why = "";
+    if (!take_model(in, why)) {
+        if (*why) {
+            target_.mode = TargetMode::stand;
+            go_hold(why, in.now);
+        }
+        return;
+    }
+    const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+    if (t.distance_mm > config_.max_wound_distance_mm) {
+        target_.mode = TargetMode::stand;
+        enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
+        return;
+    }
+    if (have_needle_offset_ &&
+        (samples_.point[0] - tip - needle_offset_).norm() > config_.max_needle_offset_change_mm) {
+        target_.mode = TargetMode::stand;
+        go_hold("the needle end no longer follows the arm (the needle slipped?)", in.now);
+        return;
+    }
+    if (have_last_tail_ &&
+        std::abs(t.tail_mm - last_tail_) > config_.max_tail_jump_mm + 2.0 * target_.speed_mm_s * config_.latency_s) {
+        last_tail_ = t.tail_mm;
+        target_.mode = TargetMode::stand;
+        go_hold("the tail's length jumped", in.now);
+        return;
+    }
+    last_tail_ = t.tail_mm;
+    have_last_tail_ = true;
+    if (std::abs(kinematic_tail - t.tail_mm) > config_.max_motion_disagreement_mm) {
+        target_.mode = TargetMode::stand;
+        enter(State::localize, "the model and the arm's motion disagree: re-localize", in.now);
+        return;
+    }
+    push_tail(t.tail_mm);
+    const double to_go = estimate_.tail_mm - config_.target_tail_mm;
+    const double cap = re_pulls_ > 0 ? config_.re_pull_speed_mm_s : config_.max_pull_speed_mm_s;
+    target_.speed_mm_s = std::clamp(config_.pull_gain_per_s * to_go, config_.min_pull_speed_mm_s, cap);
+    const double lead = config_.stop_lead_mm + target_.speed_mm_s * config_.latency_s;
+    if (estimate_.tail_mm <= config_.target_tail_mm + lead) {
+        target_.mode = TargetMode::stand;
+        enter(State::settle, "the tail's running median reached the target: stop and look", in.now);
+    }
+}
+
+void TailShorteningMachine::step_settle(const StepInputs& in) noexcept {
+    target_.mode = TargetMode::stand;
+    if (!alive(in)) return;
+    if (state_age_s(in.now) >= config_.settle_s) enter(State::confirm, "the arm stood for the settle time", in.now);
+}
+
+void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
+    target_.mode = TargetMode::stand;
+    if (!alive(in)) return;
+    if (state_age_s(in.now) > config_.confirm_timeout_s) {
+        abort("the tail could not be confirmed steadily in time", in.now);
+        return;
+    }
+    const char* why = "";
+    if (!take_model(in, why)) {
+        if (*why) go_hold(why, in.now);
+        return;
+    }
+    const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+    if (t.distance_mm > config_.max_wound_distance_mm) {
+        enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
+        return;
+    }
+    const auto cap = static_cast<int>(window_tail_.size());
+    window_tail_[static_cast<std::size_t>(window_count_ % cap)] = t.tail_mm;
+    ++window_count_;
+    if (window_count_ < config_.confirm_models) return;
+    const int n = config_.confirm_models;
+    std::array<double, 16> ts{};
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (int i = 0; i < n; ++i) {
+        const double v = window_tail_[static_cast<std::size_t>((window_count_ - 1 - i) % cap)];
+        ts[static_cast<std::size_t>(i)] = v;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    if (hi - lo > config_.max_tail_spread_mm) return; // not steady yet: slide on
+    const double med = median_of(ts, n);
+    recent_count_ = 0;
+    push_tail(med);
+    last_tail_ = med;
+    if (med <= config_.target_tail_mm + config_.done_tolerance_mm) {
+        final_tail_mm_ = med;
+        enter(State::done, med < config_.target_tail_mm - config_.done_tolerance_mm
+                               ? "the tail is confirmed, shorter than the target"
+                               : "the tail is confirmed at the target",
+              in.now);
+        return;
+    }
+    if (re_pulls_ >= config_.max_re_pulls) {
+        abort("the tail is still long after the most pulls allowed", in.now);
+        return;
+    }
+    ++re_pulls_;
+    pull_origin_ = in.arm.pose.position;
+    pull_start_tail_ = med;
+    target_.speed_mm_s = config_.re_pull_speed_mm_s;
+    enter(State::pull, "the tail is confirmed still long: pull again, slower", in.now);
+}
+
+void TailShorteningMachine::step_hold(const StepInputs& in) noexcept {
+    if (state_age_s(in.now) > config_.hold_timeout_s) {
+        abort("the cause of the hold did not clear in time", in.now);
+        return;
+    }
+    const bool arm_ok = arm_ready(in);
+    target_.mode = arm_ok ? TargetMode::stand : TargetMode::none;
+    const bool fresh = in.model && static_cast<double>(in.now.ns - in.model_capture.ns) * kNs <= config_.max_model_age_s;
+    const char* why = "";
+    bool ok = arm_ok && fresh && !in.camera_fault;
+    if (ok && in.model_count != last_model_count_) {
+        ok = take_model(in, why);
+        if (ok && have_needle_offset_)
+            ok = (samples_.point[0] - in.arm.pose.position - needle_offset_).norm() <= config_.max_needle_offset_change_mm;
+    }
+    if (!ok) {
+        all_well_ = false;
+        return;
+    }
+    if (!all_well_) {
+        all_well_ = true;
+        all_well_since_ = in.now;
+        return;
+    }
+    if (static_cast<double>(in.now.ns - all_well_since_.ns) * kNs >= config_.hold_recover_s) {
+        have_last_tail_ = false;
+        enter(resume_to_, "the cause of the hold cleared", in.now);
+    }
+}
+
+void TailShorteningMachine::step_paused(const StepInputs& in) noexcept {
+    if (state_age_s(in.now) > config_.paused_timeout_s) abort("paused longer than allowed", in.now);
+}
+
+} // namespace sb::tail

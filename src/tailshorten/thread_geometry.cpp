@@ -1,0 +1,131 @@
+#include "suturebox/tailshorten/thread_geometry.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sb::tail {
+
+void sample_model(const recon::ThreadCurve3d& curve, const Eigen::Isometry3d& T_world_camera,
+                  ModelSamples& out) noexcept {
+    out.finite = false;
+    out.length = 0.0;
+    if (!curve.valid()) return;
+    const double u0 = curve.u_min(), u1 = curve.u_max();
+    const Eigen::Vector3d a = T_world_camera * curve.point(u0), b = T_world_camera * curve.point(u1);
+    const bool reversed = b.z() > a.z(); // the needle end is the higher one
+    bool finite = true;
+    for (int i = 0; i < kModelSamples; ++i) {
+        const double f = static_cast<double>(i) / (kModelSamples - 1);
+        const double u = reversed ? u1 + (u0 - u1) * f : u0 + (u1 - u0) * f;
+        const auto k = static_cast<std::size_t>(i);
+        out.point[k] = T_world_camera * curve.point(u);
+        finite = finite && out.point[k].allFinite();
+        out.arc[k] = k == 0 ? 0.0 : out.arc[k - 1] + (out.point[k] - out.point[k - 1]).norm();
+    }
+    out.finite = finite;
+    out.length = out.arc[kModelSamples - 1];
+}
+
+namespace {
+
+/// Largest distance of samples first..last from the chord between them.
+double chord_deviation(const ModelSamples& m, int first, int last) noexcept {
+    const Eigen::Vector3d a = m.point[static_cast<std::size_t>(first)];
+    const Eigen::Vector3d d = m.point[static_cast<std::size_t>(last)] - a;
+    const double len = d.norm();
+    if (len < 1e-9) return 0.0;
+    const Eigen::Vector3d u = d / len;
+    double worst = 0.0;
+    for (int j = first + 1; j < last; ++j) {
+        const Eigen::Vector3d v = m.point[static_cast<std::size_t>(j)] - a;
+        worst = std::max(worst, (v - v.dot(u) * u).norm());
+    }
+    return worst;
+}
+
+} // namespace
+
+WoundFix localize_wound(const ModelSamples& m, const LocalizeParams& p) noexcept {
+    WoundFix fix;
+    if (!m.finite || m.length <= 0.0) {
+        fix.why = "the model is not finite";
+        return fix;
+    }
+    // Candidates: every sample k whose chord from the needle end all the
+    // samples before it stay close to (a straight stretch 0..k), at least
+    // min_taut_mm along. The wound is the candidate where the thread turns
+    // most sharply: the angle between the stretch (needle -> k) and the
+    // thread's direction over angle_window_mm past k.
+    int best = -1;
+    double best_angle = -1.0;
+    Eigen::Vector3d best_slack = Eigen::Vector3d::Zero();
+    const char* why = "no straight stretch from the needle end as long as a taut needle side";
+    for (int k = 2; k < kModelSamples - 1; ++k) {
+        if (chord_deviation(m, 0, k) > p.straight_tolerance_mm) break;
+        const auto ku = static_cast<std::size_t>(k);
+        if (m.arc[ku] < p.min_taut_mm) continue;
+        const Eigen::Vector3d taut = m.point[0] - m.point[ku];
+        if (taut.norm() < 1e-9) continue;
+        const Eigen::Vector3d up = taut.normalized();
+        if (up.z() < p.min_rise) {
+            why = "the straight stretch does not rise from its end towards the needle";
+            continue;
+        }
+        int w = k;
+        while (w + 1 < kModelSamples && m.arc[static_cast<std::size_t>(w)] - m.arc[ku] < p.angle_window_mm) ++w;
+        const Eigen::Vector3d slack = m.point[static_cast<std::size_t>(w)] - m.point[ku];
+        if (w == k || slack.norm() < 1e-6) continue;
+        const double angle = std::acos(std::clamp((-up).dot(slack.normalized()), -1.0, 1.0));
+        if (angle > best_angle) {
+            best_angle = angle;
+            best = k;
+            best_slack = slack.normalized();
+        }
+    }
+    if (best < 0) {
+        fix.why = why;
+        return fix;
+    }
+    const auto ku = static_cast<std::size_t>(best);
+    fix.index = best;
+    fix.wound = m.point[ku];
+    fix.taut_mm = m.arc[ku];
+    fix.tail_mm = m.length - m.arc[ku];
+    fix.taut_direction = (m.point[0] - m.point[ku]).normalized();
+    fix.angle_rad = best_angle;
+    if (best_angle < p.min_angle_rad) {
+        fix.why = "no sharp angle where the straight stretch ends";
+        return fix;
+    }
+    // Past the wound the slack side lies on the tissue: it runs along the
+    // surface, not steeply down as a bend in thread still hanging would.
+    if (std::abs(best_slack.z()) > p.max_slack_slope) {
+        fix.why = "the thread past the angle does not lie on a surface (still hanging?)";
+        return fix;
+    }
+    fix.found = true;
+    return fix;
+}
+
+TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound) noexcept {
+    TailFromWound r;
+    double best = std::numeric_limits<double>::infinity();
+    double best_arc = 0.0;
+    for (int i = 0; i + 1 < kModelSamples; ++i) {
+        const Eigen::Vector3d a = m.point[static_cast<std::size_t>(i)];
+        const Eigen::Vector3d d = m.point[static_cast<std::size_t>(i) + 1] - a;
+        const double len2 = d.squaredNorm();
+        const double t = len2 > 0.0 ? std::clamp((wound - a).dot(d) / len2, 0.0, 1.0) : 0.0;
+        const double dist = (a + t * d - wound).norm();
+        if (dist < best) {
+            best = dist;
+            best_arc = m.arc[static_cast<std::size_t>(i)] + t * std::sqrt(len2);
+        }
+    }
+    r.distance_mm = best;
+    r.needle_side_mm = best_arc;
+    r.tail_mm = m.length - best_arc;
+    return r;
+}
+
+} // namespace sb::tail

@@ -1,0 +1,188 @@
+// Module 5's state machine and its geometry, on synthetic thread models:
+// no simulator (this binary links sb::tailshorten, which links nothing of
+// hal/sim; the aarch64 build, which has no simulator, builds and runs it).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <vector>
+
+#include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/nurbs/fit.hpp"
+#include "suturebox/tailshorten/tail_shortening_task.hpp"
+
+using namespace sb;
+using namespace sb::tail;
+
+namespace {
+
+using Fitter = nurbs::CurveFitter<3, recon::kThreadControlPoints, 400>;
+
+/// A thread in the world frame (identity camera): a needle side from
+/// `needle` straight down to the wound at the origin (taut), or sagging
+/// (slack), then a tail of `tail_mm` along +x on the surface z = 0.
+std::vector<Eigen::Vector3d> thread_points(const Eigen::Vector3d& needle, double tail_mm, bool taut) {
+    std::vector<Eigen::Vector3d> pts;
+    const Eigen::Vector3d wound = Eigen::Vector3d::Zero();
+    const int n_needle = 120;
+    for (int i = 0; i < n_needle; ++i) {
+        const double f = static_cast<double>(i) / n_needle;
+        Eigen::Vector3d p = needle + f * (wound - needle);
+        if (!taut) p += Eigen::Vector3d(0.0, -25.0 * std::sin(M_PI * f), -10.0 * std::sin(M_PI * f)); // a sag
+        pts.push_back(p);
+    }
+    const int n_tail = 200;
+    for (int i = 0; i <= n_tail; ++i) pts.push_back(Eigen::Vector3d(-tail_mm * i / n_tail, 0.0, 0.0));
+    return pts;
+}
+
+recon::ThreadCurve3d fit_curve(const std::vector<Eigen::Vector3d>& pts) {
+    static Fitter fitter; // a few hundred kB of workspace
+    recon::ThreadCurve3d c;
+    nurbs::FitOptions o;
+    o.num_control_points = recon::kThreadControlPoints;
+    o.knot_turn_weight = 2.0;
+    REQUIRE(fitter.fit(pts, o, c));
+    return c;
+}
+
+} // namespace
+
+TEST_CASE("tail geometry: a taut needle side gives the wound at the sharp angle and the tail behind it") {
+    const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
+    ModelSamples m;
+    sample_model(c, Eigen::Isometry3d::Identity(), m);
+    REQUIRE(m.finite);
+    CHECK(m.point[0].z() == Approx(80.0).margin(1.0)); // the needle end first: the highest
+    const WoundFix fix = localize_wound(m, LocalizeParams{});
+    INFO(fix.why);
+    REQUIRE(fix.found);
+    CHECK(fix.wound.norm() < 2.5);
+    CHECK(fix.tail_mm == Approx(60.0).margin(2.5));
+    CHECK(fix.angle_rad > 1.2); // ~84 deg between the needle side and the tail
+    const TailFromWound t = tail_from_wound(m, Eigen::Vector3d::Zero());
+    CHECK(t.distance_mm < 1.0);
+    CHECK(t.tail_mm == Approx(60.0).margin(1.5));
+}
+
+TEST_CASE("tail geometry: a sagging needle side is not taut, and a reversed curve gives the same needle end") {
+    std::vector<Eigen::Vector3d> pts = thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, false);
+    ModelSamples m;
+    sample_model(fit_curve(pts), Eigen::Isometry3d::Identity(), m);
+    const WoundFix slack = localize_wound(m, LocalizeParams{});
+    CHECK_FALSE(slack.found);
+    std::vector<Eigen::Vector3d> rev(pts.rbegin(), pts.rend());
+    pts = thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true);
+    rev.assign(pts.rbegin(), pts.rend());
+    ModelSamples r;
+    sample_model(fit_curve(rev), Eigen::Isometry3d::Identity(), r);
+    CHECK(r.point[0].z() == Approx(80.0).margin(1.0));
+    CHECK(localize_wound(r, LocalizeParams{}).found);
+}
+
+namespace {
+
+/// Inputs of a ready arm at `z` above the wound and a fresh model.
+StepInputs ready_inputs(std::int64_t now_ns, const recon::ThreadCurve3d* model, std::uint64_t count, double arm_z) {
+    StepInputs in;
+    in.now = hal::Timestamp{now_ns};
+    in.model = model;
+    in.model_capture = hal::Timestamp{now_ns - 50'000'000};
+    in.model_count = count;
+    in.arm.valid = true;
+    in.arm.state = hal::OperatingState::enabled;
+    in.arm.homed = true;
+    in.arm.pose.position = Eigen::Vector3d(10.0, 30.0, arm_z);
+    in.arm.measured_at = hal::Timestamp{now_ns - 1'000'000};
+    return in;
+}
+
+} // namespace
+
+TEST_CASE("tail-shortening machine: nothing moves before the operator's start, nor without a ready arm") {
+    const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
+    TailShorteningMachine m(TailShorteningConfig{});
+    std::uint64_t count = 0;
+    for (int i = 0; i < 20; ++i) {
+        const ArmTarget& t = m.step(ready_inputs(i * 100'000'000LL, &c, ++count, 90.0));
+        CHECK(t.mode == TargetMode::none);
+        CHECK(m.state() == State::idle);
+    }
+    StepInputs in = ready_inputs(2'000'000'000, &c, ++count, 90.0);
+    in.command = OperatorCommand::start;
+    in.arm.state = hal::OperatingState::disabled; // not powered yet
+    CHECK(m.step(in).mode == TargetMode::none);
+    CHECK(m.state() == State::wait_arm);
+    // The arm never becomes ready: aborted after the timeout, still nothing sent.
+    for (int i = 1; i <= 110; ++i) {
+        StepInputs w = ready_inputs(2'000'000'000 + i * 100'000'000LL, &c, ++count, 90.0);
+        w.arm.state = hal::OperatingState::disabled;
+        CHECK(m.step(w).mode == TargetMode::none);
+    }
+    CHECK(m.state() == State::aborted);
+    CHECK(std::string(m.abort_reason()) == "the arm did not become ready in time");
+    REQUIRE(m.transition_count() == 2);
+    CHECK(m.transition(0).to == State::wait_arm);
+    CHECK(m.transition(1).to == State::aborted);
+    CHECK(m.transition(1).at.ns == 2'000'000'000 + 101 * 100'000'000LL); // the first step past 10 s
+}
+
+TEST_CASE("tail-shortening machine: lifts on a steady model, stands and holds when the model goes stale, aborts on a safe stop") {
+    const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, false));
+    TailShorteningMachine m(TailShorteningConfig{});
+    std::uint64_t count = 0;
+    std::int64_t t = 0;
+    StepInputs in = ready_inputs(t, &c, ++count, 90.0);
+    in.command = OperatorCommand::start;
+    m.step(in);
+    for (int i = 0; i < 5; ++i) m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0));
+    REQUIRE(m.state() == State::lift);
+    ArmTarget lift = m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0));
+    CHECK(lift.mode == TargetMode::move);
+    CHECK(lift.position.z() > 90.0);
+    CHECK(lift.speed_mm_s == Approx(10.0));
+    // The model stops coming: stale after 0.6 s -> hold, the arm stands.
+    StepInputs stale = ready_inputs(t += 700'000'000, &c, count, 90.0);
+    stale.model_capture = hal::Timestamp{t - 700'000'000};
+    CHECK(m.step(stale).mode == TargetMode::stand);
+    CHECK(m.state() == State::hold);
+    // Back for longer than hold_recover_s: lift again (before a wound, hold goes back where it was).
+    for (int i = 0; i < 8; ++i) m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0));
+    CHECK(m.state() == State::localize); // hold returns through localize, which lifts on when no wound is seen
+    // A latched safe stop: aborted, and the fast group streams the supervisor's hold instead.
+    StepInputs stop = ready_inputs(t += 100'000'000, &c, ++count, 90.0);
+    stop.safety_stopped = true;
+    CHECK(m.step(stop).mode == TargetMode::none);
+    CHECK(m.state() == State::aborted);
+    CHECK(std::string(m.abort_reason()) == "the safety supervisor latched a safe stop");
+}
+
+TEST_CASE("tail-shortening machine: the step allocates nothing") {
+    const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
+    TailShorteningMachine m(TailShorteningConfig{});
+    std::uint64_t count = 0;
+    std::int64_t t = 0;
+    StepInputs in = ready_inputs(t, &c, ++count, 90.0);
+    in.command = OperatorCommand::start;
+    sb::diag::AllocCounterScope scope;
+    m.step(in);
+    for (int i = 0; i < 200; ++i) m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0 + 0.1 * i));
+    CHECK(scope.thread_allocations() == 0);
+    CHECK(m.transitions_total() >= 3);
+}
+
+TEST_CASE("LatestValue carries an arm target whole, and counts what was published") {
+    rt::LatestValue<ArmTargetWords> v;
+    ArmTargetWords w;
+    CHECK_FALSE(v.read(w));
+    ArmTarget t;
+    t.mode = TargetMode::move;
+    t.position = Eigen::Vector3d(1.0, 2.0, 3.0);
+    t.speed_mm_s = 12.5;
+    v.publish(to_words(t));
+    REQUIRE(v.read(w));
+    const ArmTarget back = from_words(w);
+    CHECK(back.mode == TargetMode::move);
+    CHECK(back.position == t.position);
+    CHECK(back.speed_mm_s == 12.5);
+    CHECK(v.published() == 1);
+}
