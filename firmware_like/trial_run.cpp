@@ -116,7 +116,8 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     rt::SafetySupervisor supervisor(limits);
     rt::FastGroupContext fast{&clock, &rig->arm(), &supervisor, &watchdog, nullptr};
     tail::TaskSlots slots;
-    tail::ArmFollower follower(fast, slots, static_cast<double>(kTickNs) * 1e-9, 0.5 * limits.max_step);
+    tail::ArmFollower follower(fast, slots, static_cast<double>(kTickNs) * 1e-9, 0.5 * limits.max_step,
+                               0.8 * limits.max_speed);
     fast.commands = &follower;
     rt::LinkTask link_task(fast);
     rt::CommandTask command_task(fast);

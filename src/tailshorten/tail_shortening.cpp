@@ -120,9 +120,10 @@ bool TailShorteningMachine::take_model(const StepInputs& in, const char*& why) n
         why = "the model is not finite, or too short to be the thread";
         return false;
     }
-    // The length is checked where the tail is measured along the model:
-    // while lifting and localizing a wrong model fails localisation anyway.
-    const bool measuring = state_ == State::pull || state_ == State::confirm || state_ == State::settle;
+    // The length is checked wherever the arm moves on the model's word
+    // (lifting may pull the tail once the needle side is taut).
+    const bool measuring = state_ == State::lift || state_ == State::pull || state_ == State::confirm ||
+                           state_ == State::settle;
     if (have_reference_ && measuring &&
         std::abs(samples_.length - reference_length_) > 15.0 + config_.max_length_change * reference_length_) {
         why = "the model's length jumped from the thread's";
@@ -172,6 +173,17 @@ void TailShorteningMachine::push_tail(double tail) noexcept {
     estimate_.tail_mm = median_recent(config_.pull_median_models);
 }
 
+double TailShorteningMachine::spread_of_lengths(int n) const noexcept {
+    const auto cap = static_cast<int>(lengths_.size());
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (int i = 0; i < std::min(n, length_count_); ++i) {
+        const double v = lengths_[static_cast<std::size_t>((length_count_ - 1 - i) % cap)];
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+    }
+    return hi - lo;
+}
+
 double TailShorteningMachine::median_recent(int n) const noexcept {
     return median_of(recent_tail_, std::min(n, recent_count_));
 }
@@ -206,6 +218,8 @@ const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
                 have_reference_ = false;
                 have_last_tail_ = false;
                 have_needle_offset_ = false;
+                have_wound_ = false;
+                have_pull_direction_ = false;
                 recent_count_ = 0;
                 re_pulls_ = 0;
                 length_count_ = 0;
@@ -281,6 +295,9 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
     ++length_count_;
     if (length_count_ < 3) return;
+    // The thread's length does not change: a model whose length wanders
+    // is not one to pull on.
+    if (spread_of_lengths(3) > config_.max_length_spread_mm) return;
     reference_length_ = median_of(lengths_, std::min(length_count_, static_cast<int>(lengths_.size())));
     have_reference_ = true;
     lift_start_ = in.arm.pose.position;
@@ -313,6 +330,14 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
     const char* why = "";
     if (!take_model(in, why)) {
         if (*why) go_hold(why, in.now);
+        return;
+    }
+    // Lifting a taut thread pulls its tail: never on a model whose length wanders.
+    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
+    ++length_count_;
+    if (spread_of_lengths(3) > 2.0 * config_.max_length_spread_mm) {
+        target_.mode = TargetMode::stand;
+        go_hold("the model's length wanders: not steady enough to lift on", in.now);
         return;
     }
     const WoundFix fix = localize_wound(samples_, config_.localize);
@@ -369,11 +394,36 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         if (*why) go_hold(why, in.now);
         return;
     }
+    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
+    ++length_count_;
+    // The wound is a point of the tissue: once located it stays. Again
+    // (after a hold, or when the model left it) the model passing close
+    // to it on several models is enough.
+    if (have_wound_) {
+        const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+        if (t.distance_mm <= config_.max_wound_distance_mm) {
+            const auto cap = static_cast<int>(window_tail_.size());
+            window_tail_[static_cast<std::size_t>(window_count_ % cap)] = t.tail_mm;
+            ++window_count_;
+            if (window_count_ < config_.localize_models) return;
+            std::array<double, 16> ts{};
+            for (int i = 0; i < config_.localize_models; ++i)
+                ts[static_cast<std::size_t>(i)] = window_tail_[static_cast<std::size_t>((window_count_ - 1 - i) % cap)];
+            found_wound(in, estimate_.wound, median_of(ts, config_.localize_models), -1);
+            return;
+        }
+        window_count_ = 0;
+        if (++localize_misses_ <= config_.max_taut_misses) return;
+        // The model keeps away from it: look for the angle again.
+    }
     const WoundFix fix = localize_wound(samples_, config_.localize);
     last_fix_ = fix;
     if (!fix.found) {
-        // The thread relaxed while the arm stood: lift on (after a few
-        // misses; one may be the model's noise).
+        // With the wound known the needle side stays taut while the arm
+        // stands: wait (the timeout decides). Before: the thread relaxed
+        // while the arm stood, lift on (after a few misses; one may be
+        // the model's noise).
+        if (have_wound_) return;
         if (++localize_misses_ > config_.max_taut_misses) {
             taut_streak_ = 0;
             enter(State::lift, fix.why, in.now);
@@ -401,10 +451,17 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         const auto k = static_cast<std::size_t>((window_count_ - 1 - i) % cap);
         if ((window_wound_[k] - wound).norm() > config_.max_wound_spread_mm) return; // not steady yet
     }
+    found_wound(in, wound, median_of(ts, n), fix.index);
+}
+
+void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail,
+                                        int wound_index) noexcept {
+    if (spread_of_lengths(config_.localize_models) > config_.max_length_spread_mm) return; // the model is not steady
     estimate_.wound = wound;
+    have_wound_ = true;
     recent_count_ = 0;
-    push_tail(median_of(ts, n));
-    estimate_.tail_mm = median_of(ts, n);
+    push_tail(tail);
+    estimate_.tail_mm = tail;
     last_tail_ = estimate_.tail_mm;
     have_last_tail_ = true;
     needle_offset_ = samples_.point[0] - in.arm.pose.position;
@@ -420,9 +477,11 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
     // side of it), the one of a few candidates with room for the pull the
     // tail needs.
     Eigen::Vector3d away = horizontal(samples_.point[0] - wound);
-    if (away.norm() < 10.0) {
+    if (have_pull_direction_) {
+        away = pull_direction_; // keep the direction of the pull so far
+    } else if (away.norm() < 10.0 && wound_index >= 0) {
         // The needle stands over the wound: away from the tail instead.
-        const auto far = static_cast<std::size_t>(std::min(kModelSamples - 1, fix.index + 20));
+        const auto far = static_cast<std::size_t>(std::min(kModelSamples - 1, wound_index + 20));
         away = -horizontal(samples_.point[far] - wound);
     }
     if (away.norm() < 1e-6) away = Eigen::Vector3d::UnitX();
@@ -454,7 +513,8 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         return;
     }
     pull_direction_ = best;
-    start_pull(in, config_.max_pull_speed_mm_s);
+    have_pull_direction_ = true;
+    start_pull(in, re_pulls_ > 0 ? config_.re_pull_speed_mm_s : config_.max_pull_speed_mm_s);
 }
 
 void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
@@ -477,7 +537,7 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     target_.position = clamp_to_reach(tip + pull_direction_ * std::max(room, 0.0));
     if (room < 0.5) {
         target_.mode = TargetMode::stand;
-        abort("the arm reached the edge of its reach with the tail still long", in.now);
+        enter(State::settle, "the pull reached the edge of the arm's reach or the camera's view: stop and look", in.now);
         return;
     }
     // Never pull on where the arm's own motion says the tail is gone.
@@ -584,6 +644,10 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
         abort("the tail is still long after the most pulls allowed", in.now);
         return;
     }
+    if (pull_room(in.arm.pose.position, pull_direction_) < 2.0) {
+        abort("the tail is still long and the pull has no room left in the arm's reach and the camera's view", in.now);
+        return;
+    }
     ++re_pulls_;
     pull_origin_ = in.arm.pose.position;
     pull_start_tail_ = med;
@@ -603,6 +667,11 @@ void TailShorteningMachine::step_hold(const StepInputs& in) noexcept {
     bool ok = arm_ok && fresh && !in.camera_fault;
     if (ok && in.model_count != last_model_count_) {
         ok = take_model(in, why);
+        if (ok) {
+            lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
+            ++length_count_;
+            ok = spread_of_lengths(3) <= config_.max_length_spread_mm;
+        }
         if (ok && have_needle_offset_)
             ok = (samples_.point[0] - in.arm.pose.position - needle_offset_).norm() <= config_.max_needle_offset_change_mm;
     }

@@ -74,7 +74,7 @@ bool ArmFollower::goal(hal::Timestamp, hal::Pose& out) noexcept {
     if (target_.mode == TargetMode::move && target_.position.allFinite() && target_.speed_mm_s > 0.0) {
         const Eigen::Vector3d d = target_.position - commanded_;
         const double dist = d.norm();
-        const double step = std::min({dist, target_.speed_mm_s * tick_s_, max_step_mm_});
+        const double step = std::min({dist, std::min(target_.speed_mm_s, max_speed_mm_s_) * tick_s_, max_step_mm_});
         if (dist > 1e-12) commanded_ += d * (step / dist);
     }
     out.position = commanded_;

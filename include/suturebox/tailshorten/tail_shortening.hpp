@@ -71,6 +71,7 @@ struct TailShorteningConfig {
     double max_motion_disagreement_mm = 15.0;  ///< tail shortened vs the arm's pull: re-localize beyond
     /// Decisions over several models.
     int localize_models = 4;
+    double max_length_spread_mm = 10.0;  ///< the newest models' lengths agree this well (acquire, localize)
     double max_wound_spread_mm = 3.0;
     int confirm_models = 5;
     double max_tail_spread_mm = 3.0;
@@ -204,8 +205,12 @@ private:
     /// The pull's room along `d`: the tip in the reach, the needle end in its region.
     double pull_room(const Eigen::Vector3d& tip, const Eigen::Vector3d& d) const noexcept;
     double median_recent(int n) const noexcept;
+    /// max - min of the newest n model lengths.
+    double spread_of_lengths(int n) const noexcept;
     void push_tail(double tail) noexcept;
     void start_pull(const StepInputs& in, double speed_cap) noexcept;
+    /// The wound and the tail are agreed on: to confirm, or to pull (a direction with room).
+    void found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail, int wound_index) noexcept;
 
     void step_wait_arm(const StepInputs& in) noexcept;
     void step_acquire(const StepInputs& in) noexcept;
@@ -258,6 +263,8 @@ private:
     double pull_start_tail_ = 0.0;
     Eigen::Vector3d needle_offset_ = Eigen::Vector3d::Zero(); ///< needle end - arm tip at localize
     bool have_needle_offset_ = false;
+    bool have_wound_ = false;
+    bool have_pull_direction_ = false;
     std::array<double, 8> recent_tail_{};
     int recent_count_ = 0;
     int re_pulls_ = 0;

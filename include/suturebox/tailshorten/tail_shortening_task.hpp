@@ -64,10 +64,12 @@ struct TaskSlots {
 /// The fast group's command source: follows the machine's target.
 class ArmFollower final : public rt::CommandSource {
 public:
-    /// `tick_s`: the fast group's period; `max_step_mm`: at most this per
-    /// tick (below the supervisor's max_step).
-    ArmFollower(const rt::FastGroupContext& fast, TaskSlots& slots, double tick_s, double max_step_mm) noexcept
-        : fast_(fast), slots_(slots), tick_s_(tick_s), max_step_mm_(max_step_mm) {}
+    /// `tick_s`: the fast group's period; at most `max_step_mm` per tick and
+    /// `max_speed_mm_s` (set them below the supervisor's max_step and
+    /// max_speed, whatever speed a target asks for).
+    ArmFollower(const rt::FastGroupContext& fast, TaskSlots& slots, double tick_s, double max_step_mm,
+                double max_speed_mm_s) noexcept
+        : fast_(fast), slots_(slots), tick_s_(tick_s), max_step_mm_(max_step_mm), max_speed_mm_s_(max_speed_mm_s) {}
 
     bool goal(hal::Timestamp now, hal::Pose& out) noexcept override;
 
@@ -80,6 +82,7 @@ private:
     TaskSlots& slots_;
     double tick_s_;
     double max_step_mm_;
+    double max_speed_mm_s_;
     bool active_ = false;
     Eigen::Vector3d commanded_ = Eigen::Vector3d::Zero();
     Eigen::Quaterniond orientation_ = Eigen::Quaterniond::Identity();

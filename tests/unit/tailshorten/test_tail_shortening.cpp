@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <memory>
 #include <vector>
 
 #include "suturebox/diagnostics/alloc_counter.hpp"
@@ -185,4 +186,80 @@ TEST_CASE("LatestValue carries an arm target whole, and counts what was publishe
     CHECK(back.position == t.position);
     CHECK(back.speed_mm_s == 12.5);
     CHECK(v.published() == 1);
+}
+
+#include "suturebox/hal/fakes.hpp"
+
+namespace {
+
+/// The fast group (link, command with the follower, supervise) on the fake link, ticked by hand.
+struct FastGroup {
+    hal::LockstepClock clock{hal::Timestamp{0}};
+    hal::FakeRobotLink link;
+    rt::SafetyLimits limits;
+    std::unique_ptr<rt::SafetySupervisor> supervisor;
+    rt::FastGroupContext context;
+    TaskSlots slots;
+    std::unique_ptr<ArmFollower> follower;
+    FastGroup() {
+        limits.checkpoints = rt::kFastCheckpoints;
+        limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(-100, -100, 0), Eigen::Vector3d(100, 100, 200));
+        supervisor = std::make_unique<rt::SafetySupervisor>(limits);
+        context = {&clock, &link, supervisor.get(), nullptr, nullptr};
+        follower = std::make_unique<ArmFollower>(context, slots, 1e-3, 0.5, 40.0);
+        context.commands = follower.get();
+        REQUIRE(link.enable());
+        link.measured.position = Eigen::Vector3d(10.0, 20.0, 50.0);
+    }
+    void tick() {
+        rt::CycleContext c{clock.now(), clock.now(), 0, 0};
+        REQUIRE(rt::LinkTask(context).run(c));
+        (void)rt::CommandTask(context).run(c);
+        REQUIRE(rt::SuperviseTask(context).run(c));
+        clock.advance(1'000'000);
+    }
+    void target(TargetMode mode, const Eigen::Vector3d& p, double speed) {
+        ArmTarget t;
+        t.mode = mode;
+        t.position = p;
+        t.speed_mm_s = speed;
+        slots.target.publish(to_words(t));
+    }
+};
+
+} // namespace
+
+TEST_CASE("arm follower: sends nothing without a target, starts from the measured pose, follows at the target's speed within its limits") {
+    FastGroup g;
+    for (int i = 0; i < 50; ++i) g.tick();
+    CHECK(g.context.sent == 0); // no target yet: nothing reaches the link
+    ArmViewWords w;
+    REQUIRE(g.slots.arm.read(w));
+    const ArmView v = from_words(w);
+    CHECK(v.valid);
+    CHECK(v.state == hal::OperatingState::enabled);
+    CHECK(v.pose.position == Eigen::Vector3d(10.0, 20.0, 50.0));
+    // Stand: the measured pose, every tick.
+    g.target(TargetMode::stand, Eigen::Vector3d::Zero(), 0.0);
+    for (int i = 0; i < 10; ++i) g.tick();
+    CHECK(g.context.sent == 10);
+    CHECK(g.link.last_goal.position == Eigen::Vector3d(10.0, 20.0, 50.0));
+    // Move 20 mm up at 12 mm/s: 12 um a tick, 1000 ticks -> 12 mm.
+    g.target(TargetMode::move, Eigen::Vector3d(10.0, 20.0, 70.0), 12.0);
+    for (int i = 0; i < 1000; ++i) g.tick();
+    CHECK(g.link.last_goal.position.z() == Approx(62.0).margin(1e-9));
+    // A fast target is limited to the follower's 40 mm/s (below the
+    // supervisor's 50 mm/s), and never passed.
+    g.target(TargetMode::move, Eigen::Vector3d(10.0, 20.0, 70.0), 1000.0);
+    g.tick();
+    CHECK(g.link.last_goal.position.z() == Approx(62.04).margin(1e-9));
+    for (int i = 0; i < 300; ++i) g.tick();
+    CHECK(g.link.last_goal.position.z() == Approx(70.0).margin(1e-9));
+    CHECK(g.context.refused == 0);
+    CHECK_FALSE(g.supervisor->stopped());
+    // none again: nothing more is sent.
+    const auto sent = g.context.sent;
+    g.target(TargetMode::none, Eigen::Vector3d::Zero(), 0.0);
+    for (int i = 0; i < 10; ++i) g.tick();
+    CHECK(g.context.sent == sent);
 }
