@@ -34,3 +34,16 @@ target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSIO
 target_link_libraries(suturebox PRIVATE
   sb::core sb::nurbs sb::geometry sb::reconstruction sb::tracking sb::runtime sb::tailshorten sb::perception sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter sb::eval_metrics
   opencv::core opencv::imgproc sb::warnings)
+
+# `cmake --install`: the binary, and its data as the binary looks for it
+# (paths relative to the working directory, as in the source tree): the
+# example configs under share/suturebox/firmware_like/config and the model
+# under share/suturebox/models, so `cd PREFIX/share/suturebox && suturebox
+# run` works, and a rig's own configs can point at the installed model.
+include(GNUInstallDirs)
+install(TARGETS suturebox RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY ${PROJECT_SOURCE_DIR}/firmware_like/config/
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/suturebox/firmware_like/config FILES_MATCHING PATTERN "*.yml")
+install(FILES ${PROJECT_SOURCE_DIR}/models/thread-unet.onnx ${PROJECT_SOURCE_DIR}/models/thread-unet.yml
+              ${PROJECT_SOURCE_DIR}/models/MODEL_CARD.md
+        DESTINATION ${CMAKE_INSTALL_DATADIR}/suturebox/models)

@@ -19,6 +19,7 @@
 #include "sim_physics_bench.hpp"
 #include "sim_render_bench.hpp"
 #include "tracing_bench.hpp"
+#include "tailshorten_bench.hpp"
 #include "tracking_bench.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 
@@ -57,7 +58,7 @@ int run_bench(const Args& in) {
                         bench::run_io_benchmarks(std::filesystem::temp_directory_path().string()),
                         bench::run_sim_render_benchmarks(), bench::run_sim_physics_benchmarks(),
                         bench::run_detector_benchmarks(detector_bench), bench::run_tracing_benchmarks(),
-                        bench::run_tracking_benchmarks()})
+                        bench::run_tracking_benchmarks(), bench::run_tailshorten_benchmarks()})
         results.insert(results.end(), more.begin(), more.end());
     const auto verdict = bench::write_json_report(stdout, results, bench::foundation_targets());
     // Allocations are deterministic and fail both modes; timing on a shared

@@ -13,7 +13,7 @@
 // writes the run log (CSV, a row per perception cycle).
 //
 // N trials (--trials N, seeds S .. S+N-1): in J worker processes (default
-// 2, the machine's cores; each runs OpenCV on one thread), a progress line
+// 2, the machine's cores; each runs OpenCV on one thread, whatever J), a progress line
 // per finished trial, a table at the end, and with --report FILE the
 // report as JSON: trials, successes, success_rate,
 // mean_abs_tail_error_cm, mean_time_s, over_pulled, failures (seed and
@@ -224,7 +224,7 @@ int run_run(const Args& args_in) {
     // ---- N trials on J worker processes ----
     const int workers = static_cast<int>(std::min(*jobs, *trials));
     DetectorSettings one_thread = *detector_settings;
-    if (workers > 1) one_thread.threads = 1; // a core per worker
+    one_thread.threads = 1; // a core per worker, and the same arithmetic whatever the number of workers
     setup.detector = &one_thread;
     std::fflush(stdout);
     std::vector<int> fds;

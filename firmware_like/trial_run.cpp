@@ -159,6 +159,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.ran = true;
     o.true_tail_start_mm = rig->thread().tail_length();
     o.true_tail_min_mm = o.true_tail_start_mm;
+    o.true_needle_side_mm = rig->thread().total_length() - o.true_tail_start_mm;
     if (setup.run_log)
         std::fprintf(setup.run_log, "t_s,state,tail_estimate_mm,pulled_mm,arm_x,arm_y,arm_z,models,model_length_mm,tracking,true_tail_mm,true_length_mm,fix_taut_mm,fix_tail_mm,fix_angle_deg,localize_note\n");
     const hal::Timestamp start = clock.now();
@@ -277,7 +278,8 @@ std::string trial_json(const TrialOutcome& o) {
          ", \"true_tail_min_mm\": " + fmt("%.3f", o.true_tail_min_mm) +
          ", \"estimated_tail_mm\": " + fmt("%.3f", o.estimated_tail_mm) + ", \"time_s\": " + fmt("%.3f", o.time_s) +
          ", \"camera_moved\": " + (o.camera_moved ? "true" : "false") +
-         ", \"re_pulls\": " + std::to_string(o.re_pulls) + ", \"safety_fault\": \"" + o.safety_fault +
+         ", \"re_pulls\": " + std::to_string(o.re_pulls) +
+         ", \"true_needle_side_mm\": " + fmt("%.1f", o.true_needle_side_mm) + ", \"safety_fault\": \"" + o.safety_fault +
          "\", \"frames\": " + std::to_string(o.frames) + ", \"models\": " + std::to_string(o.models) +
          ", \"lost\": " + std::to_string(o.lost) + ", \"reinit\": " + std::to_string(o.reinit) +
          ", \"commands_sent\": " + std::to_string(o.commands_sent) +

@@ -52,6 +52,7 @@ struct TrialOutcome {
     double wall_s = 0.0;
     bool camera_moved = false;
     int re_pulls = 0;
+    double true_needle_side_mm = 0.0; ///< at the start: the thread's length less the tail
     std::string safety_fault;    ///< the supervisor's latched fault ("none")
     std::uint64_t frames = 0, models = 0, lost = 0, reinit = 0;
     std::uint64_t commands_sent = 0, commands_refused = 0, overruns = 0;

@@ -120,10 +120,14 @@ bool TailShorteningMachine::take_model(const StepInputs& in, const char*& why) n
         why = "the model is not finite, or too short to be the thread";
         return false;
     }
-    // The length is checked wherever the arm moves on the model's word
-    // (lifting may pull the tail once the needle side is taut).
-    const bool measuring = state_ == State::lift || state_ == State::pull || state_ == State::confirm ||
-                           state_ == State::settle;
+    // The length is checked against the taut model's (set when the wound
+    // was located) wherever the tail is measured along the model. Before,
+    // the slack thread's model length is a poor guide (the tracker's
+    // model of a hanging, moving strand varies by tens of mm), and a wrong
+    // model only fails the localisation; a lift that drags the tail's end
+    // is stopped instead (step_lift).
+    const bool measuring = have_wound_ && (state_ == State::pull || state_ == State::confirm ||
+                                           state_ == State::settle || state_ == State::hold);
     if (have_reference_ && measuring &&
         std::abs(samples_.length - reference_length_) > 15.0 + config_.max_length_change * reference_length_) {
         why = "the model's length jumped from the thread's";
@@ -301,6 +305,10 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     reference_length_ = median_of(lengths_, std::min(length_count_, static_cast<int>(lengths_.size())));
     have_reference_ = true;
     lift_start_ = in.arm.pose.position;
+    // Where the tail's far end lies: while the needle side is slack,
+    // lifting leaves it there; once taut, lifting drags it towards the wound.
+    tail_end_start_ = samples_.point[kModelSamples - 1];
+    tail_end_count_ = 0;
     taut_streak_ = 0;
     enter(State::lift, "the thread's model is steady", in.now);
 }
@@ -332,13 +340,21 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
         if (*why) go_hold(why, in.now);
         return;
     }
-    // Lifting a taut thread pulls its tail: never on a model whose length wanders.
-    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
-    ++length_count_;
-    if (spread_of_lengths(3) > 2.0 * config_.max_length_spread_mm) {
-        target_.mode = TargetMode::stand;
-        go_hold("the model's length wanders: not steady enough to lift on", in.now);
-        return;
+    // The tail's end dragged: the lift is pulling the thread through, taut
+    // or not as the model sees it. Stop and look (localize), never lift on
+    // blind (the median of three models, against a noisy end).
+    {
+        const double moved = (samples_.point[kModelSamples - 1] - tail_end_start_).norm();
+        for (std::size_t i = tail_end_moved_.size() - 1; i > 0; --i) tail_end_moved_[i] = tail_end_moved_[i - 1];
+        tail_end_moved_[0] = moved;
+        tail_end_count_ = std::min(tail_end_count_ + 1, static_cast<int>(tail_end_moved_.size()));
+        if (tail_end_count_ >= 3 && median_of(tail_end_moved_, 3) >= config_.max_tail_end_motion_mm) {
+            target_.mode = TargetMode::stand;
+            ever_taut_ = true;
+            taut_lift_z_ = in.arm.pose.position.z();
+            enter(State::localize, "the tail's end moved while lifting: the needle side is taut", in.now);
+            return;
+        }
     }
     const WoundFix fix = localize_wound(samples_, config_.localize);
     last_fix_ = fix;
@@ -670,7 +686,6 @@ void TailShorteningMachine::step_hold(const StepInputs& in) noexcept {
         if (ok) {
             lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
             ++length_count_;
-            ok = spread_of_lengths(3) <= config_.max_length_spread_mm;
         }
         if (ok && have_needle_offset_)
             ok = (samples_.point[0] - in.arm.pose.position - needle_offset_).norm() <= config_.max_needle_offset_change_mm;

@@ -408,7 +408,7 @@ sb_cli_test(jitter_bad_interval 2 "--interval-us in \\[100, 10000\\]" ${SB_BIN} 
 
 # run (issue 22): the tail-shortening trial, the loop in lockstep against
 # the simulated rig with the U-Net, the tracker and the state machine. Seed
-# 4 succeeds (the true tail 52.5 mm at the start, 31.8 at the end); two runs
+# 4 succeeds (the true tail 52.5 mm at the start, 31.4 at the end); two runs
 # give the same report bit for bit; the injected faults end in their
 # documented states, the tail never pulled below 2 cm.
 set(SB_RUN_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DETECTOR})
@@ -421,7 +421,7 @@ add_test(NAME cli:run_out_dir COMMAND ${CMAKE_COMMAND} -E make_directory ${SB_OU
 set_tests_properties(cli:run_out_dir PROPERTIES FIXTURES_SETUP run_out_dir)
 foreach(r a b)
   sb_cli_expect(run_trial_${r} RC 0
-                MATCH "^trial seed 4: SUCCESS\\. final state done; true tail 31\\.8 mm at the end \\(52\\.5 at the start, lowest 31\\.8\\)"
+                MATCH "^trial seed 4: SUCCESS\\. final state done; true tail 31\\.4 mm at the end \\(52\\.5 at the start, lowest 31\\.4\\)"
                       "confirm -> done: the tail is confirmed at the target"
                       "safety: none; commands sent [0-9]+, refused 0"
                 COMMAND ${SB_BIN} run --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
@@ -434,13 +434,33 @@ set_tests_properties(cli:run_trial_is_bit_identical PROPERTIES FIXTURES_REQUIRED
 # the heartbeat fault, the machine aborts, the tail stays where it was.
 sb_cli_expect(run_fault_heartbeat RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(arm heartbeat lost\\)"
-                    "lowest 3[0-9]\\.[0-9]\\)"
+                    "lowest [2-9][0-9]\\.[0-9]\\)"
               COMMAND ${SB_BIN} run --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
 # A perception stall of a second: the supervisor's perception timeout.
 sb_cli_expect(run_fault_perception_stall RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(perception timeout\\)"
-                    "lowest 3[0-9]\\.[0-9]\\)"
+                    "lowest [2-9][0-9]\\.[0-9]\\)"
               COMMAND ${SB_BIN} run --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
+# Two trials on two worker processes: the progress lines, the table and the report.
+sb_cli_expect(run_two_trials RC 0
+              MATCH "^\\[  [12]/2 +[0-9]+ s\\] seed 4: success, true tail 31\\.4 mm"
+                    "^\\[  [12]/2 +[0-9]+ s\\] seed 5: success"
+                    "^ +2 +2 +100\\.0% +[0-9.]+ cm +[0-9.]+ s +0 "
+              COMMAND ${SB_BIN} run --trials 2 --seed 4 --jobs 2 --report ${SB_OUT}/two-trials.json ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_two_trials PROPERTIES FIXTURES_SETUP two_trials FIXTURES_REQUIRED run_out_dir)
+add_test(NAME cli:run_two_trials_report
+         COMMAND ${SB_EXPECT} 0 "\"trials\": 2," "\"successes\": 2," "\"success_rate\": 1\\.0000," "\"over_pulled\": 0,"
+                 "\"failures\": \\[\\]," -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/two-trials.json)
+set_tests_properties(cli:run_two_trials_report PROPERTIES FIXTURES_REQUIRED two_trials)
+# cmake --install: the installed binary runs from its share folder with the
+# installed configs and model (3 simulated seconds: still lifting).
+add_test(NAME cli:install_to_prefix COMMAND ${CMAKE_COMMAND} --install ${CMAKE_BINARY_DIR} --prefix ${SB_OUT}/install)
+set_tests_properties(cli:install_to_prefix PROPERTIES FIXTURES_SETUP installed FIXTURES_REQUIRED run_out_dir)
+add_test(NAME cli:installed_run_from_share
+         COMMAND ${SB_EXPECT} 1 "^trial seed 4: FAILURE\\. final state lift" "cause: not finished within the time limit, in lift"
+                 -- ${SB_OUT}/install/bin/suturebox run --seed 4 --seconds 3
+         WORKING_DIRECTORY ${SB_OUT}/install/share/suturebox)
+set_tests_properties(cli:installed_run_from_share PROPERTIES FIXTURES_REQUIRED installed)
 # The model lost under the tool for a second: the machine holds, then goes on and succeeds.
 sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"

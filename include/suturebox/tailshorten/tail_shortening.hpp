@@ -57,6 +57,7 @@ struct TailShorteningConfig {
     double latency_s = 0.3;
     double lift_speed_mm_s = 10.0;
     double max_lift_mm = 110.0;
+    double max_tail_end_motion_mm = 8.0; ///< the tail's far end moved this much while lifting: taut, stop
     double max_pull_speed_mm_s = 12.0;
     double min_pull_speed_mm_s = 2.0;
     double pull_gain_per_s = 0.35;       ///< pull speed per mm of tail still to go
@@ -71,7 +72,7 @@ struct TailShorteningConfig {
     double max_motion_disagreement_mm = 15.0;  ///< tail shortened vs the arm's pull: re-localize beyond
     /// Decisions over several models.
     int localize_models = 4;
-    double max_length_spread_mm = 10.0;  ///< the newest models' lengths agree this well (acquire, localize)
+    double max_length_spread_mm = 15.0;  ///< the newest models' lengths agree this well (acquire, localize)
     double max_wound_spread_mm = 3.0;
     int confirm_models = 5;
     double max_tail_spread_mm = 3.0;
@@ -252,6 +253,9 @@ private:
     int taut_misses_ = 0;
     int localize_misses_ = 0;
     bool ever_taut_ = false;
+    Eigen::Vector3d tail_end_start_ = Eigen::Vector3d::Zero();
+    std::array<double, 3> tail_end_moved_{};
+    int tail_end_count_ = 0;
     double taut_lift_z_ = 0.0;
     // localize / confirm: the decision window
     std::array<double, 16> window_tail_{};
