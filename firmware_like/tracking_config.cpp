@@ -27,6 +27,7 @@ LoadResult<track::TrackingParams> load_tracking_params(const std::string& path) 
     SB_READ(p.trace_agreement_px, cfg.real("loss.trace_agreement_px", 0.01, 1000.0));
     SB_READ(p.min_trace_agreement, cfg.real("loss.min_trace_agreement", 0.0, 1.0));
     SB_READ(p.max_trace_failures, cfg.integer("loss.max_trace_failures", 0, 1000));
+    SB_READ(p.max_length_change, cfg.real("loss.max_length_change", 0.001, 1.0));
     SB_READ(p.reference_width_px, cfg.real("scale.reference_width_px", 16.0, 20000.0));
     if (p.correction_points <= p.control_points)
         return load_fail(path, "correction.points", "must exceed model.control_points");

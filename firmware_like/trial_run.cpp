@@ -4,7 +4,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
+#include <span>
 
 #include "detector_run.hpp"
 #include "suturebox/hal/fakes.hpp"
@@ -53,6 +55,45 @@ private:
 /// the needle side in view (world frame, mm), for the pull direction.
 Eigen::AlignedBox3d simulated_needle_region() {
     return Eigen::AlignedBox3d(Eigen::Vector3d(-140.0, -100.0, 0.0), Eigen::Vector3d(140.0, 40.0, 140.0));
+}
+
+/// How far the model is from the true centre line, for the run log (off
+/// the loop's path; the machine never sees it): the mean and largest
+/// distance of the model's samples from the true polyline, and the
+/// fraction of the true thread within 3 mm of the model.
+struct ModelVersusTruth {
+    double mean_mm = std::nan("");
+    double max_mm = std::nan("");
+    double covered = std::nan("");
+};
+
+double point_to_polyline(const Eigen::Vector3d& p, std::span<const Eigen::Vector3d> line) {
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i + 1 < line.size(); ++i) {
+        const Eigen::Vector3d d = line[i + 1] - line[i];
+        const double l2 = d.squaredNorm();
+        const double u = l2 > 0.0 ? std::clamp((p - line[i]).dot(d) / l2, 0.0, 1.0) : 0.0;
+        best = std::min(best, (line[i] + u * d - p).norm());
+    }
+    return best;
+}
+
+ModelVersusTruth compare_with_truth(const tail::ModelSamples& m, std::span<const Eigen::Vector3d> truth) {
+    ModelVersusTruth r;
+    if (!m.finite || truth.size() < 2) return r;
+    double sum = 0.0, mx = 0.0;
+    for (const Eigen::Vector3d& p : m.point) {
+        const double d = point_to_polyline(p, truth);
+        sum += d;
+        mx = std::max(mx, d);
+    }
+    r.mean_mm = sum / static_cast<double>(m.point.size());
+    r.max_mm = mx;
+    const std::span<const Eigen::Vector3d> model(m.point.data(), m.point.size());
+    std::size_t near = 0;
+    for (const Eigen::Vector3d& q : truth) near += point_to_polyline(q, model) <= 3.0 ? 1 : 0;
+    r.covered = static_cast<double>(near) / static_cast<double>(truth.size());
+    return r;
 }
 
 std::string fmt(const char* f, double a) {
@@ -161,7 +202,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.true_tail_min_mm = o.true_tail_start_mm;
     o.true_needle_side_mm = rig->thread().total_length() - o.true_tail_start_mm;
     if (setup.run_log)
-        std::fprintf(setup.run_log, "t_s,state,tail_estimate_mm,pulled_mm,arm_x,arm_y,arm_z,models,model_length_mm,tracking,true_tail_mm,true_length_mm,fix_taut_mm,fix_tail_mm,fix_angle_deg,localize_note\n");
+        std::fprintf(setup.run_log, "t_s,state,tail_estimate_mm,pulled_mm,arm_x,arm_y,arm_z,models,model_length_mm,tracking,true_tail_mm,true_length_mm,fix_taut_mm,fix_tail_mm,fix_angle_deg,localize_note,model_err_mean_mm,model_err_max_mm,truth_covered,tracking_reason,mask_distance_px,mask_support,trace_agreement,traced,fix_to_true_wound_mm,true_needle_side_taut\n");
     const hal::Timestamp start = clock.now();
     const auto ticks = static_cast<std::uint64_t>(setup.max_seconds * 1000.0);
     std::int64_t fault_at_ns = -1;  // when the injected fault began
@@ -200,17 +241,26 @@ TrialOutcome run_trial(const TrialSetup& setup) {
             const hal::Pose p = rig->arm().measured_cp().pose;
             const tail::TailEstimate& e = machine.estimate();
             double model_length = std::nan("");
+            ModelVersusTruth vs;
             if ((*perception)->has_model()) {
                 tail::sample_model((*perception)->model().curve, cam.T_world_left, log_samples);
                 model_length = log_samples.length;
+                vs = compare_with_truth(log_samples, rig->thread().nodes());
             }
-            std::fprintf(setup.run_log, "%.3f,%s,%.2f,%.2f,%.2f,%.2f,%.2f,%llu,%.2f,%s,%.2f,%.2f,%.1f,%.1f,%.1f,%s\n",
+            std::fprintf(setup.run_log, "%.3f,%s,%.2f,%.2f,%.2f,%.2f,%.2f,%llu,%.2f,%s,%.2f,%.2f,%.1f,%.1f,%.1f,%s,%.2f,%.2f,%.3f,\"%s\",%.2f,%.3f,%.3f,%d,%.1f,%.3f\n",
                          static_cast<double>(t.ns - start.ns) * 1e-9, tail::to_string(machine.state()),
                          e.valid ? e.tail_mm : std::nan(""), e.pulled_mm, p.position.x(), p.position.y(), p.position.z(),
                          static_cast<unsigned long long>((*perception)->counters().models_delivered), model_length,
                          track::to_string((*perception)->last_report().state), true_tail, rig->thread().total_length(),
                          machine.last_fix().taut_mm, machine.last_fix().tail_mm,
-                         machine.last_fix().angle_rad * 180.0 / M_PI, machine.localize_note());
+                         machine.last_fix().angle_rad * 180.0 / M_PI, machine.localize_note(), vs.mean_mm, vs.max_mm,
+                         vs.covered, (*perception)->last_report().reason.data(), (*perception)->last_report().mean_mask_distance_px,
+                         (*perception)->last_report().mask_support, (*perception)->last_report().trace_agreement,
+                         (*perception)->last_report().traced ? 1 : 0,
+                         machine.last_fix().found ? (machine.last_fix().wound - rig->thread().wound_point()).norm() : std::nan(""),
+                         // the straight distance from the needle end to the wound over the needle side's length: 1 when taut
+                         (rig->thread().nodes()[0] - rig->thread().wound_point()).norm() /
+                             std::max(1e-9, rig->thread().wound_coordinate()));
         }
         if (setup.progress && (k % 1000 == 0 || machine.state() != last_logged)) {
             const tail::TailEstimate& e = machine.estimate();

@@ -43,5 +43,10 @@ loss:
   # or the tracer has failed more frames running than this (meanwhile the
   # mask term alone holds the model).
   max_trace_failures: 3
+  # or the update changed the model's length by more than this fraction of
+  # the last model's: a thread does not stretch, and a model folded along
+  # the cameras' rays (where the thread runs along the epipolar lines) still
+  # projects onto both masks.
+  max_length_change: 0.15
 scale:
   reference_width_px: 1280

@@ -109,6 +109,7 @@ bool TailShorteningMachine::arm_ready(const StepInputs& in) const noexcept {
 
 bool TailShorteningMachine::take_model(const StepInputs& in, const char*& why) noexcept {
     why = "";
+    skipped_outlier_ = false;
     if (!in.model || in.model_count == last_model_count_) return false;
     last_model_count_ = in.model_count;
     if (static_cast<double>(in.now.ns - in.model_capture.ns) * kNs > config_.max_model_age_s) {
@@ -129,11 +130,21 @@ bool TailShorteningMachine::take_model(const StepInputs& in, const char*& why) n
     const bool measuring = have_wound_ && (state_ == State::pull || state_ == State::confirm ||
                                            state_ == State::settle || state_ == State::hold);
     if (have_reference_ && measuring &&
-        std::abs(samples_.length - reference_length_) > 15.0 + config_.max_length_change * reference_length_) {
-        why = "the model's length jumped from the thread's";
-        return false;
-    }
+        std::abs(samples_.length - reference_length_) > 15.0 + config_.max_length_change * reference_length_)
+        return outlier("the model's length jumped from the thread's", why);
+    // The pull checks its tail's jump after this, and counts on from here.
+    if (state_ != State::pull) outliers_in_row_ = 0;
     return true;
+}
+
+bool TailShorteningMachine::outlier(const char* reason, const char*& why) noexcept {
+    // One implausible model among good ones is the tracker's noise (a
+    // fresh tracing that ran a loop of the tail twice): skip it, the arm
+    // standing meanwhile. Several in a row are a fault: hold.
+    skipped_outlier_ = true;
+    ++outliers_skipped_;
+    why = ++outliers_in_row_ > config_.max_outliers_in_row ? reason : "";
+    return false;
 }
 
 Eigen::Vector3d TailShorteningMachine::clamp_to_reach(const Eigen::Vector3d& p) const noexcept {
@@ -188,6 +199,20 @@ double TailShorteningMachine::spread_of_lengths(int n) const noexcept {
     return hi - lo;
 }
 
+void TailShorteningMachine::push_length(double length) noexcept {
+    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = length;
+    ++length_count_;
+}
+
+double TailShorteningMachine::median_of_lengths(int n) const noexcept {
+    const auto cap = static_cast<int>(lengths_.size());
+    const int k = std::clamp(std::min(n, length_count_), 1, cap);
+    std::array<double, 8> newest{};
+    for (int i = 0; i < k; ++i)
+        newest[static_cast<std::size_t>(i)] = lengths_[static_cast<std::size_t>((length_count_ - 1 - i) % cap)];
+    return median_of(newest, k);
+}
+
 double TailShorteningMachine::median_recent(int n) const noexcept {
     return median_of(recent_tail_, std::min(n, recent_count_));
 }
@@ -224,10 +249,11 @@ const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
                 have_needle_offset_ = false;
                 have_wound_ = false;
                 have_pull_direction_ = false;
+                pull_along_line_ = false;
                 recent_count_ = 0;
                 re_pulls_ = 0;
                 length_count_ = 0;
-                taut_streak_ = 0;
+                taut_count_ = 0;
                 ever_taut_ = false;
                 abort_reason_ = "";
                 enter(State::idle, "the operator's reset", now);
@@ -296,20 +322,19 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     }
     const char* why = "";
     if (!take_model(in, why)) return;
-    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
-    ++length_count_;
+    push_length(samples_.length);
     if (length_count_ < 3) return;
     // The thread's length does not change: a model whose length wanders
     // is not one to pull on.
     if (spread_of_lengths(3) > config_.max_length_spread_mm) return;
-    reference_length_ = median_of(lengths_, std::min(length_count_, static_cast<int>(lengths_.size())));
+    reference_length_ = median_of_lengths(3);
     have_reference_ = true;
     lift_start_ = in.arm.pose.position;
     // Where the tail's far end lies: while the needle side is slack,
     // lifting leaves it there; once taut, lifting drags it towards the wound.
     tail_end_start_ = samples_.point[kModelSamples - 1];
     tail_end_count_ = 0;
-    taut_streak_ = 0;
+    taut_count_ = 0;
     enter(State::lift, "the thread's model is steady", in.now);
 }
 
@@ -342,50 +367,91 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
     }
     // The tail's end dragged: the lift is pulling the thread through, taut
     // or not as the model sees it. Stop and look (localize), never lift on
-    // blind (the median of three models, against a noisy end).
+    // blind. Where the end lay must be vacated (the thread's end retreats
+    // along its own path, so the end of a model that runs the tail in
+    // another order, or stops short of it, is no measure), by a model as
+    // long as the thread's, by no more than the needle rose (an
+    // inextensible thread's end cannot retreat faster), on the median of
+    // three such models.
     {
-        const double moved = (samples_.point[kModelSamples - 1] - tail_end_start_).norm();
-        for (std::size_t i = tail_end_moved_.size() - 1; i > 0; --i) tail_end_moved_[i] = tail_end_moved_[i - 1];
-        tail_end_moved_[0] = moved;
-        tail_end_count_ = std::min(tail_end_count_ + 1, static_cast<int>(tail_end_moved_.size()));
-        if (tail_end_count_ >= 3 && median_of(tail_end_moved_, 3) >= config_.max_tail_end_motion_mm) {
-            target_.mode = TargetMode::stand;
+        const double rise = in.arm.pose.position.z() - lift_start_.z();
+        const bool full_length = std::abs(samples_.length - reference_length_) <= config_.max_length_spread_mm;
+        const double vacated = tail_from_wound(samples_, tail_end_start_).distance_mm;
+        if (full_length && rise < config_.tail_end_settle_rise_mm && vacated > config_.max_taut_wound_motion_mm) {
+            // Nothing can have been dragged yet: the end seen at the start
+            // was not where this model has it; take this one.
+            tail_end_start_ = samples_.point[kModelSamples - 1];
+        } else if (full_length && vacated <= rise + config_.max_taut_wound_motion_mm) {
+            for (std::size_t i = tail_end_moved_.size() - 1; i > 0; --i) tail_end_moved_[i] = tail_end_moved_[i - 1];
+            tail_end_moved_[0] = vacated;
+            tail_end_count_ = std::min(tail_end_count_ + 1, static_cast<int>(tail_end_moved_.size()));
+        }
+        if (!ever_taut_ && tail_end_count_ >= 3 && median_of(tail_end_moved_, 3) >= config_.max_tail_end_motion_mm) {
+            // The thread is drawn through; the needle side may still lie
+            // on the skin in part, with a bend where it leaves it that
+            // looks like the wound. Lift on a little (bounded by
+            // max_lift_after_taut_mm) for the angle to stand still.
             ever_taut_ = true;
             taut_lift_z_ = in.arm.pose.position.z();
-            enter(State::localize, "the tail's end moved while lifting: the needle side is taut", in.now);
-            return;
         }
     }
     const WoundFix fix = localize_wound(samples_, config_.localize);
     last_fix_ = fix;
-    // The model is noisy: a localisation may miss now and then on a taut
-    // needle side. A miss counts against the streak, a moved angle point
-    // starts it again.
-    if (!fix.found) {
-        if (++taut_misses_ > config_.max_taut_misses) taut_streak_ = 0;
-        return;
-    }
     // Interactive perception: the angle point must stay put while the
-    // needle rises (a bend in thread still hanging moves with it).
-    if (taut_streak_ > 0 && (fix.wound - last_taut_wound_).norm() <= config_.max_taut_wound_motion_mm) {
-        ++taut_streak_;
-    } else {
-        taut_streak_ = 1;
-        taut_misses_ = 0;
-        last_taut_wound_ = fix.wound;          // the streak's first fix
-        last_taut_needle_z_ = samples_.point[0].z();
+    // needle rises. Where hanging thread meets the pad the angle moves
+    // too, but at about half a millimetre or more per millimetre of lift;
+    // the wound does not move. A single fix is noisy (a few millimetres),
+    // so the window's older and newer halves are compared by their
+    // medians, over at least taut_min_rise_mm of rise. Misses (the model's
+    // noise) do not enter the window.
+    if (!fix.found) return;
+    const auto cap = static_cast<int>(taut_wound_.size());
+    taut_wound_[static_cast<std::size_t>(taut_count_ % cap)] = fix.wound;
+    taut_needle_z_[static_cast<std::size_t>(taut_count_ % cap)] = samples_.point[0].z();
+    taut_tail_[static_cast<std::size_t>(taut_count_ % cap)] = fix.tail_mm;
+    ++taut_count_;
+    const int n = config_.taut_window;
+    const bool near_target = taut_count_ >= 3 && [&] {
+        std::array<double, 3> t{};
+        for (int i = 0; i < 3; ++i) t[static_cast<std::size_t>(i)] = taut_tail_[static_cast<std::size_t>((taut_count_ - 1 - i) % cap)];
+        return median_of(t, 3) <= config_.target_tail_mm + config_.lift_stop_margin_mm;
+    }();
+    bool still = false;
+    if (taut_count_ >= n) {
+        const auto at = [&](int age) { return static_cast<std::size_t>((taut_count_ - 1 - age) % cap); };
+        std::array<double, 16> xs{}, ys{}, zs{}, needle{};
+        const int h = n / 2;
+        const auto half_median = [&](int first_age, double& needle_z) {
+            for (int i = 0; i < h; ++i) {
+                const Eigen::Vector3d& w = taut_wound_[at(first_age + i)];
+                xs[static_cast<std::size_t>(i)] = w.x();
+                ys[static_cast<std::size_t>(i)] = w.y();
+                zs[static_cast<std::size_t>(i)] = w.z();
+                needle[static_cast<std::size_t>(i)] = taut_needle_z_[at(first_age + i)];
+            }
+            needle_z = median_of(needle, h);
+            return Eigen::Vector3d(median_of(xs, h), median_of(ys, h), median_of(zs, h));
+        };
+        double newer_z = 0.0, older_z = 0.0;
+        const Eigen::Vector3d newer = half_median(0, newer_z);
+        const Eigen::Vector3d older = half_median(h, older_z);
+        // The angle point's motion per millimetre the needle rose between
+        // the halves: about half or more where hanging thread meets the
+        // pad, nothing (the fixes' noise) at the wound.
+        const double rise = newer_z - older_z;
+        still = rise >= config_.taut_min_rise_mm && (newer - older).norm() <= config_.max_taut_wound_motion_per_mm * rise;
     }
-    const bool risen = samples_.point[0].z() - last_taut_needle_z_ >= config_.taut_min_rise_mm;
-    if (!ever_taut_ && taut_streak_ >= config_.taut_models && risen) {
+    if (still && !ever_taut_) {
         ever_taut_ = true;
         taut_lift_z_ = in.arm.pose.position.z();
     }
     // Lifting a taut thread pulls the tail through: stop at once when the
     // tail is already near the target.
-    if ((taut_streak_ >= config_.taut_models && risen) ||
-        fix.tail_mm <= config_.target_tail_mm + config_.done_tolerance_mm) {
+    if (still || near_target) {
         target_.mode = TargetMode::stand;
-        enter(State::localize, "the needle side is taut: a straight segment and a sharp angle that stays put", in.now);
+        enter(State::localize, still ? "the needle side is taut: a straight segment and a sharp angle that stays put"
+                                     : "the tail seen past the angle is near the target: stop lifting and look",
+              in.now);
     }
 }
 
@@ -410,13 +476,17 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         if (*why) go_hold(why, in.now);
         return;
     }
-    lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
-    ++length_count_;
+    push_length(samples_.length);
     // The wound is a point of the tissue: once located it stays. Again
     // (after a hold, or when the model left it) the model passing close
     // to it on several models is enough.
     if (have_wound_) {
         const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+        // The arm stands: the tail is what it was (a model that passes the
+        // wound's place on another strand, where the tail loops back near
+        // it, measures it from the wrong point).
+        const bool as_before = std::abs(t.tail_mm - estimate_.tail_mm) <= config_.max_tail_jump_mm;
+        if (t.distance_mm <= config_.max_wound_distance_mm && !as_before) return; // an outlier: skipped
         if (t.distance_mm <= config_.max_wound_distance_mm) {
             const auto cap = static_cast<int>(window_tail_.size());
             window_tail_[static_cast<std::size_t>(window_count_ % cap)] = t.tail_mm;
@@ -439,9 +509,11 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         // stands: wait (the timeout decides). Before: the thread relaxed
         // while the arm stood, lift on (after a few misses; one may be
         // the model's noise).
-        if (have_wound_) return;
+        // Once the needle side was seen taut, lifting on would pull the
+        // tail through unmeasured: wait instead.
+        if (have_wound_ || ever_taut_) return;
         if (++localize_misses_ > config_.max_taut_misses) {
-            taut_streak_ = 0;
+            taut_count_ = 0;
             enter(State::lift, fix.why, in.now);
         }
         return;
@@ -463,10 +535,12 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         ts[static_cast<std::size_t>(i)] = window_tail_[k];
     }
     const Eigen::Vector3d wound(median_of(xs, n), median_of(ys, n), median_of(zs, n));
+    int apart = 0; // one fix in the window may be the model's noise
     for (int i = 0; i < n; ++i) {
         const auto k = static_cast<std::size_t>((window_count_ - 1 - i) % cap);
-        if ((window_wound_[k] - wound).norm() > config_.max_wound_spread_mm) return; // not steady yet
+        apart += (window_wound_[k] - wound).norm() > config_.max_wound_spread_mm ? 1 : 0;
     }
+    if (apart > 1) return; // not steady yet
     found_wound(in, wound, median_of(ts, n), fix.index);
 }
 
@@ -482,9 +556,10 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
     have_last_tail_ = true;
     needle_offset_ = samples_.point[0] - in.arm.pose.position;
     have_needle_offset_ = true;
-    // The length the pull is checked against: the model's now, taut (the
-    // slack thread's model at acquire may differ from the taut one's).
-    reference_length_ = samples_.length;
+    // The length the pull is checked against: the taut model's, the median
+    // of the models the wound was located on (the slack thread's model at
+    // acquire may differ from the taut one's).
+    reference_length_ = median_of_lengths(config_.localize_models);
     if (estimate_.tail_mm <= config_.target_tail_mm + config_.done_tolerance_mm) {
         enter(State::confirm, "the wound is located and the tail is already at the target", in.now);
         return;
@@ -504,6 +579,27 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
     away.normalize();
     const Eigen::Vector3d tip = in.arm.pose.position;
     const Eigen::Vector3d needle = samples_.point[0];
+    // First choice: along the taut needle side, away from the wound. Each
+    // millimetre of it draws a millimetre of thread through (a horizontal
+    // pull from a needle lifted high over the wound draws little, and
+    // drags the thread sideways across the wound), as a surgeon pulls a
+    // suture along its line.
+    const double to_pull = estimate_.tail_mm - config_.target_tail_mm + 10.0;
+    if ((!have_pull_direction_ || pull_along_line_) && (needle - wound).norm() > 10.0) {
+        const Eigen::Vector3d along = have_pull_direction_ ? pull_direction_ : Eigen::Vector3d((needle - wound).normalized());
+        if (pull_room(tip, along) >= to_pull) {
+            pull_direction_ = along;
+            have_pull_direction_ = true;
+            pull_along_line_ = true;
+            start_pull(in, re_pulls_ > 0 ? config_.re_pull_speed_mm_s : config_.max_pull_speed_mm_s);
+            return;
+        }
+        if (have_pull_direction_) away = horizontal(pull_direction_); // no room left along it: horizontal, its way
+        if (away.norm() < 1e-6) away = Eigen::Vector3d::UnitX();
+        away.normalize();
+        pull_along_line_ = false;
+        have_pull_direction_ = false;
+    }
     const double h = needle.z() - wound.z();
     const double taut = (needle - wound).norm();
     const double need_len = taut + (estimate_.tail_mm - config_.target_tail_mm) + 10.0;
@@ -567,6 +663,8 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         if (*why) {
             target_.mode = TargetMode::stand;
             go_hold(why, in.now);
+        } else if (skipped_outlier_ || outliers_in_row_ > 0) {
+            target_.mode = TargetMode::stand; // no pull on a model left out, until a good one
         }
         return;
     }
@@ -584,11 +682,11 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     }
     if (have_last_tail_ &&
         std::abs(t.tail_mm - last_tail_) > config_.max_tail_jump_mm + 2.0 * target_.speed_mm_s * config_.latency_s) {
-        last_tail_ = t.tail_mm;
         target_.mode = TargetMode::stand;
-        go_hold("the tail's length jumped", in.now);
+        if (outlier("the tail's length jumped", why); *why) go_hold(why, in.now);
         return;
     }
+    outliers_in_row_ = 0;
     last_tail_ = t.tail_mm;
     have_last_tail_ = true;
     if (std::abs(kinematic_tail - t.tail_mm) > config_.max_motion_disagreement_mm) {
@@ -630,6 +728,9 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
         enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
         return;
     }
+    // The arm stands: a tail far from the pull's last estimate is measured
+    // from the wrong point (another strand near the wound), not confirmed.
+    if (std::abs(t.tail_mm - estimate_.tail_mm) > config_.max_tail_jump_mm) return;
     const auto cap = static_cast<int>(window_tail_.size());
     window_tail_[static_cast<std::size_t>(window_count_ % cap)] = t.tail_mm;
     ++window_count_;
@@ -682,12 +783,12 @@ void TailShorteningMachine::step_hold(const StepInputs& in) noexcept {
     const char* why = "";
     bool ok = arm_ok && fresh && !in.camera_fault;
     if (ok && in.model_count != last_model_count_) {
-        ok = take_model(in, why);
-        if (ok) {
-            lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = samples_.length;
-            ++length_count_;
+        const bool took = take_model(in, why);
+        ok = took || (skipped_outlier_ && !*why); // one outlier among good models does not keep the hold
+        if (took) {
+            push_length(samples_.length);
         }
-        if (ok && have_needle_offset_)
+        if (took && have_needle_offset_)
             ok = (samples_.point[0] - in.arm.pose.position - needle_offset_).norm() <= config_.max_needle_offset_change_mm;
     }
     if (!ok) {

@@ -103,6 +103,8 @@ Status validate(const TrackingParams& p) noexcept {
     if (!fraction(p.min_trace_agreement)) return fail(Errc::invalid_argument, "loss.min_trace_agreement must be in [0, 1]");
     if (!positive(p.trace_agreement_px)) return fail(Errc::invalid_argument, "loss.trace_agreement_px must be > 0");
     if (p.max_trace_failures < 0) return fail(Errc::invalid_argument, "loss.max_trace_failures must be >= 0");
+    if (!positive(p.max_length_change) || !(p.max_length_change <= 1.0))
+        return fail(Errc::invalid_argument, "loss.max_length_change must be in (0, 1]");
     if (!positive(p.reference_width_px)) return fail(Errc::invalid_argument, "scale.reference_width_px must be > 0");
     return {};
 }
@@ -120,6 +122,7 @@ struct ThreadTracker::Workspace {
     bool trace_reversed[2] = {false, false};
 
     recon::ThreadCurve3d curve; ///< the tracked model (knots of `fit`)
+    double length = 0.0;        ///< its length through the correction points, after the last update or fresh start
     bool tracking = false;
     int trace_failures = 0;
 
@@ -289,6 +292,7 @@ struct ThreadTracker::Workspace {
             if (i > 0) s += (points[static_cast<std::size_t>(i)] - points[static_cast<std::size_t>(i - 1)]).norm();
             cum[static_cast<std::size_t>(i)] = s;
         }
+        length = s;
         if (!(s > 0.0)) return;
         int seg = 1;
         for (int j = 0; j < n(); ++j) {
@@ -319,6 +323,10 @@ struct ThreadTracker::Workspace {
         for (int i = 0; i < n(); ++i)
             targets[static_cast<std::size_t>(i)] = model.arc_length.point_at_arclength(model.curve, fit->parameter(i));
         if (!fit->update(std::span<const Eigen::Vector3d>(targets.data(), static_cast<std::size_t>(n())), curve)) return false;
+        fit->evaluate(curve, std::span<Eigen::Vector3d>(points.data(), static_cast<std::size_t>(n())));
+        length = 0.0;
+        for (int i = 1; i < n(); ++i)
+            length += (points[static_cast<std::size_t>(i)] - points[static_cast<std::size_t>(i - 1)]).norm();
         tracking = true;
         trace_failures = 0;
         return true;
@@ -481,6 +489,7 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
     } else {
         bool lost = ws.observation_lost;
         const bool traced = ws.traces_tabulated;
+        const double length_before = ws.length;
         for (int it = 0; it < p.iterations && !lost; ++it) {
             if (it > 0) ws.project_model();
             report.mean_correction = ws.correct_and_update(p.mode, traced, p.mask_gate_px, p.trace_gate_px);
@@ -541,6 +550,9 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
                 lost = true;
             } else if (ws.trace_failures > p.max_trace_failures) {
                 set_reason(report, "the tracer failed %d frames running", ws.trace_failures);
+                lost = true;
+            } else if (!(std::abs(ws.length - length_before) <= p.max_length_change * length_before)) {
+                set_reason(report, "the model's length changed from %.1f to %.1f", length_before, ws.length);
                 lost = true;
             }
         }

@@ -58,6 +58,7 @@ struct TailShorteningConfig {
     double lift_speed_mm_s = 10.0;
     double max_lift_mm = 110.0;
     double max_tail_end_motion_mm = 8.0; ///< the tail's far end moved this much while lifting: taut, stop
+    double tail_end_settle_rise_mm = 2.0; ///< below this rise the tail's end cannot have moved: its start is re-taken
     double max_pull_speed_mm_s = 12.0;
     double min_pull_speed_mm_s = 2.0;
     double pull_gain_per_s = 0.35;       ///< pull speed per mm of tail still to go
@@ -70,18 +71,30 @@ struct TailShorteningConfig {
     double max_wound_distance_mm = 6.0;  ///< the model must pass this close to the located wound
     double max_needle_offset_change_mm = 12.0; ///< the needle end follows the arm tip
     double max_motion_disagreement_mm = 15.0;  ///< tail shortened vs the arm's pull: re-localize beyond
+    /// Implausible models (length or tail jumped) skipped in a row, the arm
+    /// standing, before the machine holds.
+    int max_outliers_in_row = 6;
     /// Decisions over several models.
-    int localize_models = 4;
+    int localize_models = 5;             ///< of which one may lie apart from the others' median
     double max_length_spread_mm = 15.0;  ///< the newest models' lengths agree this well (acquire, localize)
     double max_wound_spread_mm = 3.0;
     int confirm_models = 5;
     double max_tail_spread_mm = 3.0;
     int pull_median_models = 3;
-    int taut_models = 3;                 ///< consecutive localisations while lifting
-    double max_taut_wound_motion_mm = 2.5;
-    int max_taut_misses = 3;             ///< localisations that may miss in a taut streak (and in localize)
-    double taut_min_rise_mm = 5.0;       ///< the needle rises this much while the angle point stays put
-    double max_lift_after_taut_mm = 8.0; ///< lifting on after the needle side was seen taut pulls the tail
+    /// The lift's taut test: of the newest taut_window fixes, the older
+    /// and the newer half's median angle points moved at most
+    /// max_taut_wound_motion_per_mm per millimetre the needle rose between
+    /// the halves (their median heights), that rise at least
+    /// taut_min_rise_mm. Where hanging thread meets the pad the angle moves
+    /// too, at about half a millimetre or more per millimetre of lift (over
+    /// 5 mm, with single fixes, it looked still); the wound does not.
+    int taut_window = 12;                ///< even, at most 16
+    double max_taut_wound_motion_per_mm = 0.3;
+    double max_taut_wound_motion_mm = 2.0; ///< a point of the model this still is not moving (the tail's end)
+    int max_taut_misses = 3;             ///< localisations that may miss in localize before lifting on
+    double taut_min_rise_mm = 5.0;
+    double lift_stop_margin_mm = 6.0;    ///< the lift stops when the median tail past the angle is within this of the target
+    double max_lift_after_taut_mm = 14.0; ///< lifting on after the needle side was seen taut pulls the tail
     double settle_s = 0.8;
     double max_arm_pose_age_s = 0.05;
     /// State timeouts (s).
@@ -208,6 +221,11 @@ private:
     double median_recent(int n) const noexcept;
     /// max - min of the newest n model lengths.
     double spread_of_lengths(int n) const noexcept;
+    void push_length(double length) noexcept;
+    /// An implausible model: skipped (why = "") unless too many came in a row (why = reason).
+    bool outlier(const char* reason, const char*& why) noexcept;
+    /// The median of the newest n model lengths.
+    double median_of_lengths(int n) const noexcept;
     void push_tail(double tail) noexcept;
     void start_pull(const StepInputs& in, double speed_cap) noexcept;
     /// The wound and the tail are agreed on: to confirm, or to pull (a direction with room).
@@ -241,16 +259,19 @@ private:
     bool have_reference_ = false;
     double last_tail_ = 0.0;
     bool have_last_tail_ = false;
+    bool skipped_outlier_ = false;     ///< the last take_model() left an implausible model out
+    int outliers_in_row_ = 0;
+    std::uint64_t outliers_skipped_ = 0;
 
     // acquire
     std::array<double, 8> lengths_{};
     int length_count_ = 0;
     // lift
     Eigen::Vector3d lift_start_ = Eigen::Vector3d::Zero();
-    Eigen::Vector3d last_taut_wound_ = Eigen::Vector3d::Zero();
-    double last_taut_needle_z_ = 0.0;
-    int taut_streak_ = 0;
-    int taut_misses_ = 0;
+    std::array<Eigen::Vector3d, 16> taut_wound_{}; ///< the lift's fixes (a ring): the angle point,
+    std::array<double, 16> taut_needle_z_{};       ///< the needle end's height then,
+    std::array<double, 16> taut_tail_{};           ///< and the tail past the angle
+    int taut_count_ = 0;
     int localize_misses_ = 0;
     bool ever_taut_ = false;
     Eigen::Vector3d tail_end_start_ = Eigen::Vector3d::Zero();
@@ -269,6 +290,7 @@ private:
     bool have_needle_offset_ = false;
     bool have_wound_ = false;
     bool have_pull_direction_ = false;
+    bool pull_along_line_ = false; ///< the pull runs along the taut needle side (else horizontally)
     std::array<double, 8> recent_tail_{};
     int recent_count_ = 0;
     int re_pulls_ = 0;

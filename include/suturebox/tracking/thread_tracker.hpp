@@ -69,6 +69,11 @@ struct TrackingParams {
     double min_trace_agreement = 0.7;       ///< fraction of trace samples within trace_agreement_px of the model
     double trace_agreement_px = 4.0;
     int max_trace_failures = 3;             ///< consecutive frames the tracer may fail while the mask holds the model
+    /// A thread does not stretch: an update that changes the model's length
+    /// by more than this fraction of the last model's is lost. (A model that
+    /// folds along the cameras' rays still projects onto both masks, where
+    /// the thread runs along the epipolar lines; its length gives it away.)
+    double max_length_change = 0.15;
     /// The pixel quantities above are given at this image width and scale
     /// with the image (create() scales them), as the tracer's do.
     double reference_width_px = 1280.0;

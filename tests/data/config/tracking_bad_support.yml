@@ -41,5 +41,6 @@ loss:
   # or the tracer has failed more frames running than this (meanwhile the
   # mask term alone holds the model).
   max_trace_failures: 3
+  max_length_change: 0.15
 scale:
   reference_width_px: 1280

@@ -111,6 +111,44 @@ TEST_CASE("the tracked model grows and shrinks with the visible thread") {
     }
 }
 
+TEST_CASE("a thread does not stretch: an update that changes the model's length too much is lost") {
+    // From 60% of the thread in view to all of it in one frame: the
+    // update cannot follow (the trace corrections draw the model out
+    // further than max_length_change allows), so the frame re-traces afresh.
+    // (The trace's agreement would catch this one too: it is left out, so
+    // that the length alone decides.)
+    sb::track::TrackingParams params;
+    params.min_trace_agreement = 0.0;
+    auto made = ThreadTracker::create(zed_mini(), {}, {}, params, 1280, 720, std::nullopt);
+    REQUIRE(made.has_value());
+    auto& tracker = *made;
+    auto model = std::make_unique<ThreadModel>();
+    Thread thread;
+    thread.visible = 0.6;
+    Maps first(thread);
+    REQUIRE(tracker->step(first.left.view(), first.right.view(), *model).state == TrackState::init);
+    const double before = model->arc_length.total_length();
+    thread.visible = 1.0;
+    Maps longer(thread);
+    const auto r = tracker->step(longer.left.view(), longer.right.view(), *model);
+    INFO(r.reason_text());
+    REQUIRE(r.state == TrackState::reinit);
+    CHECK(std::string(r.reason_text()).find("length changed from") != std::string::npos);
+    CHECK(model->arc_length.total_length() == Approx(thread.length()).epsilon(0.03));
+    CHECK(model->arc_length.total_length() > 1.5 * before);
+
+    // Without the guard the stretched update would pass as tracked.
+    params.max_length_change = 1.0;
+    auto loose = ThreadTracker::create(zed_mini(), {}, {}, params, 1280, 720, std::nullopt);
+    REQUIRE(loose.has_value());
+    REQUIRE((*loose)->step(first.left.view(), first.right.view(), *model).state == TrackState::init);
+    CHECK((*loose)->step(longer.left.view(), longer.right.view(), *model).state == TrackState::tracked);
+
+    sb::track::TrackingParams bad;
+    bad.max_length_change = 0.0;
+    CHECK_FALSE(ThreadTracker::create(zed_mini(), {}, {}, bad, 1280, 720, std::nullopt).has_value());
+}
+
 TEST_CASE("the tracker gives the same model bit for bit on the same frames") {
     auto a = make_tracker();
     auto b = make_tracker();
