@@ -157,6 +157,75 @@ TEST_CASE("tail-shortening machine: lifts on a steady model, stands and holds wh
     CHECK(std::string(m.abort_reason()) == "the safety supervisor latched a safe stop");
 }
 
+namespace {
+
+/// A needle side from `needle` straight down to the surface at (`pad_x`,
+/// 0, 0), along the surface to the wound at the origin, then a tail of
+/// `tail_mm` on along -x: with pad_x > 0 the angle point is where the
+/// hanging thread meets the pad, not the wound.
+std::vector<Eigen::Vector3d> touchdown_points(const Eigen::Vector3d& needle, double pad_x, double tail_mm) {
+    std::vector<Eigen::Vector3d> pts;
+    const Eigen::Vector3d touch(pad_x, 0.0, 0.0);
+    for (int i = 0; i < 120; ++i) pts.push_back(needle + (static_cast<double>(i) / 120.0) * (touch - needle));
+    const int n = 240;
+    for (int i = 0; i <= n; ++i) pts.push_back(Eigen::Vector3d(pad_x - (pad_x + tail_mm) * i / n, 0.0, 0.0));
+    return pts;
+}
+
+/// Lifts at the machine's speed for `steps` models, the thread given by
+/// `shape(rise)`; returns the state after each step.
+template <class Shape>
+std::vector<State> lift_with(TailShorteningMachine& m, int steps, Shape shape) {
+    std::vector<State> states;
+    std::uint64_t count = 0;
+    std::int64_t t = 0;
+    recon::ThreadCurve3d c = fit_curve(shape(0.0));
+    StepInputs in = ready_inputs(t, &c, ++count, 90.0);
+    in.command = OperatorCommand::start;
+    m.step(in);
+    for (int i = 0; i < 5 && m.state() != State::lift; ++i) m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0));
+    REQUIRE(m.state() == State::lift);
+    double rise = 0.0;
+    for (int i = 0; i < steps && m.state() == State::lift; ++i) {
+        rise += 1.0; // 10 mm/s at 10 Hz
+        c = fit_curve(shape(rise));
+        m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0 + rise));
+        states.push_back(m.state());
+    }
+    return states;
+}
+
+} // namespace
+
+TEST_CASE("tail-shortening machine: the lift's taut test tells the wound from where hanging thread meets the pad") {
+    // The hanging thread's angle point slides towards the wound at half a
+    // millimetre per millimetre of lift: it is not the wound, the lift goes on.
+    {
+        TailShorteningMachine m(TailShorteningConfig{});
+        const auto states = lift_with(m, 30, [](double rise) {
+            return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 20.0 - 0.5 * rise, 60.0);
+        });
+        CHECK(states.back() == State::lift);
+        // A test that let the angle move as fast as the lift would stop there.
+        TailShorteningConfig loose;
+        loose.max_taut_wound_motion_per_mm = 1.0;
+        TailShorteningMachine fooled(loose);
+        CHECK(lift_with(fooled, 30, [](double rise) {
+                  return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 20.0 - 0.5 * rise, 60.0);
+              }).back() == State::localize);
+    }
+    // The angle point stands still while the needle rises: taut, localize.
+    {
+        TailShorteningMachine m(TailShorteningConfig{});
+        const auto states = lift_with(m, 30, [](double rise) {
+            return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0);
+        });
+        REQUIRE(states.back() == State::localize);
+        CHECK(states.size() >= 10); // the window needs the needle to rise first
+        CHECK(std::string(m.transition(m.transition_count() - 1).reason).find("stays put") != std::string::npos);
+    }
+}
+
 TEST_CASE("tail-shortening machine: the step allocates nothing") {
     const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
     TailShorteningMachine m(TailShorteningConfig{});
