@@ -103,6 +103,30 @@ WoundFix localize_wound(const ModelSamples& m, const LocalizeParams& p) noexcept
         fix.why = "the thread past the angle does not lie on a surface (still hanging?)";
         return fix;
     }
+    // The wound is on the surface the tail lies on: not above the thread
+    // just past it. A bend in the air where a drawn needle side turns
+    // down (seen in the trials, 11-15 mm before the wound, the thread past
+    // it still descending to the skin) is not the wound; the pull on it
+    // over-pulled.
+    {
+        std::array<double, kModelSamples> zs{};
+        int n = 0;
+        const double from = m.arc[ku] + p.angle_window_mm;
+        for (int i = best; i < kModelSamples; ++i) {
+            const auto iu = static_cast<std::size_t>(i);
+            if (m.arc[iu] < from) continue;
+            if (m.arc[iu] > from + p.surface_window_mm) break;
+            zs[static_cast<std::size_t>(n++)] = m.point[iu].z();
+        }
+        if (n > 0) {
+            std::sort(zs.begin(), zs.begin() + n);
+            const double lying = zs[static_cast<std::size_t>(n / 2)];
+            if (fix.wound.z() - lying > p.max_wound_height_mm) {
+                fix.why = "the angle point is above the thread lying past it (a bend in the air, not the wound)";
+                return fix;
+            }
+        }
+    }
     fix.found = true;
     return fix;
 }

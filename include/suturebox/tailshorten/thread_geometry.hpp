@@ -41,6 +41,10 @@ struct LocalizeParams {
     double min_angle_rad = 0.52;        ///< ~30 deg: the sharp angle at the wound
     double min_rise = 0.3;              ///< the taut segment rises from the wound at least this much (z of its unit direction)
     double max_slack_slope = 0.5;       ///< the slack side past the wound: at most this z in its unit direction
+    /// The wound lies on the surface: at most this far above the median
+    /// height of the thread over surface_window_mm past the angle window.
+    double max_wound_height_mm = 3.0;
+    double surface_window_mm = 15.0;
 };
 
 struct WoundFix {

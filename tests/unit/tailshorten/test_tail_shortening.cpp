@@ -80,6 +80,26 @@ TEST_CASE("tail geometry: a sagging needle side is not taut, and a reversed curv
     CHECK(localize_wound(r, LocalizeParams{}).found);
 }
 
+TEST_CASE("tail geometry: a bend in the air above where the thread reaches the skin is not the wound") {
+    // Straight down from the needle to a bend 10 mm above the surface, then
+    // down at a slant to the wound at the origin, then the tail on the surface.
+    std::vector<Eigen::Vector3d> pts;
+    const Eigen::Vector3d needle(25.0, 0.0, 80.0), bend(25.0, 0.0, 10.0), wound(0.0, 0.0, 0.0);
+    for (int i = 0; i < 120; ++i) pts.push_back(needle + (i / 120.0) * (bend - needle));
+    for (int i = 0; i < 40; ++i) pts.push_back(bend + (i / 40.0) * (wound - bend));
+    for (int i = 0; i <= 200; ++i) pts.push_back(Eigen::Vector3d(-60.0 * i / 200.0, 0.0, 0.0));
+    ModelSamples m;
+    sample_model(fit_curve(pts), Eigen::Isometry3d::Identity(), m);
+    LocalizeParams p;
+    const WoundFix fix = localize_wound(m, p);
+    CHECK_FALSE(fix.found);
+    CHECK(std::string(fix.why).find("above the thread lying past it") != std::string::npos);
+    p.max_wound_height_mm = 100.0; // without the check the bend passes for the wound
+    const WoundFix fooled = localize_wound(m, p);
+    CHECK(fooled.found);
+    CHECK((fooled.wound - bend).norm() < 4.0);
+}
+
 namespace {
 
 /// Inputs of a ready arm at `z` above the wound and a fresh model.
