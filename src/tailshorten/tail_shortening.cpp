@@ -199,6 +199,16 @@ double TailShorteningMachine::spread_of_lengths(int n) const noexcept {
     return hi - lo;
 }
 
+double TailShorteningMachine::length_on_surface(double surface_z) const noexcept {
+    double on = 0.0;
+    for (int i = 1; i < kModelSamples; ++i) {
+        const auto a = static_cast<std::size_t>(i - 1), b = static_cast<std::size_t>(i);
+        if (samples_.point[a].z() <= surface_z + config_.surface_band_mm && samples_.point[b].z() <= surface_z + config_.surface_band_mm)
+            on += (samples_.point[b] - samples_.point[a]).norm();
+    }
+    return on;
+}
+
 void TailShorteningMachine::push_length(double length) noexcept {
     lengths_[static_cast<std::size_t>(length_count_ % static_cast<int>(lengths_.size()))] = length;
     ++length_count_;
@@ -334,6 +344,15 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     // lifting leaves it there; once taut, lifting drags it towards the wound.
     tail_end_start_ = samples_.point[kModelSamples - 1];
     tail_end_count_ = 0;
+    // The surface the thread lies on: the median height of its lowest
+    // fifth (the tail and the needle side's part on the skin).
+    {
+        std::array<double, kModelSamples> zs{};
+        for (int i = 0; i < kModelSamples; ++i) zs[static_cast<std::size_t>(i)] = samples_.point[static_cast<std::size_t>(i)].z();
+        std::sort(zs.begin(), zs.end());
+        surface_z_ = zs[static_cast<std::size_t>(kModelSamples / 10)];
+    }
+    on_surface_count_ = 0;
     taut_count_ = 0;
     enter(State::lift, "the thread's model is steady", in.now);
 }
@@ -393,6 +412,25 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
             // max_lift_after_taut_mm) for the angle to stand still.
             ever_taut_ = true;
             taut_lift_z_ = in.arm.pose.position.z();
+        }
+    }
+    // Whatever the model's shape says: the tail lies on the skin, so it is
+    // no longer than the thread left on the surface. When that is near the
+    // target the lift must stop, before it draws the tail through
+    // unmeasured (seen in the trials: a lift that never saw the needle
+    // side taut pulled a tail out of the tissue). The median of three
+    // models, against a model that misses a part.
+    {
+        for (std::size_t i = on_surface_.size() - 1; i > 0; --i) on_surface_[i] = on_surface_[i - 1];
+        on_surface_[0] = length_on_surface(surface_z_);
+        on_surface_count_ = std::min(on_surface_count_ + 1, static_cast<int>(on_surface_.size()));
+        if (on_surface_count_ >= 3 &&
+            median_of(on_surface_, 3) <= config_.target_tail_mm + config_.lift_stop_margin_mm + config_.surface_band_mm) {
+            target_.mode = TargetMode::stand;
+            ever_taut_ = true; // no more lifting unmeasured
+            taut_lift_z_ = in.arm.pose.position.z();
+            enter(State::localize, "the thread left on the surface is near the target: stop lifting and look", in.now);
+            return;
         }
     }
     const WoundFix fix = localize_wound(samples_, config_.localize);

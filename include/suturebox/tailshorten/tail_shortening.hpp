@@ -93,6 +93,7 @@ struct TailShorteningConfig {
     double max_taut_wound_motion_mm = 2.0; ///< a point of the model this still is not moving (the tail's end)
     int max_taut_misses = 3;             ///< localisations that may miss in localize before lifting on
     double taut_min_rise_mm = 5.0;
+    double surface_band_mm = 3.0;        ///< thread this close above the skin lies on it (the lift's guard)
     double lift_stop_margin_mm = 6.0;    ///< the lift stops when the median tail past the angle is within this of the target
     double max_lift_after_taut_mm = 14.0; ///< lifting on after the needle side was seen taut pulls the tail
     double settle_s = 0.8;
@@ -222,6 +223,8 @@ private:
     /// max - min of the newest n model lengths.
     double spread_of_lengths(int n) const noexcept;
     void push_length(double length) noexcept;
+    /// The model's length with both ends of a segment within surface_band_mm above `surface_z`.
+    double length_on_surface(double surface_z) const noexcept;
     /// An implausible model: skipped (why = "") unless too many came in a row (why = reason).
     bool outlier(const char* reason, const char*& why) noexcept;
     /// The median of the newest n model lengths.
@@ -272,6 +275,9 @@ private:
     std::array<double, 16> taut_needle_z_{};       ///< the needle end's height then,
     std::array<double, 16> taut_tail_{};           ///< and the tail past the angle
     int taut_count_ = 0;
+    double surface_z_ = 0.0;                       ///< the skin's height under the thread, at the lift's start
+    std::array<double, 3> on_surface_{};           ///< the thread's length on it, newest first
+    int on_surface_count_ = 0;
     int localize_misses_ = 0;
     bool ever_taut_ = false;
     Eigen::Vector3d tail_end_start_ = Eigen::Vector3d::Zero();

@@ -246,6 +246,25 @@ TEST_CASE("tail-shortening machine: the lift's taut test tells the wound from wh
     }
 }
 
+TEST_CASE("tail-shortening machine: a lift that never sees the needle side taut stops before the tail left on the skin reaches the target") {
+    // The needle side sags (no straight stretch, no fix), yet every
+    // millimetre of lift draws a millimetre of tail through the wound. (The
+    // dragged tail's end allows 14 mm more lift and then aborts; that bound
+    // is lifted here so that the surface's guard alone decides.)
+    TailShorteningConfig cfg;
+    cfg.max_lift_after_taut_mm = 200.0;
+    TailShorteningMachine m(cfg);
+    double tail_at_stop = 0.0;
+    const auto states = lift_with(m, 60, [&](double rise) {
+        tail_at_stop = 60.0 - rise;
+        return thread_points(Eigen::Vector3d(10.0, 20.0, 80.0 + rise), 60.0 - rise, false);
+    });
+    REQUIRE(states.back() == State::localize);
+    CHECK(std::string(m.transition(m.transition_count() - 1).reason).find("left on the surface") != std::string::npos);
+    CHECK(tail_at_stop >= 30.0);       // the target not passed
+    CHECK(tail_at_stop <= 30.0 + 12.0); // and not stopped long before it
+}
+
 TEST_CASE("tail-shortening machine: the step allocates nothing") {
     const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
     TailShorteningMachine m(TailShorteningConfig{});
