@@ -50,6 +50,14 @@ double median_of(const std::array<double, N>& v, int n) noexcept {
     return un % 2 ? s[un / 2] : 0.5 * (s[un / 2 - 1] + s[un / 2]);
 }
 
+/// `v` into a ring kept newest first; `count` (the values held) up to its size.
+template <std::size_t N>
+void push_newest(std::array<double, N>& ring, int& count, double v) noexcept {
+    for (std::size_t i = N - 1; i > 0; --i) ring[i] = ring[i - 1];
+    ring[0] = v;
+    count = std::min(count + 1, static_cast<int>(N));
+}
+
 Eigen::Vector3d horizontal(const Eigen::Vector3d& v) noexcept { return {v.x(), v.y(), 0.0}; }
 
 Eigen::Vector3d rotate_z(const Eigen::Vector3d& v, double a) noexcept {
@@ -142,7 +150,6 @@ bool TailShorteningMachine::outlier(const char* reason, const char*& why) noexce
     // fresh tracing that ran a loop of the tail twice): skip it, the arm
     // standing meanwhile. Several in a row are a fault: hold.
     skipped_outlier_ = true;
-    ++outliers_skipped_;
     why = ++outliers_in_row_ > config_.max_outliers_in_row ? reason : "";
     return false;
 }
@@ -344,8 +351,8 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     // lifting leaves it there; once taut, lifting drags it towards the wound.
     tail_end_start_ = samples_.point[kModelSamples - 1];
     tail_end_count_ = 0;
-    // The surface the thread lies on: the median height of its lowest
-    // fifth (the tail and the needle side's part on the skin).
+    // The surface the thread lies on: the 10th percentile of its heights
+    // (the tail and the needle side's part on the skin are the low ones).
     {
         std::array<double, kModelSamples> zs{};
         for (int i = 0; i < kModelSamples; ++i) zs[static_cast<std::size_t>(i)] = samples_.point[static_cast<std::size_t>(i)].z();
@@ -401,9 +408,7 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
             // was not where this model has it; take this one.
             tail_end_start_ = samples_.point[kModelSamples - 1];
         } else if (full_length && vacated <= rise + config_.max_taut_wound_motion_mm) {
-            for (std::size_t i = tail_end_moved_.size() - 1; i > 0; --i) tail_end_moved_[i] = tail_end_moved_[i - 1];
-            tail_end_moved_[0] = vacated;
-            tail_end_count_ = std::min(tail_end_count_ + 1, static_cast<int>(tail_end_moved_.size()));
+            push_newest(tail_end_moved_, tail_end_count_, vacated);
         }
         if (!ever_taut_ && tail_end_count_ >= 3 && median_of(tail_end_moved_, 3) >= config_.max_tail_end_motion_mm) {
             // The thread is drawn through; the needle side may still lie
@@ -421,9 +426,7 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
     // side taut pulled a tail out of the tissue). The median of three
     // models, against a model that misses a part.
     {
-        for (std::size_t i = on_surface_.size() - 1; i > 0; --i) on_surface_[i] = on_surface_[i - 1];
-        on_surface_[0] = length_on_surface(surface_z_);
-        on_surface_count_ = std::min(on_surface_count_ + 1, static_cast<int>(on_surface_.size()));
+        push_newest(on_surface_, on_surface_count_, length_on_surface(surface_z_));
         if (on_surface_count_ >= 3 &&
             median_of(on_surface_, 3) <= config_.target_tail_mm + config_.lift_stop_margin_mm + config_.surface_band_mm) {
             target_.mode = TargetMode::stand;

@@ -264,7 +264,6 @@ private:
     bool have_last_tail_ = false;
     bool skipped_outlier_ = false;     ///< the last take_model() left an implausible model out
     int outliers_in_row_ = 0;
-    std::uint64_t outliers_skipped_ = 0;
 
     // acquire
     std::array<double, 8> lengths_{};
