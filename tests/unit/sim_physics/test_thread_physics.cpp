@@ -229,6 +229,58 @@ TEST_CASE("a slack needle side is pulled out of slack before the wound slides") 
     CHECK(std::abs(t->polyline_length() - 100.0) < 1.0);
 }
 
+TEST_CASE("a needle side lifted off the skin is drawn through the wound straight, at its own length") {
+    // The trials' lift: the needle side lies on the skin for 30 mm before
+    // the wound and rises to the gripper; lifting peels it off, and where
+    // it leaves the skin it is bent until the end. Drawn through, a thread
+    // at the holding force is straight (sag ~0.1 mm) and as long as its
+    // material. (The pre-slip once left the bend in: Newton's line search
+    // failed at every substep, and the fallback drew the needle side out
+    // 7-12% longer than its material with a 15 mm kink in the air.)
+    auto t = std::make_unique<ThreadPhysics>();
+    REQUIRE(t->configure(short_params(120.0), test_phantom()));
+    const Eigen::Vector3d w = t->wound_point();
+    const std::vector<Eigen::Vector3d> lying = {w + Eigen::Vector3d(-30, 0, 25), w + Eigen::Vector3d(-30, 0, 0), w,
+                                                w + Eigen::Vector3d(70, 0, 0)};
+    REQUIRE(t->reset(lying));
+    REQUIRE(t->settle(0.2));
+    const double s0 = t->wound_coordinate();
+    const double tail0 = t->tail_length();
+    const Eigen::Vector3d a0 = t->anchor();
+    double worst_len = 0.0, worst_bend = 0.0;
+    int sliding_frames = 0;
+    for (int f = 1; f <= 120; ++f) { // 40 mm up at 10 mm/s
+        REQUIRE(t->step(1.0 / 30.0, a0 + Eigen::Vector3d(0, 0, 40.0 * f / 120.0)));
+        worst_len = std::max(worst_len, std::abs(t->polyline_length() - 120.0));
+        if (t->wound_coordinate() < s0 + 1.0) continue;
+        ++sliding_frames;
+        // Every needle-side node's distance from the chord anchor-wound.
+        const Eigen::Vector3d a = t->anchor();
+        const Eigen::Vector3d u = (t->wound_point() - a).normalized();
+        const auto x = t->nodes();
+        const auto k = static_cast<std::size_t>(t->wound_coordinate() / t->rest_segment_length());
+        for (std::size_t i = 0; i <= k; ++i) {
+            const Eigen::Vector3d v = x[i] - a;
+            worst_bend = std::max(worst_bend, (v - v.dot(u) * u).norm());
+        }
+    }
+    REQUIRE(sliding_frames > 30); // it did slide, for over a second
+    CHECK(worst_bend < 1.5);
+    CHECK(worst_len < 1.2); // < 1 %
+    // What was drawn through is what the straight needle side gained.
+    const double drawn = (t->anchor() - t->wound_point()).norm() - s0;
+    CHECK(tail0 - t->tail_length() == Approx(drawn).margin(1.0));
+    // Held still afterwards: it settles by a tenth of a millimetre or so
+    // within 0.2 s (the sag finding its balance), then nothing creeps.
+    const double s1 = t->wound_coordinate();
+    for (int f = 0; f < 6; ++f) REQUIRE(t->step(1.0 / 30.0, t->anchor()));
+    CHECK(t->wound_coordinate() == Approx(s1).margin(0.2));
+    const double s2 = t->wound_coordinate();
+    for (int f = 0; f < 45; ++f) REQUIRE(t->step(1.0 / 30.0, t->anchor()));
+    CHECK(t->wound_coordinate() == Approx(s2).margin(0.02));
+    CHECK(std::abs(t->polyline_length() - 120.0) < 1.2);
+}
+
 TEST_CASE("the thread rests on the pad and drapes over its edge onto the table") {
     auto t = std::make_unique<ThreadPhysics>();
     ThreadParams p = short_params(100.0);

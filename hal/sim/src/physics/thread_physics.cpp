@@ -672,22 +672,40 @@ void ThreadPhysics::pre_slip_wound() noexcept {
     const double reach = s_wound_ * (1.0 + params_.wound_static_force / params_.stretch_stiffness);
     if (!(d > reach)) return;
     wound_sliding_ = true;
-    // Slip to the needle side's current path length (nodes 0..k, then to
-    // the wound), at least d: the held chain then has the slack its shape
-    // already has, so the solve needs no lateral correction. Slipping to d
-    // exactly leaves a chain that must be perfectly straight (the same
-    // near-singular problem: the node next to the wound is thrown sideways).
-    // Capped at d + 0.02 L (less than one substep's pull at 20 mm/s), so a
-    // crumpled needle side does not slip more than the pull.
-    const int k = wound_segment();
-    double path = 0.0;
-    for (int i = 0; i < k; ++i) path += (x_[static_cast<std::size_t>(i) + 1] - x_[static_cast<std::size_t>(i)]).norm();
-    path += (wound_ - x_[static_cast<std::size_t>(std::max(k, 0))]).norm();
-    s_wound_ = std::clamp(path, d, d + 0.02 * seg_len_);
+    // The needle side is now taut: it slips to d + 0.02 L (less than one
+    // substep's pull at 20 mm/s) and is laid on the line from the anchor to
+    // the wound, at its material coordinates, with that slack as a shallow
+    // sag (a parabola; ~0.8 mm over 10 cm, the sag of a thread at about
+    // half the holding force). Why: a thread drawn through at the holding
+    // force (5 mN, ~40x the weight of its needle side) sags a fraction of
+    // a millimetre, but a chain that still has a bend where it left the
+    // skin (seen in the trials: 2-3 mm at the onset of the slip) is a
+    // nearly singular problem for Newton: every line search failed, the
+    // Gauss-Seidel fallback left the needle side 7-12% longer than its
+    // material with a 15 mm kink in the air, and the tail it reported was
+    // not the one drawn. A chain laid perfectly straight is singular too
+    // (no slack: gravity cannot be carried once the arm stands). The nodes
+    // move with the line (velocity interpolated from the anchor's, zero at
+    // the wound), so nothing is thrown when the pull stops.
+    s_wound_ = d + 0.02 * seg_len_;
     if (s_wound_ >= params_.length_mm) {
         s_wound_ = params_.length_mm;
         wound_engaged_ = false;
         wound_sliding_ = false;
+        return;
+    }
+    const int k = wound_segment();
+    const Eigen::Vector3d chord = wound_ - x_[0];
+    const Eigen::Vector3d u = chord / d;
+    Eigen::Vector3d down = -Eigen::Vector3d::UnitZ() + u.z() * u; // gravity across the chord
+    if (down.norm() < 0.05) down = u.cross(Eigen::Vector3d::UnitX()); // a vertical chord: any side
+    down.normalize();
+    const double sag = std::sqrt(3.0 * d * (s_wound_ - d) / 8.0); // a parabola of arc length s_wound_
+    for (int i = 1; i <= k; ++i) {
+        const auto iu = static_cast<std::size_t>(i);
+        const double f = static_cast<double>(i) * seg_len_ / s_wound_;
+        x_[iu] = x_[0] + f * chord + (4.0 * sag * f * (1.0 - f)) * down;
+        x_prev_[iu] = x_[iu];
     }
 }
 
