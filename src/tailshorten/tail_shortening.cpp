@@ -351,13 +351,24 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     // lifting leaves it there; once taut, lifting drags it towards the wound.
     tail_end_start_ = samples_.point[kModelSamples - 1];
     tail_end_count_ = 0;
-    // The surface the thread lies on: the 10th percentile of its heights
-    // (the tail and the needle side's part on the skin are the low ones).
+    // The highest surface the thread lies on (the skin; a tail over the
+    // pad's edge lies lower, on the table, and is left on a surface too):
+    // the highest height around which an eighth of the model's samples lie
+    // within surface_band_mm (a stretch of ~16 mm or more lying flat; the
+    // needle side rising to the gripper spreads its samples thinly over
+    // its heights). (The 10th percentile of the heights was the table's
+    // under a tail over the edge: the tail on the pad was not counted, and
+    // the guard below stopped lifts at once on tails of 80-100 mm.)
     {
         std::array<double, kModelSamples> zs{};
         for (int i = 0; i < kModelSamples; ++i) zs[static_cast<std::size_t>(i)] = samples_.point[static_cast<std::size_t>(i)].z();
         std::sort(zs.begin(), zs.end());
+        constexpr int flat = kModelSamples / 8;
         surface_z_ = zs[static_cast<std::size_t>(kModelSamples / 10)];
+        for (int lo = 0, hi = 0; lo < kModelSamples; ++lo) {
+            while (hi < kModelSamples && zs[static_cast<std::size_t>(hi)] <= zs[static_cast<std::size_t>(lo)] + config_.surface_band_mm) ++hi;
+            if (hi - lo >= flat) surface_z_ = std::max(surface_z_, zs[static_cast<std::size_t>(lo)]);
+        }
     }
     on_surface_count_ = 0;
     taut_count_ = 0;

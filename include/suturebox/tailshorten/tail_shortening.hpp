@@ -274,7 +274,7 @@ private:
     std::array<double, 16> taut_needle_z_{};       ///< the needle end's height then,
     std::array<double, 16> taut_tail_{};           ///< and the tail past the angle
     int taut_count_ = 0;
-    double surface_z_ = 0.0;                       ///< the skin's height under the thread, at the lift's start
+    double surface_z_ = 0.0;                       ///< the highest surface the thread lay on at the lift's start (the skin)
     std::array<double, 3> on_surface_{};           ///< the thread's length on it, newest first
     int on_surface_count_ = 0;
     int localize_misses_ = 0;
