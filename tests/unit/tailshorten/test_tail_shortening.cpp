@@ -265,6 +265,23 @@ TEST_CASE("tail-shortening machine: a lift that never sees the needle side taut 
     CHECK(tail_at_stop <= 30.0 + 12.0); // and not stopped long before it
 }
 
+TEST_CASE("tail-shortening machine: a tail over the pad's edge is left on a surface too: the lift goes on") {
+    // 40 mm of tail on the pad past the wound, over the edge 12 mm down,
+    // 30 mm on the table. All of it lies on a surface; counting only the
+    // lowest one (the table's 30 mm) once stopped the lift at its start.
+    TailShorteningMachine m(TailShorteningConfig{});
+    const auto over_edge = [](double rise) {
+        std::vector<Eigen::Vector3d> pts = touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 20.0 - 0.5 * rise, 40.0);
+        for (int i = 1; i <= 8; ++i) pts.push_back(Eigen::Vector3d(-40.0, 0.0, -12.0 * i / 8.0));
+        for (int i = 1; i <= 25; ++i) pts.push_back(Eigen::Vector3d(-40.0 - 30.0 * i / 25.0, 0.0, -12.0));
+        return pts;
+    };
+    const auto states = lift_with(m, 12, over_edge);
+    CHECK(states.back() == State::lift);
+    for (int i = 0; i < m.transition_count(); ++i)
+        CHECK(std::string(m.transition(i).reason).find("left on the surface") == std::string::npos);
+}
+
 TEST_CASE("tail-shortening machine: the step allocates nothing") {
     const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
     TailShorteningMachine m(TailShorteningConfig{});
