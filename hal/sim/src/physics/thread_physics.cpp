@@ -568,7 +568,18 @@ bool ThreadPhysics::solve_stretch_and_wound(bool first, bool may_resolve) noexce
         // (a backward sweep for the tail block, done only when it may slip).
         const double jump = tension_needle_ - tension_tail_;
         const double limit = wound_sliding_ ? params_.wound_kinetic_force : params_.wound_static_force;
-        if (std::abs(jump) > limit) {
+        // Drawn out on the needle's side, the wound slips only through the
+        // pre-slip, where the needle side is straight and as long as the
+        // chord (a thread at the 5 mN holding force, 40x the weight of its
+        // needle side, is straight; a needle side that is not cannot carry
+        // the holding force). The multipliers said it here too, but on a
+        // taut chain Newton's are those of a near-singular step: in the
+        // trials they slipped the wound on a rejected step, the fallback
+        // then drew the needle side out 15 mm longer than its material
+        // with a 30 mm kink, and the wound slipped on while the arm stood
+        // (a 94 mm tail ended at 18 mm). A tail pulled (the jump negative)
+        // slips here as before.
+        if (jump < -limit) {
             double pivot_tail = 1e300;
             if (row_tail != none) {
                 pivot_tail = sdiag_[m - 1];
@@ -658,41 +669,44 @@ void ThreadPhysics::solve_stretch_gauss_seidel() noexcept {
 }
 
 void ThreadPhysics::pre_slip_wound() noexcept {
-    // Feasibility before the solve: the needle side (rest length s) cannot
-    // span the straight distance from the anchor to the wound unless it
-    // stretches, and below the holding force it stretches by at most
-    // s * F_static / EA. Beyond that the held-wound problem has no solution
-    // (Newton on it only throws the taut chain sideways), and the arm is far
-    // stronger than the holding force: the wound slips, kinematically, by
-    // the deficit, so the solve that follows is feasible (the straight chain
-    // that results is what a thread pulled through at the holding force
-    // is: its sag at 5 mN is ~0.06 mm over 40 mm).
+    // A taut needle side is handled here, before the stretch solve, not by
+    // Newton: a thread at the 5 mN holding force (~40x the weight of its
+    // needle side) is straight, and a nearly straight chain is a nearly
+    // singular problem for Newton (its constraint directions carry no
+    // lateral correction). Seen in the trials: every line search failed,
+    // the Gauss-Seidel fallback drew the needle side out 7-17% longer than
+    // its material with 15-30 mm kinks in the air, and the wound slipped on
+    // a rejected step's multipliers (a 94 mm tail ended at 18 mm while the
+    // arm stood).
+    //  * Feasibility: the needle side (rest length s) cannot span the
+    //    straight distance d from the anchor to the wound unless it
+    //    stretches, and below the holding force it stretches by at most
+    //    s * F_static / EA. Beyond that the arm (far stronger than the
+    //    holding force) draws thread through: the wound slips,
+    //    kinematically, to s = d + slack.
+    //  * Taut (d within 1.5 slack of s, slipping or not): the needle side
+    //    lies on the chord from the anchor to the wound, at its material
+    //    coordinates, its slack s - d as a shallow sag across the chord
+    //    (a parabola; the slack, at least 0.02 segment or 1.07e-3 d, is a
+    //    sag of 2% of the chord, the most the trials' 4 mm straightness
+    //    allows at half of it; a perfectly straight chain could not carry
+    //    its weight once the arm stands), at rest (its momentum is a few
+    //    micrograms at the arm's speed).
     if (!wound_engaged_) return;
     const double d = (x_[0] - wound_).norm();
+    const double slack = std::max(0.02 * seg_len_, 1.07e-3 * d);
     const double reach = s_wound_ * (1.0 + params_.wound_static_force / params_.stretch_stiffness);
-    if (!(d > reach)) return;
-    wound_sliding_ = true;
-    // The needle side is now taut: it slips to d + 0.02 L (less than one
-    // substep's pull at 20 mm/s) and is laid on the line from the anchor to
-    // the wound, at its material coordinates, with that slack as a shallow
-    // sag (a parabola; ~0.8 mm over 10 cm, the sag of a thread at about
-    // half the holding force). Why: a thread drawn through at the holding
-    // force (5 mN, ~40x the weight of its needle side) sags a fraction of
-    // a millimetre, but a chain that still has a bend where it left the
-    // skin (seen in the trials: 2-3 mm at the onset of the slip) is a
-    // nearly singular problem for Newton: every line search failed, the
-    // Gauss-Seidel fallback left the needle side 7-12% longer than its
-    // material with a 15 mm kink in the air, and the tail it reported was
-    // not the one drawn. A chain laid perfectly straight is singular too
-    // (no slack: gravity cannot be carried once the arm stands). The nodes
-    // move with the line (velocity interpolated from the anchor's, zero at
-    // the wound), so nothing is thrown when the pull stops.
-    s_wound_ = d + 0.02 * seg_len_;
-    if (s_wound_ >= params_.length_mm) {
-        s_wound_ = params_.length_mm;
-        wound_engaged_ = false;
-        wound_sliding_ = false;
-        return;
+    if (d > reach) {
+        wound_sliding_ = true;
+        s_wound_ = d + slack;
+        if (s_wound_ >= params_.length_mm) {
+            s_wound_ = params_.length_mm;
+            wound_engaged_ = false;
+            wound_sliding_ = false;
+            return;
+        }
+    } else if (d < s_wound_ - 1.5 * slack || d < 1e-6) {
+        return; // slack: Newton's (well-conditioned) problem
     }
     const int k = wound_segment();
     const Eigen::Vector3d chord = wound_ - x_[0];
@@ -700,7 +714,7 @@ void ThreadPhysics::pre_slip_wound() noexcept {
     Eigen::Vector3d down = -Eigen::Vector3d::UnitZ() + u.z() * u; // gravity across the chord
     if (down.norm() < 0.05) down = u.cross(Eigen::Vector3d::UnitX()); // a vertical chord: any side
     down.normalize();
-    const double sag = std::sqrt(3.0 * d * (s_wound_ - d) / 8.0); // a parabola of arc length s_wound_
+    const double sag = std::sqrt(3.0 * d * std::max(s_wound_ - d, 0.0) / 8.0); // a parabola of arc length s
     for (int i = 1; i <= k; ++i) {
         const auto iu = static_cast<std::size_t>(i);
         const double f = static_cast<double>(i) * seg_len_ / s_wound_;
