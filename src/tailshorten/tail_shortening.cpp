@@ -391,10 +391,14 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
         return;
     }
     // Once the needle side was seen taut, lifting further pulls the tail
-    // through blind: only a little more is allowed.
+    // through blind: only a little more is allowed, then the arm stands and
+    // the wound is looked for on the models of a still needle side (by
+    // then it is drawn straight; the trials' fixes there lay 3 mm from the
+    // true wound, but the window of the taut test had no room left; the
+    // localization's own timeout bounds the look).
     if (ever_taut_ && in.arm.pose.position.z() >= taut_lift_z_ + config_.max_lift_after_taut_mm) {
         target_.mode = TargetMode::stand;
-        abort("the needle side was taut but the wound cannot be located again", in.now);
+        enter(State::localize, "the needle side was taut and the lift is at its bound: stand and look", in.now);
         return;
     }
     const char* why = "";
