@@ -33,16 +33,23 @@
 //    Free nodes move at most 0.4 diameters per substep, so nothing passes
 //    through the thread between two contact checks (binds only in fast
 //    free fall).
-//  * The wound is a material coordinate s pinned to the wound point. It
-//    does not move while |tension(needle side) - tension(tail side)| is
-//    below wound_static_force; beyond it, it slips by what brings the jump
-//    back to the friction limit (wound_kinetic_force while slipping).
-//    Feasibility is decided before the solve: when the straight distance
-//    from the anchor to the wound exceeds what the needle side can span
-//    below the holding force, the wound slips kinematically by the deficit
-//    (the arm is far stronger than the holding force). Otherwise Newton on
-//    a taut chain pinned at both ends that cannot reach is infeasible and
-//    ill-conditioned, and throws the chain sideways.
+//  * The wound is a material coordinate s pinned to the wound point. A
+//    tail pulled (the tail side's tension above the needle side's by more
+//    than wound_static_force) slips it by what brings the jump back to the
+//    friction limit (wound_kinetic_force while slipping). The needle side
+//    is drawn out only before the solve, kinematically: when the straight
+//    distance from the anchor to the wound exceeds what the needle side
+//    can span below the holding force (the arm is far stronger than the
+//    holding force), the wound slips to that distance plus a small slack;
+//    and whenever the needle side is that taut it is laid on its chord
+//    with the slack as a 2% sag. Why: a thread at the 5 mN holding force
+//    (~40x the weight of its needle side) is straight, and Newton on a
+//    nearly straight chain is nearly singular (its constraint directions
+//    carry no lateral correction): it threw the chain sideways, and its
+//    multipliers slipped the wound on steps the line search then rejected
+//    (seen in the tail-shortening trials: needle sides 7-17% too long with
+//    15-30 mm kinks in the air, a tail drawn from 94 to 18 mm). While laid,
+//    the needle side's reported tension is not a measured one.
 //
 // Units are the world's: mm, s, g (forces in g*mm/s^2 = 1e-6 N).
 // Deterministic: single-threaded, fixed loop orders, no address-dependent
