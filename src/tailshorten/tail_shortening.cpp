@@ -537,7 +537,7 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
     // (after a hold, or when the model left it) the model passing close
     // to it on several models is enough.
     if (have_wound_) {
-        const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+        const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
         // The arm stands: the tail is what it was (a model that passes the
         // wound's place on another strand, where the tail loops back near
         // it, measures it from the wrong point).
@@ -724,7 +724,7 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         }
         return;
     }
-    const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+    const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
     if (t.distance_mm > config_.max_wound_distance_mm) {
         target_.mode = TargetMode::stand;
         enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
@@ -779,7 +779,7 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
         if (*why) go_hold(why, in.now);
         return;
     }
-    const TailFromWound t = tail_from_wound(samples_, estimate_.wound);
+    const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
     if (t.distance_mm > config_.max_wound_distance_mm) {
         enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
         return;

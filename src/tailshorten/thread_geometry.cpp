@@ -131,16 +131,28 @@ WoundFix localize_wound(const ModelSamples& m, const LocalizeParams& p) noexcept
     return fix;
 }
 
-TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound) noexcept {
+TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound, double passing_mm) noexcept {
     TailFromWound r;
     double best = std::numeric_limits<double>::infinity();
     double best_arc = 0.0;
+    bool in_first_pass = false; // inside the first run of segments within passing_mm
     for (int i = 0; i + 1 < kModelSamples; ++i) {
         const Eigen::Vector3d a = m.point[static_cast<std::size_t>(i)];
         const Eigen::Vector3d d = m.point[static_cast<std::size_t>(i) + 1] - a;
         const double len2 = d.squaredNorm();
         const double t = len2 > 0.0 ? std::clamp((wound - a).dot(d) / len2, 0.0, 1.0) : 0.0;
         const double dist = (a + t * d - wound).norm();
+        if (passing_mm > 0.0) {
+            // The thread passes the wound once, at the needle side's end: the
+            // first pass from the needle end is the one (a tail that curls
+            // back can come nearer the wound later: seen in the trials, its
+            // end 2.7 mm from it, a 50 mm tail measured as 7 mm).
+            if (dist <= passing_mm) {
+                in_first_pass = true;
+            } else if (in_first_pass) {
+                break;
+            }
+        }
         if (dist < best) {
             best = dist;
             best_arc = m.arc[static_cast<std::size_t>(i)] + t * std::sqrt(len2);

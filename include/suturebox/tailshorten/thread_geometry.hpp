@@ -68,7 +68,11 @@ struct TailFromWound {
     double needle_side_mm = 0.0;   ///< arc length from the needle end to it
 };
 
-/// The tail measured from a wound located before (world frame).
-TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound) noexcept;
+/// The tail measured from a wound located before (world frame): from the
+/// model's point nearest it, or, with passing_mm > 0, nearest it within the
+/// first stretch from the needle end that passes within passing_mm (the
+/// thread passes the wound once, where the needle side ends; a tail curled
+/// back near it comes later). No such stretch: the nearest point overall.
+TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound, double passing_mm = 0.0) noexcept;
 
 } // namespace sb::tail

@@ -65,6 +65,35 @@ TEST_CASE("tail geometry: a taut needle side gives the wound at the sharp angle 
     CHECK(t.tail_mm == Approx(60.0).margin(1.5));
 }
 
+TEST_CASE("tail geometry: a tail curled back to the wound is measured from where the needle side ends") {
+    // The needle side straight down to the wound at the origin, then a
+    // tail of ~75 mm out along -x and back on a circle, its end 2 mm from
+    // the wound (seen in the trials: a curled tail's end nearer the wound
+    // than the model's pass through it, the tail measured as 7 mm).
+    std::vector<Eigen::Vector3d> pts;
+    const Eigen::Vector3d needle(10.0, 20.0, 80.0);
+    for (int i = 0; i < 120; ++i) pts.push_back(needle * (1.0 - static_cast<double>(i) / 120.0));
+    const double r = 12.0;
+    for (int i = 0; i <= 200; ++i) { // a circle through the wound, centre (-r, -r/2), ending 2 mm short of where it began
+        const double a0 = std::atan2(r / 2.0, r), sweep = 2.0 * M_PI - 2.0 / std::hypot(r, r / 2.0);
+        const double a = a0 + sweep * i / 200.0;
+        pts.push_back(Eigen::Vector3d(-r + std::hypot(r, r / 2.0) * std::cos(a), -r / 2.0 + std::hypot(r, r / 2.0) * std::sin(a), 0.0));
+    }
+    ModelSamples m;
+    sample_model(fit_curve(pts), Eigen::Isometry3d::Identity(), m);
+    REQUIRE(m.finite);
+    // A located wound a little off the true one, towards the tail's end
+    // (the trials' estimate was 2.7 mm off): the end is the nearer point.
+    const Eigen::Vector3d end = m.point[kModelSamples - 1];
+    REQUIRE(end.norm() < 4.0);
+    const Eigen::Vector3d located = 0.65 * end;
+    const TailFromWound first = tail_from_wound(m, located, 6.0);
+    CHECK(first.tail_mm == Approx(2.0 * M_PI * std::hypot(12.0, 6.0) - 2.0).margin(4.0));
+    CHECK(first.distance_mm < 3.0);
+    // The nearest point overall is the tail's end: no measure.
+    CHECK(tail_from_wound(m, located).tail_mm < 5.0);
+}
+
 TEST_CASE("tail geometry: a sagging needle side is not taut, and a reversed curve gives the same needle end") {
     std::vector<Eigen::Vector3d> pts = thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, false);
     ModelSamples m;
