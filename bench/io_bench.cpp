@@ -52,8 +52,7 @@ std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
         return results;
     };
     const std::string seq = scratch_dir + "/bench_sequence";
-    std::error_code ec;
-    std::filesystem::remove_all(seq, ec);
+    // An earlier run's sequence is replaced by the writer (it is ours).
     auto writer = SequenceWriter::create(seq, calib, /*rectified=*/true, LengthUnit::mm);
     if (!writer) return read_case_failed(writer.error().message());
     ImageBuffer l(width, height, PixelFormat::rgb8), r(width, height, PixelFormat::rgb8);
@@ -79,7 +78,8 @@ std::vector<CaseResult> run_io_benchmarks(const std::string& scratch_dir) {
                                     (void)reader->read_frame(frame, buffers);
                                     frame ^= 1;
                                 }));
-    std::filesystem::remove_all(seq, ec);
+    std::error_code ec;
+    std::filesystem::remove_all(seq, ec); // the recording this benchmark just wrote
     return results;
 }
 

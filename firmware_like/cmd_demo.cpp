@@ -143,8 +143,7 @@ int run_demo(const Args& in) {
 
     // ---- record the synthetic sequence ----
     const std::string seq_dir = out + "/sequence";
-    std::error_code ec;
-    std::filesystem::remove_all(seq_dir, ec); // a stale run must not mix into this one
+    // Replaced only if it is an earlier demo's (file_access.hpp: OutputFolder).
     Eigen::Matrix4d T_world_camera;
     // Camera 35 cm above the table looking straight down: camera x = world x,
     // camera y = -world y, camera z (optical axis) = -world z.

@@ -24,6 +24,7 @@
 #include "commands.hpp"
 #include "suturebox/detection/hsv_threshold.hpp"
 #include "suturebox/detection/mask_metrics.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "suturebox/io/sequence.hpp"
 #include "suturebox/sim/random.hpp"
 #include "suturebox/sim/scenarios.hpp"
@@ -73,7 +74,9 @@ bool digest_file(const fs::path& p, std::uint64_t& h) {
 std::uint64_t digest_sequence(const std::string& dir) {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(dir))
-        if (e.is_regular_file()) files.push_back(e.path());
+        // The recording's files; not the output-folder manifest, which only
+        // says what suturebox wrote (and would change every digest).
+        if (e.is_regular_file() && e.path().filename() != kOutputManifestName) files.push_back(e.path());
     std::sort(files.begin(), files.end());
     std::uint64_t h = sim::kFnvOffset;
     for (const auto& f : files) {
@@ -147,8 +150,9 @@ int run_generate(Args args) {
         return kExitBadInput;
     }
     const sim::StereoCameraRig& cam = (*gen)->camera();
-    std::error_code ec;
-    fs::remove_all(*out, ec); // a stale run must not mix into this one
+    // The writer builds the recording beside --out and renames it into place
+    // at the end; an existing --out is replaced only if suturebox wrote all
+    // of it (a stale run of ours), never deleted otherwise.
     auto writer = SequenceWriter::create(*out, sim_calibration(cam), /*rectified=*/true, LengthUnit::mm,
                                          Eigen::Matrix4d(cam.T_world_left.matrix()));
     if (!writer) {

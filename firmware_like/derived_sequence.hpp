@@ -4,10 +4,19 @@
 // det_left/right). The source is never modified: its calibration and every
 // file its frames name are copied byte for byte (raw images stay raw), and
 // the new maps are written in the same geometry as the stored images.
+//
+// The output is an output folder (file_access.hpp): built beside OUT and
+// renamed into place by finish(), replacing an existing OUT only if
+// suturebox wrote all of it. Every file gets a name of its own: two source
+// files of one name in different folders (left/img.ppm, right/img.ppm named
+// by paths that climb out of the sequence) no longer overwrite each other.
+#include <map>
+#include <optional>
 #include <string>
 
 #include "suturebox/core/image.hpp"
 #include "suturebox/core/load_error.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "suturebox/io/sequence.hpp"
 
 namespace sb::app {
@@ -23,15 +32,23 @@ public:
     /// Writes `img` (gray8) as <index>_<suffix>.pgm and sets `key`
     /// ("label_left", "det_right", ...) of frame `i` (already copied).
     Result<void, LoadError> set_map(std::size_t i, const std::string& key, const std::string& suffix, const ImageView& img);
-    /// Writes sequence.yml.
+    /// Writes sequence.yml and moves the folder into place.
     Result<void, LoadError> finish();
 
-    const std::string& directory() const noexcept { return dir_; }
+    /// OUT as given.
+    const std::string& directory() const noexcept { return name_; }
 
 private:
     DerivedSequence() = default;
+    /// A name in the folder for `wanted` that no other file has taken;
+    /// `owner` (the source file, or the map's key) may take its own again.
+    std::string claim(const std::string& wanted, const std::string& owner, const std::string& prefix);
+
     const SequenceReader* source_ = nullptr;
-    std::string dir_;
+    std::optional<OutputFolder> folder_;
+    std::string dir_;  ///< the build folder
+    std::string name_; ///< OUT as given
+    std::map<std::string, std::string> owners_; ///< name in the folder -> what it holds
     bool keep_uv_ = true;
     SequenceDescription desc_;
 };

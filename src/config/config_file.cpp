@@ -9,6 +9,7 @@
 
 #include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/detail/int64_values.hpp"
+#include "suturebox/io/file_access.hpp"
 
 namespace sb {
 
@@ -22,16 +23,9 @@ ConfigFile& ConfigFile::operator=(ConfigFile&&) noexcept = default;
 ConfigFile::~ConfigFile() = default;
 
 LoadResult<ConfigFile> ConfigFile::open(const std::string& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "no such file");
-    std::string text;
-    {
-        std::ifstream in(path, std::ios::binary);
-        if (!in) return load_fail(path, "", "cannot be opened");
-        std::ostringstream ss;
-        ss << in.rdbuf();
-        text = ss.str();
-    }
+    auto read = read_structured_text(path);
+    if (!read) return Unexpected<LoadError>{read.error()};
+    const std::string& text = *read;
     auto impl = std::make_unique<Impl>();
     try {
         // YAML: every integer value is tagged before parsing, so integer()
@@ -41,7 +35,7 @@ LoadResult<ConfigFile> ConfigFile::open(const std::string& path) {
                                 ? impl->fs.open(io_detail::protect_all_int_values(text),
                                                 cv::FileStorage::READ | cv::FileStorage::MEMORY |
                                                     cv::FileStorage::FORMAT_YAML)
-                                : impl->fs.open(path, cv::FileStorage::READ);
+                                : impl->fs.open(text, cv::FileStorage::READ | cv::FileStorage::MEMORY);
         if (!opened) return load_fail(path, "", "cannot be opened");
     } catch (const cv::Exception& e) {
         // cv::FileStorage reports syntax errors by throwing; we turn it into a value here, at start-up.

@@ -10,6 +10,8 @@
 
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/int64_values.hpp"
+#include "suturebox/io/file_access.hpp"
 
 namespace sb::detect {
 
@@ -17,6 +19,12 @@ namespace {
 
 constexpr const char* kFormat = "suturebox-detector";
 constexpr int kVersion = 1;
+/// The largest input tensor of one batch the detector may allocate.
+constexpr double kMaxBatchBytes = 256.0 * 1048576.0;
+/// The most tiles one full frame may need (the committed model: 299).
+constexpr long kMaxTilesPerFrame = 4096;
+/// The largest ONNX file read.
+constexpr std::size_t kMaxOnnxBytes = std::size_t{1} << 30;
 
 // ---------------------------------------------------------------------------
 // The ONNX file's declared input shape. OpenCV 4.6 has no API for it, so the
@@ -158,26 +166,37 @@ std::string shape_text(const cv::Mat& m) {
 LoadResult<NetworkModelInfo> read_model_yml(const std::string& path) {
     NetworkModelInfo info;
     info.yml_path = path;
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "no such file (the detector model's yml)");
+    auto text = read_structured_text(path);
+    if (!text) {
+        LoadError e = text.error();
+        if (e.problem == "cannot open: no such file") e.problem = "no such file (the detector model's yml)";
+        return Unexpected<LoadError>{e};
+    }
     cv::FileStorage fs;
     try {
-        if (!fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened as OpenCV YAML");
+        // Every integer through the 64-bit path: tile: 4294967360 is out of
+        // range, not 64 (detail/int64_values.hpp).
+        if (!fs.open(io_detail::protect_all_int_values(*text),
+                     cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML))
+            return load_fail(path, "", "cannot be opened as OpenCV YAML");
     } catch (const cv::Exception& e) {
         return load_fail(path, "", io_detail::describe_cv_exception(e));
     }
     const auto string_key = [&](const char* key, std::string& out) -> LoadResult<bool> {
         const cv::FileNode n = fs[key];
-        if (!n.isString()) return load_fail(path, key, "expected a string, got " + io_detail::type_name(n));
+        if (!n.isString() || io_detail::is_tagged_int(n))
+            return load_fail(path, key, "expected a string, got " + (n.isString() ? std::string("an int") : io_detail::type_name(n)));
         out = n.string();
         return true;
     };
     const auto int_key = [&](const char* key, int& out, int lo, int hi) -> LoadResult<bool> {
         const cv::FileNode n = fs[key];
-        if (!n.isInt()) return load_fail(path, key, "expected an integer, got " + io_detail::type_name(n));
-        out = static_cast<int>(n);
-        if (out < lo || out > hi)
-            return load_fail(path, key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(out));
+        if (!io_detail::is_int(n)) return load_fail(path, key, "expected an integer, got " + io_detail::type_name(n));
+        const auto v = io_detail::read_int64(n);
+        if (!v) return load_fail(path, key, v.error());
+        if (*v < lo || *v > hi)
+            return load_fail(path, key, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " + std::to_string(*v));
+        out = static_cast<int>(*v);
         return true;
     };
     std::string format, onnx, order;
@@ -189,17 +208,32 @@ LoadResult<NetworkModelInfo> read_model_yml(const std::string& path) {
     if (auto r = int_key("tile", info.tile, 3, 4096); !r) return Unexpected(r.error());
     if (auto r = int_key("batch", info.batch, 1, 1024); !r) return Unexpected(r.error());
     if (auto r = int_key("margin", info.margin, 0, 2048); !r) return Unexpected(r.error());
-    if (info.tile - 2 * info.margin < 3)
-        return load_fail(path, "margin", "leaves no inner region: tile - 2 * margin must be >= 3 (tile " +
-                                             std::to_string(info.tile) + ", margin " + std::to_string(info.margin) + ")");
+    // The margin sizes the work: a tile contributes only its inner
+    // tile - 2 margin square, so margin <= tile / 4 keeps a frame within 4x
+    // the tiles of no overlap (margin 30 on 64 tiles planned 58,000 a frame).
+    if (info.margin > info.tile / 4)
+        return load_fail(path, "margin", "must be at most tile / 4 (" + std::to_string(info.tile / 4) + " for tile " +
+                                             std::to_string(info.tile) + "), got " + std::to_string(info.margin) +
+                                             ": a larger margin multiplies the tiles a frame needs");
+    // One batch's input tensor (float32, 3 channels) bounds the memory.
+    const double batch_bytes = 4.0 * 3.0 * info.batch * static_cast<double>(info.tile) * info.tile;
+    if (batch_bytes > kMaxBatchBytes)
+        return load_fail(path, "batch", "batch x 3 x tile x tile float32 is " + std::to_string(batch_bytes / 1048576.0) +
+                                            " MiB, more than the " + std::to_string(kMaxBatchBytes / 1048576.0) + " allowed");
     if (auto r = string_key("input_name", info.input_name); !r) return Unexpected(r.error());
     if (auto r = string_key("output_name", info.output_name); !r) return Unexpected(r.error());
     const cv::FileNode scale = fs["input_scale"];
-    if (!scale.isReal() && !scale.isInt())
+    if (io_detail::is_tagged_int(scale)) {
+        const auto v = io_detail::read_int64(scale);
+        info.input_scale = v ? static_cast<double>(*v) : -1.0;
+    } else if (scale.isReal() || scale.isInt()) {
+        info.input_scale = static_cast<double>(scale);
+    } else {
         return load_fail(path, "input_scale", "expected a number, got " + io_detail::type_name(scale));
-    info.input_scale = static_cast<double>(scale);
-    if (!(info.input_scale > 0.0) || !std::isfinite(info.input_scale))
-        return load_fail(path, "input_scale", "must be a positive number (1/255 for inputs in [0,1])");
+    }
+    // Pixels are 0-255: a scale above 1 only saturates the network's input.
+    if (!(info.input_scale > 0.0 && info.input_scale <= 1.0))
+        return load_fail(path, "input_scale", "must be in (0, 1] (1/255 for inputs in [0,1]), got " + std::to_string(info.input_scale));
     if (auto r = string_key("channel_order", order); !r) return Unexpected(r.error());
     if (order != "RGB" && order != "BGR") return load_fail(path, "channel_order", "expected RGB or BGR, got \"" + order + "\"");
     info.bgr = order == "BGR";
@@ -209,13 +243,13 @@ LoadResult<NetworkModelInfo> read_model_yml(const std::string& path) {
 }
 
 LoadResult<bool> check_declared_input(const NetworkModelInfo& info) {
-    std::error_code ec;
-    const auto size = std::filesystem::file_size(info.onnx_path, ec);
-    std::ifstream f(info.onnx_path, std::ios::binary);
-    if (ec || !f) return load_fail(info.onnx_path, "", "no such file or not readable (named by " + info.yml_path + ", key onnx)");
-    std::string bytes(static_cast<std::size_t>(size), '\0');
-    if (!f.read(bytes.data(), static_cast<std::streamsize>(bytes.size())))
-        return load_fail(info.onnx_path, "", "could not be read");
+    auto read = read_input_file(info.onnx_path, kMaxOnnxBytes);
+    if (!read) {
+        LoadError e = read.error();
+        e.problem += " (named by " + info.yml_path + ", key onnx)";
+        return Unexpected<LoadError>{e};
+    }
+    const std::string& bytes = *read;
     const DeclaredInput in = declared_input(bytes, info.input_name);
     if (!in.found)
         return load_fail(info.onnx_path, info.input_name,
@@ -285,6 +319,15 @@ LoadResult<std::unique_ptr<NetworkDetector>> NetworkDetector::create(const Netwo
     if (config.width < info->tile || config.height < info->tile)
         return load_fail(yml, "tile", "the image (" + std::to_string(config.width) + "x" + std::to_string(config.height) +
                                           ") is smaller than one tile (" + std::to_string(info->tile) + ")");
+    {
+        const long inner = info->tile - 2L * info->margin;
+        const long tiles = (config.width + inner - 1) / inner * ((config.height + inner - 1) / inner);
+        if (tiles > kMaxTilesPerFrame)
+            return load_fail(yml, "tile", "a " + std::to_string(config.width) + "x" + std::to_string(config.height) +
+                                              " frame needs " + std::to_string(tiles) + " tiles of " +
+                                              std::to_string(info->tile) + " (margin " + std::to_string(info->margin) +
+                                              "), more than the " + std::to_string(kMaxTilesPerFrame) + " allowed");
+    }
     if (auto r = check_declared_input(*info); !r) return Unexpected(r.error());
     if (config.full_pass_rows < 0 || config.full_pass_rows > config.height ||
         (config.full_pass_rows > 0 && config.full_pass_rows - 2 * info->margin < 3))

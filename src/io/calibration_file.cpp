@@ -1,5 +1,6 @@
 #include "suturebox/io/calibration_file.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <optional>
@@ -10,6 +11,7 @@
 #include "suturebox/geometry/distortion.hpp"
 #include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/detail/opencv_matrix.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
 
 namespace sb {
@@ -191,6 +193,15 @@ LoadResult<StereoRectification> read_rectification(const Reader& in, const Stere
     return r;
 }
 
+/// The FileStorage format of a file's text, as OpenCV would take it from a
+/// file: XML and JSON by their first character, anything else YAML.
+int storage_format(const std::string& text) {
+    const std::size_t p = text.find_first_not_of(" \t\r\n");
+    if (p != std::string::npos && text[p] == '<') return cv::FileStorage::FORMAT_XML;
+    if (p != std::string::npos && text[p] == '{') return cv::FileStorage::FORMAT_JSON;
+    return cv::FileStorage::FORMAT_YAML;
+}
+
 Result<void, LoadError> write_file(const std::string& path, const StereoCalibration& c, const StereoRectification* rect) {
     if (auto s = geo::check_stereo_calibration(c); !s)
         return load_fail(path, "", std::string("refusing to write an invalid calibration: ") + s.error().reason);
@@ -200,9 +211,12 @@ Result<void, LoadError> write_file(const std::string& path, const StereoCalibrat
         std::vector<double> v = d.empty() ? std::vector<double>(4, 0.0) : d;
         return cv::Mat(1, static_cast<int>(v.size()), CV_64F, v.data()).clone();
     };
+    // The format follows the name (.xml, .json, else YAML), as OpenCV's would.
+    const std::string ext = std::filesystem::path(path).extension().string();
+    const std::string kind = ext == ".xml" || ext == ".json" ? ext : std::string(".yml");
+    std::string text;
     try {
-        cv::FileStorage fs(path, cv::FileStorage::WRITE);
-        if (!fs.isOpened()) return load_fail(path, "", "cannot open for writing");
+        cv::FileStorage fs(kind, cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
         fs.writeComment("suturebox stereo calibration; T in " + std::string(to_string(c.units)));
         fs << "K1" << to_cv(c.K1) << "D1" << dist(c.D1) << "K2" << to_cv(c.K2) << "D2" << dist(c.D2);
         fs << "R" << to_cv(c.R) << "T" << to_cv(c.T);
@@ -211,21 +225,24 @@ Result<void, LoadError> write_file(const std::string& path, const StereoCalibrat
             fs << "R1" << to_cv(rect->R1) << "R2" << to_cv(rect->R2) << "P1" << to_cv(rect->P1) << "P2" << to_cv(rect->P2)
                << "Q" << to_cv(rect->Q);
         }
-        fs.release();
+        text = fs.releaseAndGetString();
     } catch (const cv::Exception& e) {
         return load_fail(path, "", "write failed: " + e.msg);
     }
-    return {};
+    // Only a calibration this writer made is replaced, never a lab's own.
+    const std::size_t signature = std::min(text.find("suturebox stereo calibration"), text.size());
+    return write_output_file(path, text, std::string_view(text).substr(0, signature + 28));
 }
 
 } // namespace
 
 LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& path, LengthUnit units) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "file not found");
+    auto text = read_structured_text(path);
+    if (!text) return Unexpected<LoadError>{text.error()};
     cv::FileStorage fs;
     try {
-        if (!fs.open(path, cv::FileStorage::READ)) return load_fail(path, "", "cannot be opened as an OpenCV FileStorage file");
+        if (!fs.open(*text, cv::FileStorage::READ | cv::FileStorage::MEMORY | storage_format(*text)))
+            return load_fail(path, "", "cannot be opened as an OpenCV FileStorage file");
     } catch (const cv::Exception& e) {
         return load_fail(path, "", io_detail::describe_cv_exception(e));
     }

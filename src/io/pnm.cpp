@@ -5,6 +5,8 @@
 // success path lives on the stack or in the caller's buffer.
 #include "suturebox/io/pnm.hpp"
 
+#include "suturebox/io/file_access.hpp"
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -60,19 +62,6 @@ long read_fully(int fd, std::uint8_t* dst, std::size_t n) noexcept {
         done += static_cast<std::size_t>(r);
     }
     return static_cast<long>(done);
-}
-
-bool write_fully(int fd, const std::uint8_t* src, std::size_t n) noexcept {
-    std::size_t done = 0;
-    while (done < n) {
-        const ssize_t w = ::write(fd, src + done, n - done);
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            return false;
-        }
-        done += static_cast<std::size_t>(w);
-    }
-    return true;
 }
 
 /// The bytes of an open file, through a small stack buffer for the header.
@@ -288,8 +277,8 @@ Result<PnmInfo, LoadError> parse_header(ByteSource& src, const std::string& path
     return info;
 }
 
-/// File size check for regular files: finds truncation and trailing bytes
-/// without reading the raster. Pipes and devices are checked while reading.
+/// File size check (inputs are regular files, see open_for_read): finds
+/// truncation and trailing bytes without reading the raster.
 Result<void, LoadError> check_file_size(int fd, const std::string& path, const PnmInfo& info) {
     struct stat st {};
     if (::fstat(fd, &st) != 0) return load_fail(path, "", "cannot stat: " + errno_text(errno));
@@ -313,12 +302,19 @@ Result<void, LoadError> check_file_size(int fd, const std::string& path, const P
 }
 
 Result<void, LoadError> open_for_read(const std::string& path, int& fd_out) {
-    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    // O_NONBLOCK: a named pipe in place of an image must not block open()
+    // waiting for a writer (it hung every command that read the sequence);
+    // only regular files are images. Reads of a regular file never block.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) return load_fail(path, "", "cannot open: " + errno_text(errno));
     struct stat st {};
-    if (::fstat(fd, &st) == 0 && S_ISDIR(st.st_mode)) {
+    if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        const bool dir = S_ISDIR(st.st_mode), fifo = S_ISFIFO(st.st_mode), dev = S_ISCHR(st.st_mode) || S_ISBLK(st.st_mode);
         ::close(fd);
-        return load_fail(path, "", "is a directory, expected a PNM image");
+        return load_fail(path, "", dir    ? "is a directory, expected a PNM image"
+                                   : fifo ? "is a named pipe (FIFO), expected a PNM image (a regular file)"
+                                   : dev  ? "is a device, expected a PNM image (a regular file)"
+                                          : "is not a regular file, expected a PNM image");
     }
     fd_out = fd;
     return {};
@@ -388,21 +384,27 @@ Result<void, LoadError> write_pnm(const std::string& path, const ImageView& img)
     if (img.empty()) return load_fail(path, "", "refusing to write an empty image");
     const std::size_t row_bytes = static_cast<std::size_t>(img.width) * static_cast<std::size_t>(img.channels());
     if (img.stride < row_bytes) return load_fail(path, "", "image stride is shorter than a row");
-    const int raw = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (raw < 0) return load_fail(path, "", "cannot create: " + errno_text(errno));
-    FileDescriptor fd(raw);
+    // Offline only (it allocates the file's bytes): through the one output
+    // path, so a full disk is an error and only an image replaces an image.
     char header[48];
-    const int n = std::snprintf(header, sizeof header, "P%c\n%d %d\n255\n",
-                                img.format == PixelFormat::gray8 ? '5' : '6', img.width, img.height);
-    bool ok = write_fully(fd.get(), reinterpret_cast<const std::uint8_t*>(header), static_cast<std::size_t>(n));
-    if (ok && img.stride == row_bytes) {
-        ok = write_fully(fd.get(), img.data, row_bytes * static_cast<std::size_t>(img.height));
-    } else {
-        for (int y = 0; ok && y < img.height; ++y) ok = write_fully(fd.get(), img.row(y), row_bytes);
+    const char kind = img.format == PixelFormat::gray8 ? '5' : '6';
+    const int n = std::snprintf(header, sizeof header, "P%c\n%d %d\n255\n", kind, img.width, img.height);
+    std::string bytes;
+    bytes.reserve(static_cast<std::size_t>(n) + row_bytes * static_cast<std::size_t>(img.height));
+    bytes.append(header, static_cast<std::size_t>(n));
+    for (int y = 0; y < img.height; ++y) bytes.append(reinterpret_cast<const char*>(img.row(y)), row_bytes);
+    // Any binary or ASCII PNM may be replaced by an image, nothing else.
+    char signature[2] = {'P', kind};
+    const int old = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC); // a FIFO must not block here
+    if (old >= 0) {
+        FileDescriptor guard(old);
+        struct stat st {};
+        char head[2] = {0, 0};
+        if (::fstat(old, &st) == 0 && S_ISREG(st.st_mode) && ::read(old, head, 2) == 2 && head[0] == 'P' &&
+            head[1] >= '1' && head[1] <= '7')
+            signature[1] = head[1];
     }
-    if (!ok) return load_fail(path, "", "write error: " + errno_text(errno));
-    if (!fd.close_now()) return load_fail(path, "", "close failed: " + errno_text(errno));
-    return {};
+    return write_output_file(path, bytes, std::string_view(signature, 2));
 }
 
 Result<void, LoadError> write_pnm(const std::string& path, const ImageBuffer& img) {

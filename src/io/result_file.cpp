@@ -15,6 +15,7 @@
 #include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/detail/int64_values.hpp"
 #include "suturebox/io/detail/opencv_matrix.hpp"
+#include "suturebox/io/file_access.hpp"
 
 namespace sb {
 
@@ -27,6 +28,9 @@ using io_detail::to_cv;
 using io_detail::type_name;
 
 constexpr const char* kFormat = "suture-result";
+/// How every result file this writer makes begins: only such a file is
+/// replaced by a new result (never a recording's sequence.yml or an image).
+constexpr const char* kResultSignature = "%YAML:1.0\n---\nformat: suture-result";
 constexpr int kVersion = 1;
 
 using Fail = Unexpected<LoadError>;
@@ -224,9 +228,10 @@ Result<void, LoadError> write_result_file(const std::string& path, const ResultF
         if (i > 0 && result.frames[i].index <= result.frames[i - 1].index)
             return load_fail(path, key + ".index", "not greater than the previous frame's index");
     }
+    if (auto ok = check_output_file(path, kResultSignature); !ok) return ok; // before the work
+    std::string text;
     try {
-        cv::FileStorage fs(path, cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
-        if (!fs.isOpened()) return load_fail(path, "", "cannot create the file");
+        cv::FileStorage fs(".yml", cv::FileStorage::WRITE | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
         fs << "format" << kFormat << "version" << kVersion << "units" << std::string(to_string(result.units));
         fs << "frames" << "[";
         for (const ResultFrame& f : result.frames) {
@@ -240,24 +245,17 @@ Result<void, LoadError> write_result_file(const std::string& path, const ResultF
             fs << "}";
         }
         fs << "]";
-        fs.release();
+        text = fs.releaseAndGetString();
     } catch (const cv::Exception& e) {
         return load_fail(path, "", "write failed: " + e.err);
     }
-    return {};
+    return write_output_file(path, text, kResultSignature);
 }
 
 LoadResult<ResultFile> read_result_file(const std::string& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) return load_fail(path, "", "cannot open: no such file");
-    std::string text;
-    {
-        std::ifstream in(path, std::ios::binary);
-        if (!in) return load_fail(path, "", "cannot open for reading");
-        std::ostringstream ss;
-        ss << in.rdbuf();
-        text = ss.str();
-    }
+    auto read = read_structured_text(path);
+    if (!read) return Unexpected<LoadError>{read.error()};
+    const std::string& text = *read;
     if (text.rfind("%YAML", 0) != 0)
         return load_fail(path, "", "cannot open as OpenCV YAML (it must start with %YAML:1.0)");
     ResultFile out;

@@ -18,6 +18,7 @@
 #include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/detail/int64_values.hpp"
 #include "suturebox/io/detail/opencv_matrix.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "suturebox/io/pnm.hpp"
 #include "suturebox/io/stereo_rectifier.hpp"
 
@@ -271,15 +272,7 @@ Result<void, LoadError> validate_description(const SequenceDescription& d, const
     return {};
 }
 
-LoadResult<std::string> read_text(const std::string& path) {
-    std::error_code ec;
-    if (!fs::is_regular_file(path, ec)) return load_fail(path, "", "cannot open: no such file");
-    std::ifstream in(path, std::ios::binary);
-    if (!in) return load_fail(path, "", "cannot open for reading");
-    std::ostringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-}
+LoadResult<std::string> read_text(const std::string& path) { return read_structured_text(path); }
 
 std::string join(const std::string& dir, const std::string& rel) { return (fs::path(dir) / rel).string(); }
 
@@ -345,12 +338,7 @@ Result<void, LoadError> write_sequence_yml(const std::string& path, const Sequen
     } catch (const cv::Exception& e) {
         return load_fail(path, "", "cannot write: " + e.err);
     }
-    std::ofstream out(path, std::ios::binary | std::ios::trunc);
-    if (!out) return load_fail(path, "", "cannot create the file");
-    out << text;
-    out.close();
-    if (!out) return load_fail(path, "", "write error");
-    return {};
+    return write_output_file(path, text, "%YAML:1.0\n---\nformat: suture-seq");
 }
 
 // ---------------------------------------------------------------------------
@@ -567,11 +555,12 @@ LoadResult<SequenceWriter> SequenceWriter::create(const std::string& seq_dir, co
         return load_fail(seq_dir, "units",
                          "the sequence is in " + std::string(to_string(units)) + " but the calibration's T is in " +
                              std::string(to_string(c.units)));
-    std::error_code ec;
-    fs::create_directories(seq_dir, ec);
-    if (ec || !fs::is_directory(seq_dir)) return load_fail(seq_dir, "", "cannot create the directory: " + ec.message());
+    auto folder = OutputFolder::begin(seq_dir);
+    if (!folder) return Fail{folder.error()};
     SequenceWriter w;
-    w.dir_ = seq_dir;
+    w.dir_ = folder->build_path();
+    w.name_ = seq_dir;
+    w.folder_.emplace(std::move(*folder));
     w.width_ = c.width;
     w.height_ = c.height;
     w.desc_.calibration = "calib.yml";
@@ -580,7 +569,7 @@ LoadResult<SequenceWriter> SequenceWriter::create(const std::string& seq_dir, co
     w.desc_.T_world_camera = T_world_camera;
     // A rectification that came from a file is kept; a computed one is left
     // for the reader to compute again, so the copy says what the source said.
-    const std::string calib_path = join(seq_dir, w.desc_.calibration);
+    const std::string calib_path = join(w.dir_, w.desc_.calibration);
     auto saved = calibration.rectification_from_file
                      ? save_stereo_calibration(calib_path, c, calibration.rectification)
                      : save_stereo_calibration(calib_path, c);
@@ -590,7 +579,7 @@ LoadResult<SequenceWriter> SequenceWriter::create(const std::string& seq_dir, co
 
 Result<void, LoadError> SequenceWriter::write_image(const std::string& key, const ImageView& img,
                                                     const std::string& name, bool gray_only, std::string& field) {
-    const std::string yml = join(dir_, "sequence.yml");
+    const std::string yml = join(name_, "sequence.yml");
     if (img.width != width_ || img.height != height_)
         return load_fail(yml, key,
                          "image is " + std::to_string(img.width) + "x" + std::to_string(img.height) +
@@ -602,7 +591,8 @@ Result<void, LoadError> SequenceWriter::write_image(const std::string& key, cons
 }
 
 Result<void, LoadError> SequenceWriter::append(const SequenceFrame& meta, const FrameImages& images) {
-    const std::string yml = join(dir_, "sequence.yml");
+    const std::string yml = join(name_, "sequence.yml");
+    if (!folder_) return load_fail(yml, "", "the sequence was already finished; nothing may be appended");
     const std::string key = frame_key(desc_.frames.size());
     if (meta.index < 0) return load_fail(yml, key + ".index", "must be >= 0 (it names the files)");
     if (!desc_.frames.empty()) {
@@ -651,6 +641,17 @@ Result<void, LoadError> SequenceWriter::append(const SequenceFrame& meta, const 
     return {};
 }
 
-Result<void, LoadError> SequenceWriter::finish() { return write_sequence_yml(join(dir_, "sequence.yml"), desc_); }
+Result<void, LoadError> SequenceWriter::finish() {
+    if (!folder_) return load_fail(dir_, "", "the sequence was already finished");
+    if (auto w = write_sequence_yml(join(dir_, "sequence.yml"), desc_); !w) {
+        LoadError e = w.error();
+        e.file = join(name_, "sequence.yml");
+        return Unexpected<LoadError>{e};
+    }
+    if (auto c = folder_->commit(); !c) return c;
+    dir_ = folder_->final_path();
+    folder_.reset();
+    return {};
+}
 
 } // namespace sb

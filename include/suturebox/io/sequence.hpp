@@ -24,6 +24,7 @@
 #include "suturebox/core/load_error.hpp"
 #include "suturebox/core/units.hpp"
 #include "suturebox/io/calibration_file.hpp"
+#include "suturebox/io/file_access.hpp"
 
 namespace sb {
 
@@ -163,8 +164,10 @@ public:
         ImageView label_right;
     };
 
-    /// Creates SEQ (and parents) and writes the calibration there as
-    /// calib.yml. `units` must be the calibration's units.
+    /// Starts SEQ as an output folder (file_access.hpp: built beside SEQ and
+    /// renamed into place by finish(); an existing SEQ is replaced only if
+    /// suturebox wrote everything in it, else refused by name) and writes
+    /// the calibration as calib.yml. `units` must be the calibration's units.
     static LoadResult<SequenceWriter> create(const std::string& seq_dir, const StereoCalibrationFile& calibration,
                                              bool rectified, LengthUnit units,
                                              const std::optional<Eigen::Matrix4d>& T_world_camera = std::nullopt);
@@ -176,7 +179,8 @@ public:
     /// calibration's size or the sequence's format.
     Result<void, LoadError> append(const SequenceFrame& meta, const FrameImages& images);
 
-    /// Writes sequence.yml. Frames appended after finish() need another finish().
+    /// Writes sequence.yml and moves the folder into place. Nothing may be
+    /// appended after it. Without finish(), the partial folder is removed.
     Result<void, LoadError> finish();
 
     const SequenceDescription& description() const noexcept { return desc_; }
@@ -186,7 +190,9 @@ private:
     Result<void, LoadError> write_image(const std::string& key, const ImageView& img, const std::string& name,
                                         bool gray_only, std::string& field);
 
-    std::string dir_;
+    std::optional<OutputFolder> folder_;
+    std::string dir_;  ///< where files go: the build folder until finish()
+    std::string name_; ///< SEQ as given, for messages
     int width_ = 0;
     int height_ = 0;
     std::optional<PixelFormat> format_;

@@ -60,7 +60,7 @@ TEST_CASE("a bad config value names the file and the key and the problem") {
 TEST_CASE("a missing or malformed config file is an error value") {
     auto missing = sb::ConfigFile::open("/nonexistent/rig.yml");
     REQUIRE_FALSE(missing.has_value());
-    CHECK(contains(missing.error().message(), "/nonexistent/rig.yml: no such file"));
+    CHECK(contains(missing.error().message(), "/nonexistent/rig.yml: cannot open: no such file"));
 
     const auto path = write_temp("broken.yml", "%YAML:1.0\nloop: [1, 2\n  rate: {\n");
     auto broken = sb::ConfigFile::open(path);

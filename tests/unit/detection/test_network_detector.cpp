@@ -145,7 +145,7 @@ TEST_CASE("network detector refuses a yml of another format or with bad keys") {
     c.model_path = write_yml(dir, "version: 1", "version: 2");
     CHECK_THAT(create_error(c), Contains("version"));
     c.model_path = write_yml(dir, "margin: 4", "margin: 15");
-    CHECK_THAT(create_error(c), Contains("margin") && Contains("inner region"));
+    CHECK_THAT(create_error(c), Contains("margin") && Contains("at most tile / 4"));
     c.model_path = write_yml(dir, "channel_order: RGB", "channel_order: RGBA");
     CHECK_THAT(create_error(c), Contains("channel_order"));
     c.model_path = write_yml(dir, "tile: 32", "tile: big");
@@ -153,6 +153,24 @@ TEST_CASE("network detector refuses a yml of another format or with bad keys") {
     std::ofstream(dir.file("junk.yml")) << "not yaml {{{";
     c.model_path = dir.file("junk.yml");
     CHECK_THAT(create_error(c), Contains(dir.file("junk.yml")));
+}
+
+TEST_CASE("network detector refuses sidecar values that size unbounded work or wrap in 32 bits") {
+    sb::test::TempDir dir("sb-det");
+    auto c = config();
+    // 4294967328 is 32 in 32 bits: it used to be read as tile 32.
+    c.model_path = write_yml(dir, "tile: 32", "tile: 4294967328");
+    CHECK_THAT(create_error(c), Contains("tile") && Contains("4294967328"));
+    c.model_path = write_yml(dir, "batch: 4", "batch: 4294967300");
+    CHECK_THAT(create_error(c), Contains("batch") && Contains("4294967300"));
+    c.model_path = write_yml(dir, "input_scale: 0.00392156862745098", "input_scale: 1e30");
+    CHECK_THAT(create_error(c), Contains("input_scale") && Contains("(0, 1]"));
+    // Tile 4 with margin 1 would need 80 x 60 = 4,800 tiles of a 160x120
+    // frame: refused at start-up, not run.
+    c.model_path = write_yml(dir, "margin: 4", "margin: 1");
+    std::ofstream(dir.file("tiny.yml")) << edit(read_text(c.model_path), "tile: 32", "tile: 4");
+    c.model_path = dir.file("tiny.yml");
+    CHECK_THAT(create_error(c), Contains("tiles") && Contains("more than the 4096 allowed"));
 }
 
 TEST_CASE("network detector refuses a model whose shape does not match the yml") {

@@ -10,3 +10,7 @@ if(TARGET opencv::calib3d)
     LIBS sb::io sb::geometry opencv::core opencv::imgproc opencv::calib3d)
 endif()
 sb_add_test(test_io_sequence SOURCES test_sequence.cpp LIBS sb::io)
+# the file rules: regular inputs, bounded structured text, outputs that never
+# destroy what suturebox did not write
+sb_add_test(test_io_file_access SOURCES test_file_access.cpp LIBS sb::io sb::config sb::file_access)
+target_compile_definitions(test_io_file_access PRIVATE SB_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -170,7 +170,7 @@ TEST_CASE("file level errors name the file", "[calib][io]") {
     auto missing = sb::load_stereo_calibration("/nonexistent/calib.yml", sb::LengthUnit::m);
     REQUIRE_FALSE(missing.has_value());
     CHECK(missing.error().file == "/nonexistent/calib.yml");
-    CHECK(contains(missing.error().problem, "not found"));
+    CHECK(contains(missing.error().problem, "no such file"));
 
     const std::string garbage = write_text("garbage.yml", "%YAML:1.0\nK1: [1, 2\n  : : ]]\n");
     auto bad = sb::load_stereo_calibration(garbage, sb::LengthUnit::m);
