@@ -21,9 +21,11 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include "cli_args.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "commands.hpp"
 #include "derived_sequence.hpp"
 #include "detection_config.hpp"
@@ -134,7 +136,7 @@ int run_detect(const Args& args_in) {
 
 namespace {
 
-void json_scores(std::ofstream& js, const char* name, const TierScores& s, const std::string& extra) {
+void json_scores(std::ostream& js, const char* name, const TierScores& s, const std::string& extra) {
     js << "  \"" << name << "\": {";
     bool first = true;
     for (std::size_t k = 0; k < s.counts.size(); ++k) {
@@ -261,7 +263,7 @@ static int run_eval_detection(const Args& args_in) {
     std::printf("best threshold box on these images: h %d..%d s %d..%d v %d..%d\n", oracle_box.h_min, oracle_box.h_max,
                 oracle_box.s_min, oracle_box.s_max, oracle_box.v_min, oracle_box.v_max);
 
-    std::ofstream js(*json_path);
+    std::ostringstream js;
     js << "{\n  \"images\": " << images << ",\n  \"threshold_probability\": 0.5,\n  \"model\": \"" << settings->model_path
        << "\",\n";
     json_scores(js, "network", net_scores, "");
@@ -276,9 +278,9 @@ static int run_eval_detection(const Args& args_in) {
                   oracle_box.h_min, oracle_box.h_max, oracle_box.s_min, oracle_box.s_max, oracle_box.v_min, oracle_box.v_max);
     json_scores(js, "threshold_oracle", oracle_scores, box);
     js << "\n}\n";
-    if (!js) {
-        std::fprintf(stderr, "suturebox eval detection: cannot write %s\n", json_path->c_str());
-        return kExitBadInput;
+    if (auto w = write_output_file(*json_path, js.str(), "{"); !w) {
+        std::fprintf(stderr, "suturebox eval detection: %s\n", w.error().message().c_str());
+        return kExitFailed;
     }
     return kExitOk;
 }

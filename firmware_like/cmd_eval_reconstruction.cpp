@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "cli_args.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "commands.hpp"
 #include "reconstruction_metrics.hpp"
 #include "suturebox/geometry/rectified_stereo.hpp"
@@ -478,7 +479,7 @@ int run_eval_results(const Args& args_in, const EvalMode& mode) {
     if (mode.tracking) print_tracking(tracking, pairs);
     if (overlay_dir) std::printf("overlays: %d images in %s\n", overlays, overlay_dir->c_str());
 
-    std::ofstream js(*json_path);
+    std::ostringstream js;
     js << "{\n  \"format\": \"" << mode.json_format << "\",\n  \"version\": 1,\n  \"coverage_radius_px\": "
        << num(eval::kCoverageRadiusPx) << ",\n  \"units\": \"" << to_string(report_unit) << "\",\n  \"pairs\": [";
     for (std::size_t k = 0; k < pairs.size(); ++k)
@@ -498,8 +499,10 @@ int run_eval_results(const Args& args_in, const EvalMode& mode) {
     js << "\n  ]";
     if (mode.tracking) js << ",\n  \"tracking\": " << tracking_json(tracking, pairs);
     js << "\n}\n";
-    js.close();
-    if (!js) return fail(mode, "cannot write " + *json_path);
+    if (auto w = write_output_file(*json_path, js.str(), "{"); !w) {
+        std::fprintf(stderr, "%s: %s\n", mode.who, w.error().message().c_str());
+        return kExitFailed;
+    }
     return kExitOk;
 }
 

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "cli_args.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "commands.hpp"
 #include "suturebox/hal/clock.hpp"
 #include "suturebox/runtime/fixed_rate_loop.hpp"
@@ -219,11 +220,9 @@ int run_jitter(const Args& in) {
     std::fputs(j.str().c_str(), stdout);
     for (const std::string& w : warnings) std::fprintf(stderr, "%s: warning: %s\n", kWho, w.c_str());
     if (json_path) {
-        std::ofstream f(*json_path);
-        f << j.str();
-        if (!f) {
-            std::fprintf(stderr, "%s: cannot write %s\n", kWho, json_path->c_str());
-            return kExitBadInput;
+        if (auto w = write_output_file(*json_path, j.str(), "{"); !w) {
+            std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
+            return kExitFailed;
         }
     }
     return kExitOk;

@@ -10,9 +10,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 
 #include "cli_args.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "commands.hpp"
 #include "derived_sequence.hpp"
 #include "detection_config.hpp"
@@ -141,14 +143,14 @@ int run_label(const Args& args_in) {
                 print_counts(stdout, TierScores::kGroups[k], quality.counts[k], quality.images[k]);
     }
     if (json_path) {
-        std::ofstream js(*json_path);
+        std::ostringstream js;
         js << "{\n  \"images_labelled\": " << labelled << ",\n  \"images_with_gt\": " << quality.images[0];
         for (std::size_t k = 0; k < quality.counts.size(); ++k)
             if (quality.images[k] > 0) js << ",\n  " << quality.json_group(k);
         js << "\n}\n";
-        if (!js) {
-            std::fprintf(stderr, "suturebox label: cannot write %s\n", json_path->c_str());
-            return kExitBadInput;
+        if (auto w = write_output_file(*json_path, js.str(), "{"); !w) {
+            std::fprintf(stderr, "suturebox label: %s\n", w.error().message().c_str());
+            return kExitFailed;
         }
     }
     return kExitOk;

@@ -65,6 +65,11 @@ int run_reconstruct(const Args& args_in) {
     options.sequence = args[0];
     if (int rc = open_perception_run(options, run); rc != kExitOk) return rc;
     SequenceReader& seq = *run.seq;
+    // Before the work: --out SEQ/sequence.yml used to replace the recording.
+    if (auto ok = check_result_output(*out_path, {seq.sequence_file(), (std::filesystem::path(seq.directory()) / seq.description().calibration).string()}); !ok) {
+        std::fprintf(stderr, "%s: --out: %s\n", "suturebox reconstruct", ok.error().message().c_str());
+        return kExitBadInput;
+    }
     const std::string& detections = run.detections;
     auto tracing = recon::StereoThreadTracing::create(*run.stereo, run.tracer, reconstruction_params(run.rig), seq.width(),
                                                       seq.height(), seq.description().T_world_camera);
@@ -123,7 +128,7 @@ int run_reconstruct(const Args& args_in) {
     }
     if (auto s = write_result_file(*out_path, result); !s) {
         std::fprintf(stderr, "suturebox reconstruct: %s\n", s.error().message().c_str());
-        return kExitBadInput;
+        return kExitFailed;
     }
     std::printf("reconstruct: %d of %zu frames reconstructed -> %s\n", accepted, seq.frame_count(), out_path->c_str());
     return kExitOk;

@@ -36,6 +36,7 @@
 #include <vector>
 
 #include "cli_args.hpp"
+#include "suturebox/io/file_access.hpp"
 #include "commands.hpp"
 #include "detection_config.hpp"
 #include "rig_config.hpp"
@@ -171,6 +172,14 @@ int run_run(const Args& args_in) {
         return kExitBadInput;
     }
 
+    // Before the trials, not after half an hour of them.
+    if (report_path) {
+        if (auto ok = check_output_file(*report_path, "{", {rig_path, tracer_path, tracking_path, detector_path}); !ok) {
+            std::fprintf(stderr, "%s: --report: %s\n", kWho, ok.error().message().c_str());
+            return kExitBadInput;
+        }
+    }
+
     auto rig_config = load_rig_config(rig_path);
     auto tracer = load_tracer_params(tracer_path);
     auto tracking = load_tracking_params(tracking_path);
@@ -204,16 +213,17 @@ int run_run(const Args& args_in) {
         std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; the operator's start at 0 s\n",
                     static_cast<unsigned long long>(setup.seed));
         const TrialOutcome o = run_trial(setup);
-        if (log && std::fclose(log) != 0) {
+        // ferror: a write that failed mid-run (a full disk) is not always
+        // reported again by the final flush.
+        const bool log_failed = log && std::ferror(log) != 0;
+        if (log && (std::fclose(log) != 0 || log_failed)) {
             std::fprintf(stderr, "%s: cannot write %s\n", kWho, log_path->c_str());
             return kExitFailed;
         }
         print_outcome(o);
         if (report_path) {
-            std::FILE* f = std::fopen(report_path->c_str(), "w");
-            const std::string j = trial_json(o) + "\n";
-            if (!f || std::fwrite(j.data(), 1, j.size(), f) != j.size() || std::fclose(f) != 0) {
-                std::fprintf(stderr, "%s: cannot write %s\n", kWho, report_path->c_str());
+            if (auto w = write_output_file(*report_path, trial_json(o) + "\n", "{"); !w) {
+                std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
                 return kExitFailed;
             }
         }
@@ -337,7 +347,6 @@ int run_run(const Args& args_in) {
     std::printf("  %6lld  %9d  %11.1f%%  %15.3f cm  %7.1f s  %11d  %4.0f s\n", *trials, successes,
                 100.0 * successes / n, mae_cm, mean_t, over, wall);
     if (report_path) {
-        std::FILE* f = std::fopen(report_path->c_str(), "w");
         std::string j = "{\n  \"command\": \"run\",\n  \"seed\": " + std::to_string(*seed) +
                         ",\n  \"trials\": " + std::to_string(*trials) + ",\n  \"successes\": " + std::to_string(successes);
         char b[256];
@@ -351,8 +360,8 @@ int run_run(const Args& args_in) {
         std::size_t i = 0;
         for (const auto& [s, line] : results) j += "    " + line + (++i < results.size() ? ",\n" : "\n");
         j += "  ]\n}\n";
-        if (!f || std::fwrite(j.data(), 1, j.size(), f) != j.size() || std::fclose(f) != 0) {
-            std::fprintf(stderr, "%s: cannot write %s\n", kWho, report_path->c_str());
+        if (auto w = write_output_file(*report_path, j, "{"); !w) {
+            std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
             return kExitFailed;
         }
         std::printf("report -> %s\n", report_path->c_str());

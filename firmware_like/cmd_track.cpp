@@ -18,6 +18,7 @@
 // The same sequence and configuration give the same file bit for bit.
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
 
@@ -82,6 +83,11 @@ int run_track(const Args& args_in) {
     options.sequence = args[0];
     if (int rc = open_perception_run(options, run); rc != kExitOk) return rc;
     SequenceReader& seq = *run.seq;
+    // Before the work: --out SEQ/sequence.yml used to replace the recording.
+    if (auto ok = check_result_output(*out_path, {seq.sequence_file(), (std::filesystem::path(seq.directory()) / seq.description().calibration).string()}); !ok) {
+        std::fprintf(stderr, "%s: --out: %s\n", kWho, ok.error().message().c_str());
+        return kExitBadInput;
+    }
     auto tracker = track::ThreadTracker::create(*run.stereo, run.tracer, reconstruction_params(run.rig), *tracking_params,
                                                 seq.width(), seq.height(), seq.description().T_world_camera);
     if (!tracker) {
@@ -155,7 +161,7 @@ int run_track(const Args& args_in) {
     }
     if (auto s = write_result_file(*out_path, result); !s) {
         std::fprintf(stderr, "%s: %s\n", kWho, s.error().message().c_str());
-        return kExitBadInput;
+        return kExitFailed;
     }
     std::printf("track: %d of %zu frames with a model -> %s\n", with_model, seq.frame_count(), out_path->c_str());
     return kExitOk;

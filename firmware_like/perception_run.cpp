@@ -1,4 +1,5 @@
 #include "perception_run.hpp"
+#include "suturebox/io/file_access.hpp"
 
 #include <cstdio>
 #include <filesystem>
@@ -134,15 +135,17 @@ int write_traces(const char* who, const std::string& dir, int index, std::span<c
         char name[32];
         std::snprintf(name, sizeof name, "%06d_%c.txt", index, c == 0 ? 'L' : 'R');
         const std::string path = (std::filesystem::path(dir) / name).string();
-        std::FILE* out = std::fopen(path.c_str(), "w");
-        if (!out) {
-            std::fprintf(stderr, "%s: cannot write %s\n", who, path.c_str());
-            return kExitBadInput;
+        std::string text;
+        char line[64];
+        for (const Eigen::Vector2d& q : c == 0 ? left : right) {
+            std::snprintf(line, sizeof line, "%.3f %.3f\n", q.x(), q.y());
+            text += line;
         }
-        for (const Eigen::Vector2d& q : c == 0 ? left : right) std::fprintf(out, "%.3f %.3f\n", q.x(), q.y());
-        if (std::fclose(out) != 0) {
-            std::fprintf(stderr, "%s: cannot write %s\n", who, path.c_str());
-            return kExitBadInput;
+        // A trace is plain numbers: any regular file of its name is replaced
+        // (never a folder, a FIFO or a device), and a write error is an error.
+        if (auto w = write_output_file(path, text, ""); !w) {
+            std::fprintf(stderr, "%s: %s\n", who, w.error().message().c_str());
+            return kExitFailed;
         }
     }
     return kExitOk;

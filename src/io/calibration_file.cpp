@@ -193,6 +193,36 @@ LoadResult<StereoRectification> read_rectification(const Reader& in, const Stere
     return r;
 }
 
+/// What every rectification must satisfy, read or computed: finite, a
+/// focal length of the order of the cameras', both principal points inside
+/// the image, the right camera at +x. An absurd computed one (focal 7.9e300
+/// px from a degenerate R or distortion) used to be printed and accepted.
+Result<void, LoadError> check_rectification(const std::string& path, const StereoCalibration& c,
+                                            const StereoRectification& r, bool from_file) {
+    const std::string where = from_file ? "" : "the computed rectification: ";
+    if (!r.P1.allFinite() || !r.P2.allFinite() || !r.R1.allFinite() || !r.R2.allFinite() || !r.Q.allFinite())
+        return load_fail(path, from_file ? "P1" : "", where + "R1, R2, P1, P2 and Q must be finite");
+    const double f_cam = 0.25 * (c.K1(0, 0) + c.K1(1, 1) + c.K2(0, 0) + c.K2(1, 1));
+    for (const char* key : {"P1", "P2"}) {
+        const Eigen::Matrix<double, 3, 4>& P = key[1] == '1' ? r.P1 : r.P2;
+        if (!(P(0, 0) >= 0.25 * f_cam && P(0, 0) <= 4.0 * f_cam))
+            return load_fail(path, from_file ? key : "",
+                             where + key + " focal length " + number(P(0, 0)) + " px is not of the order of the cameras' (" +
+                                 number(f_cam) + " px): expected 0.25x to 4x");
+        const double cx = P(0, 2), cy = P(1, 2);
+        if (!(cx >= 0.0 && cx <= c.width && cy >= 0.0 && cy <= c.height))
+            return load_fail(path, from_file ? key : "",
+                             where + key + " principal point (" + number(cx) + ", " + number(cy) + ") lies outside the " +
+                                 std::to_string(c.width) + "x" + std::to_string(c.height) + " image");
+    }
+    if (r.P2(0, 3) > 0.0)
+        return load_fail(path, from_file ? "P2" : "",
+                         where + "P2(0,3) = " + number(r.P2(0, 3)) +
+                             " is positive: the right camera would lie left of the left one (baseline " +
+                             number(-r.P2(0, 3) / r.P2(0, 0)) + "); are left and right, or P2's sign, swapped?");
+    return {};
+}
+
 /// The FileStorage format of a file's text, as OpenCV would take it from a
 /// file: XML and JSON by their first character, anything else YAML.
 int storage_format(const std::string& text) {
@@ -298,6 +328,7 @@ LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& pat
     if (present == 5) {
         auto rect = read_rectification(in, c);
         if (!rect) return Unexpected<LoadError>{rect.error()};
+        if (auto ok = check_rectification(path, c, *rect, true); !ok) return Unexpected<LoadError>{ok.error()};
         out.rectification = *rect;
         out.rectification_from_file = true;
     } else if (present > 0) {
@@ -306,6 +337,7 @@ LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& pat
     } else {
         auto rect = geo::stereo_rectify_zero_disparity(c);
         if (!rect) return load_fail(path, "", std::string("cannot compute the rectification: ") + rect.error().reason);
+        if (auto ok = check_rectification(path, c, *rect, false); !ok) return Unexpected<LoadError>{ok.error()};
         out.rectification = *rect;
     }
     return out;

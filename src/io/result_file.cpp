@@ -252,6 +252,10 @@ Result<void, LoadError> write_result_file(const std::string& path, const ResultF
     return write_output_file(path, text, kResultSignature);
 }
 
+Result<void, LoadError> check_result_output(const std::string& path, const std::vector<std::string>& inputs) {
+    return check_output_file(path, kResultSignature, inputs);
+}
+
 LoadResult<ResultFile> read_result_file(const std::string& path) {
     auto read = read_structured_text(path);
     if (!read) return Unexpected<LoadError>{read.error()};

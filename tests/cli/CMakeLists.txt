@@ -469,3 +469,13 @@ sb_cli_expect(run_fault_occlusion RC 0
 # Every CLI test has the suite's time limit (tests/CMakeLists.txt).
 get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
 set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
+
+# Outputs never destroy what suturebox did not write, never write onto their
+# inputs, and a write error is an error (issue 23; no-data-loss.sh says how).
+foreach(case sim_out_foreign_folder sim_out_existing_file sim_out_rerun_replaces_its_own reconstruct_onto_its_recording
+        track_onto_its_recording reconstruct_to_dev_full reconstruct_write_error detect_same_name_in_two_folders)
+  add_test(NAME cli:no_data_loss_${case}
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/no-data-loss.sh ${case} ${SB_BIN} ${SB_OUT}/no-data-loss ${SB_DEMO_SEQ}
+            ${SB_OUT}/sim_a ${SB_RIG} ${SB_TRACER} ${SB_DATA}/config/detector_fixture.yml)
+  set_tests_properties(cli:no_data_loss_${case} PROPERTIES FIXTURES_REQUIRED "demo_a;sim_a")
+endforeach()

@@ -46,6 +46,11 @@ Result<void, LoadError> validate_result_frame(const ResultFrame& frame, const st
 /// frame that does not validate, or indices that do not increase.
 Result<void, LoadError> write_result_file(const std::string& path, const ResultFile& result);
 
+/// Whether write_result_file() may write `path`, checked before the work: a
+/// new file, or a result file (never a recording's sequence.yml, an image, a
+/// calibration, a folder or a device), and none of `inputs`.
+Result<void, LoadError> check_result_output(const std::string& path, const std::vector<std::string>& inputs);
+
 /// Reads and validates a result file: format, version, units, every frame's
 /// keys, types and shapes, increasing indices. Unknown keys are ignored.
 LoadResult<ResultFile> read_result_file(const std::string& path);

@@ -6,6 +6,7 @@
 // it looks at the data: "rows: 1000000000, cols: 3, data: [1, 2, 3]" costs
 // 24 GB, "rows: 2e9, cols: 2e9" aborts. This reader checks rows, cols, dt
 // and the number of data values first, and only then lets OpenCV read.
+#include <cmath>
 #include <cstdint>
 #include <string>
 
@@ -13,6 +14,7 @@
 
 #include "suturebox/core/result.hpp"
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/int64_values.hpp"
 
 namespace sb::io_detail {
 
@@ -29,12 +31,17 @@ inline Result<cv::Mat, std::string> read_opencv_matrix(const cv::FileNode& n, in
     const std::string malformed = "malformed opencv-matrix: ";
     if (!n.isMap()) return Fail{"must be an opencv-matrix, found " + type_name(n)};
     const cv::FileNode rows = n["rows"], cols = n["cols"], dt = n["dt"], data = n["data"];
-    if (!rows.isInt() || !cols.isInt())
+    if (!is_int(rows) || !is_int(cols))
         return Fail{malformed + "rows and cols must be ints (found " + type_name(rows) + " and " + type_name(cols) +
                     ")"};
     if (!dt.isString()) return Fail{malformed + "dt must be a string such as d or f, found " + type_name(dt)};
     if (!data.isSeq()) return Fail{malformed + "data must be a sequence, found " + type_name(data)};
-    const std::int64_t r = static_cast<int>(rows), c = static_cast<int>(cols);
+    // All 64 bits: rows: 4294967299 is absurd, not 3.
+    const auto rows64 = read_int64(rows), cols64 = read_int64(cols);
+    if (!rows64 || !cols64) return Fail{malformed + (rows64 ? cols64.error() : rows64.error())};
+    const std::int64_t r = *rows64, c = *cols64;
+    if (r > std::int64_t{INT32_MAX} || c > std::int64_t{INT32_MAX}) // keeps r x c x channels in 64 bits
+        return Fail{malformed + "rows x cols = " + std::to_string(r) + " x " + std::to_string(c) + ", far too large"};
     if (r <= 0 || c <= 0)
         return Fail{malformed + "rows x cols = " + std::to_string(r) + " x " + std::to_string(c) +
                     ", both must be positive"};
@@ -47,7 +54,9 @@ inline Result<cv::Mat, std::string> read_opencv_matrix(const cv::FileNode& n, in
     if (i == 0) channels = 1;
     if (channels <= 0 || i + 1 != type.size())
         return Fail{malformed + "dt is \"" + type + "\", expected a depth such as d or f"};
-    const std::int64_t expected = r * c * channels; // each factor < 2^31 or 1000: no overflow
+    std::int64_t rc = 0, expected = 0;
+    if (__builtin_mul_overflow(r, c, &rc) || __builtin_mul_overflow(rc, channels, &expected))
+        return Fail{malformed + "rows x cols x channels overflows 64 bits"};
     const std::int64_t values = static_cast<std::int64_t>(data.size());
     if (values != expected)
         return Fail{malformed + "data has " + std::to_string(values) + " values but rows x cols" +
@@ -67,6 +76,25 @@ inline Result<cv::Mat, std::string> read_opencv_matrix(const cv::FileNode& n, in
     if (depth) *depth = m.depth();
     cv::Mat d;
     m.convertTo(d, CV_64F);
+    // OpenCV saturates each value into dt's range without a word: a curve of
+    // real millimetres stored with dt u read back clamped to 0..255 (eval
+    // reported 59.9 mm for a truth of 0.28). Every value must survive as
+    // written: exactly for the integer depths, within range for f.
+    cv::FileNodeIterator it = data.begin();
+    for (int k = 0; k < d.rows * d.cols; ++k, ++it) {
+        const cv::FileNode v = *it;
+        if (!v.isInt() && !v.isReal()) return Fail{malformed + "data value " + std::to_string(k) + " is not a number"};
+        const double written = v.isInt() ? static_cast<double>(static_cast<int>(v)) : static_cast<double>(v);
+        const double stored = d.at<double>(k / d.cols, k % d.cols);
+        const bool integer_depth = m.depth() != CV_32F && m.depth() != CV_64F;
+        const bool lost = integer_depth ? !(written == stored)
+                          : m.depth() == CV_32F ? std::isfinite(written) && !std::isfinite(stored)
+                                                : false;
+        if (lost)
+            return Fail{malformed + "data value " + std::to_string(k) + " (" + std::to_string(written) +
+                        ") does not fit dt \"" + type + "\" (read as " + std::to_string(stored) +
+                        "); store real numbers with dt d"};
+    }
     return d;
 }
 
