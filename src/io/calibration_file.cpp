@@ -10,6 +10,7 @@
 
 #include "suturebox/geometry/distortion.hpp"
 #include "suturebox/io/detail/file_storage_util.hpp"
+#include "suturebox/io/detail/int64_values.hpp"
 #include "suturebox/io/detail/opencv_matrix.hpp"
 #include "suturebox/io/file_access.hpp"
 #include "suturebox/geometry/stereo_rectify.hpp"
@@ -271,7 +272,11 @@ LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& pat
     if (!text) return Unexpected<LoadError>{text.error()};
     cv::FileStorage fs;
     try {
-        if (!fs.open(*text, cv::FileStorage::READ | cv::FileStorage::MEMORY | storage_format(*text)))
+        // YAML matrices' rows and cols through the 64-bit path (detail/int64_values.hpp).
+        const int format = storage_format(*text);
+        const std::string prepared =
+            format == cv::FileStorage::FORMAT_YAML ? io_detail::protect_int_values(*text, {"rows", "cols"}) : *text;
+        if (!fs.open(prepared, cv::FileStorage::READ | cv::FileStorage::MEMORY | format))
             return load_fail(path, "", "cannot be opened as an OpenCV FileStorage file");
     } catch (const cv::Exception& e) {
         return load_fail(path, "", io_detail::describe_cv_exception(e));

@@ -99,7 +99,7 @@ std::size_t non_numeric_plain_scalar(std::string_view v) noexcept {
 /// read_int sees all 64 bits (detail/int64_values.hpp), the string keys'
 /// plain values quoted.
 std::string prepare_for_opencv(const std::string& text) {
-    std::string out = io_detail::protect_int_values(text, {"version", "index", "ok", "degree"});
+    std::string out = io_detail::protect_int_values(text, {"version", "index", "ok", "degree", "rows", "cols"});
     for (const char* key : {"tracking", "tracking_reason"})
         out = io_detail::quote_values(out, key, non_numeric_plain_scalar, "");
     return out;

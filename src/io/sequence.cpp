@@ -66,7 +66,7 @@ constexpr const char* kPathKeys[] = {"calibration", "left", "right", "det_left",
 
 /// What read_sequence_yml hands to FileStorage (see above).
 std::string prepare_for_opencv(const std::string& text) {
-    std::string out = io_detail::protect_int_values(text, {"version", "rectified", "index", "t_ns", "tier"});
+    std::string out = io_detail::protect_int_values(text, {"version", "rectified", "index", "t_ns", "tier", "rows", "cols"});
     for (const char* key : kPathKeys) out = io_detail::quote_values(out, key, io_detail::plain_scalar_token, "");
     return out;
 }

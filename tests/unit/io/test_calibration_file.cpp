@@ -309,6 +309,60 @@ TEST_CASE("a partial or insane rectification is refused", "[calib][io]") {
     CHECK(load_error(y, "rect_rows").key == "P2");
 }
 
+TEST_CASE("a rectification with a principal point outside the image, an absurd focal or a flipped baseline is refused",
+          "[calib][io]") {
+    const std::string R1 = "R1: " + matrix(3, 3, "1, 0, 0, 0, 1, 0, 0, 0, 1");
+    const std::string R2 = "R2: " + matrix(3, 3, "1, 0, 0, 0, 1, 0, 0, 0, 1");
+    const std::string Q = "Q: " + matrix(4, 4, "1, 0, 0, -640, 0, 1, 0, -360, 0, 0, 0, 700, 0, 0, 15.873, 0");
+    const auto P = [](const std::string& values) { return matrix(3, 4, values); };
+    YamlCalib y;
+    // K's principal points were range-checked, P1/P2's were not: x = 50000
+    // reconstructed every frame, ~21 m wrong.
+    y.extra = R1 + R2 + "P1: " + P("700, 0, 50000, 0, 0, 700, 360, 0, 0, 0, 1, 0") +
+              "P2: " + P("700, 0, 50000, -44.1, 0, 700, 360, 0, 0, 0, 1, 0") + Q;
+    auto e = load_error(y, "rect_pp_far");
+    CHECK(e.key == "P1");
+    CHECK(contains(e.problem, "outside the 1280x720 image"));
+    // A sign-flipped P2: the baseline printed as -63 mm and every match failed.
+    y.extra = R1 + R2 + "P1: " + P("700, 0, 640, 0, 0, 700, 360, 0, 0, 0, 1, 0") +
+              "P2: " + P("700, 0, 640, 44.1, 0, 700, 360, 0, 0, 0, 1, 0") + Q;
+    e = load_error(y, "rect_flipped");
+    CHECK(e.key == "P2");
+    CHECK((contains(e.problem, "is positive") && contains(e.problem, "swapped")));
+    y.extra = R1 + R2 + "P1: " + P("7e7, 0, 640, 0, 0, 7e7, 360, 0, 0, 0, 1, 0") +
+              "P2: " + P("7e7, 0, 640, -4.41e6, 0, 7e7, 360, 0, 0, 0, 1, 0") + Q;
+    e = load_error(y, "rect_focal");
+    CHECK(e.key == "P1");
+    CHECK(contains(e.problem, "not of the order of the cameras'"));
+    // A computed one from near-degenerate distortion: refused, not printed.
+    YamlCalib wild;
+    wild.D1 = matrix(1, 5, "-1e12, 1e24, 0, 0, 1e30");
+    auto w = sb::load_stereo_calibration(write_text("rect_wild.yml", wild.text()), sb::LengthUnit::m);
+    if (!w) CHECK_FALSE(w.error().problem.empty()); // refused, by either check, with a reason
+    else {
+        // If the rectifier copes, its result is within the bounds.
+        CHECK(w->rectification.P1(0, 2) >= 0.0);
+        CHECK(w->rectification.P1(0, 2) <= 1280.0);
+    }
+}
+
+TEST_CASE("matrix values that do not survive their dt, and 64-bit rows, are refused", "[calib][io]") {
+    YamlCalib y;
+    // dt u saturates 700.5 to 255 without a word.
+    y.K1 = matrix(3, 3, "700.5, 0, 640, 0, 700, 360, 0, 0, 1", "u");
+    auto e = load_error(y, "dt_u");
+    CHECK(e.key == "K1");
+    CHECK(contains(e.problem, "does not fit dt \"u\""));
+    y.K1 = matrix(3, 3, "700, 0, 640, 0, 700, 360, 0, 0, 1", "i"); // integers in i are fine
+    auto ok = sb::load_stereo_calibration(write_text("dt_i.yml", y.text()), sb::LengthUnit::m);
+    INFO((ok ? std::string() : ok.error().message()));
+    CHECK(ok.has_value());
+    // 4294967299 is 3 in 32 bits.
+    y.K1 = "!!opencv-matrix\n   rows: 4294967299\n   cols: 3\n   dt: d\n   data: [ 700, 0, 640, 0, 700, 360, 0, 0, 1 ]\n";
+    e = load_error(y, "rows_64");
+    CHECK(e.key == "K1");
+}
+
 TEST_CASE("a calibration matrix with more rows than data is refused before allocating", "[calib][io]") {
     YamlCalib y;
     y.T = matrix(1000000000, 3, "-0.063, 0, 0");

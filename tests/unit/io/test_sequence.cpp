@@ -486,6 +486,12 @@ TEST_CASE("sequence gt_curve with more rows than data is refused before allocati
         {"rows: 1.5, cols: 3, dt: d, data: [ 0, 1, 2 ] }", "rows and cols must be ints"},
         {"rows: 2, cols: 3, dt: \"3d\", data: [ 0, 1, 2, 3, 4, 5 ]", "rows x cols x channels = 18"},
         {"rows: 2, cols: 3, dt: dd, data: [ 0, 1, 2, 3, 4, 5 ]", "dt is \"dd\""},
+        // OpenCV would clamp these into 0..255 and truncate 0.28 to 0.
+        {"rows: 1, cols: 3, dt: u, data: [ 0.28, 1, 2 ]", "does not fit dt \"u\""},
+        {"rows: 1, cols: 3, dt: u, data: [ 300, 1, 2 ]", "does not fit dt \"u\""},
+        {"rows: 1, cols: 3, dt: f, data: [ 1e300, 1, 2 ]", "does not fit dt \"f\""},
+        // 4294967297 is 1 in 32 bits.
+        {"rows: 4294967297, cols: 3, dt: d, data: [ 0, 1, 2 ]", "4294967297"},
     };
     for (const auto& [body, problem] : bad) {
         std::string m = std::string("gt_curve: !!opencv-matrix { ") + body;

@@ -64,36 +64,47 @@ inline Result<cv::Mat, std::string> read_opencv_matrix(const cv::FileNode& n, in
     if (expected > kMaxMatrixElements)
         return Fail{malformed + std::to_string(expected) + " elements, more than the " +
                     std::to_string(kMaxMatrixElements) + " a matrix of these files may hold"};
-    cv::Mat m;
-    try {
-        n >> m;
-    } catch (const cv::Exception& e) {
-        return Fail{malformed + e.err};
-    }
-    if (m.empty() || m.dims != 2) return Fail{std::string("malformed or empty opencv-matrix")};
-    if (m.channels() != 1)
-        return Fail{"opencv-matrix has " + std::to_string(m.channels()) + " channels, expected 1"};
-    if (depth) *depth = m.depth();
-    cv::Mat d;
-    m.convertTo(d, CV_64F);
-    // OpenCV saturates each value into dt's range without a word: a curve of
-    // real millimetres stored with dt u read back clamped to 0..255 (eval
-    // reported 59.9 mm for a truth of 0.28). Every value must survive as
-    // written: exactly for the integer depths, within range for f.
+    if (channels != 1) return Fail{"opencv-matrix has " + std::to_string(channels) + " channels, expected 1"};
+    // The values are read here, not by cv::read: OpenCV saturates each value
+    // into dt's range without a word (a curve of real millimetres stored
+    // with dt u read back clamped to 0..255: eval reported 59.9 mm for a
+    // truth of 0.28), and it reads rows and cols as 32-bit ints. Every value
+    // must survive as written: exactly for the integer depths, within range
+    // for f (stored at float precision, as OpenCV would).
+    struct Depth {
+        char code;
+        int cv_depth;
+        double lo, hi;
+    };
+    static constexpr Depth kDepths[] = {{'u', CV_8U, 0, 255},          {'c', CV_8S, -128, 127},
+                                        {'w', CV_16U, 0, 65535},       {'s', CV_16S, -32768, 32767},
+                                        {'i', CV_32S, -2147483648.0, 2147483647.0},
+                                        {'f', CV_32F, -3.4028234663852886e38, 3.4028234663852886e38},
+                                        {'d', CV_64F, 0, 0}};
+    const Depth* dd = nullptr;
+    for (const Depth& k : kDepths)
+        if (type.back() == k.code) dd = &k;
+    if (dd == nullptr) return Fail{malformed + "dt is \"" + type + "\", expected one of u c w s i f d"};
+    if (depth) *depth = dd->cv_depth;
+    cv::Mat d(static_cast<int>(r), static_cast<int>(c), CV_64F);
     cv::FileNodeIterator it = data.begin();
-    for (int k = 0; k < d.rows * d.cols; ++k, ++it) {
+    for (std::int64_t k = 0; k < expected; ++k, ++it) {
         const cv::FileNode v = *it;
         if (!v.isInt() && !v.isReal()) return Fail{malformed + "data value " + std::to_string(k) + " is not a number"};
         const double written = v.isInt() ? static_cast<double>(static_cast<int>(v)) : static_cast<double>(v);
-        const double stored = d.at<double>(k / d.cols, k % d.cols);
-        const bool integer_depth = m.depth() != CV_32F && m.depth() != CV_64F;
-        const bool lost = integer_depth ? !(written == stored)
-                          : m.depth() == CV_32F ? std::isfinite(written) && !std::isfinite(stored)
-                                                : false;
-        if (lost)
+        double stored = written;
+        if (dd->code == 'f') {
+            const bool fits = !std::isfinite(written) || (written >= dd->lo && written <= dd->hi);
+            if (!fits) stored = std::nan(""); // flagged below
+            else stored = static_cast<double>(static_cast<float>(written));
+        } else if (dd->code != 'd') {
+            const bool fits = written >= dd->lo && written <= dd->hi && written == std::floor(written);
+            if (!fits) stored = std::nan("");
+        }
+        if (std::isnan(stored) && !std::isnan(written))
             return Fail{malformed + "data value " + std::to_string(k) + " (" + std::to_string(written) +
-                        ") does not fit dt \"" + type + "\" (read as " + std::to_string(stored) +
-                        "); store real numbers with dt d"};
+                        ") does not fit dt \"" + type + "\"; store real numbers with dt d"};
+        d.at<double>(static_cast<int>(k / c), static_cast<int>(k % c)) = stored;
     }
     return d;
 }
