@@ -100,14 +100,20 @@ struct FrameImagesBuffers {
     }
 };
 
-int generate_usage() {
-    std::fprintf(stderr,
+int generate_usage(std::FILE* to = stderr) {
+    std::fprintf(to,
                  "usage: suturebox sim generate --scenario tiers|tracking-noloop|tracking-oneloop|tailshorten\n"
-                 "                              --seed N --out DIR [--frames N] [--fps F] [--no-uv]\n");
+                 "                              --seed N --out DIR [--frames N] [--fps F] [--no-uv]\n"
+                 "  F in [0.1, 60] frames per second. An existing DIR is replaced only if suturebox wrote\n"
+                 "  everything in it; anything else is refused, never deleted.\n");
     return kExitBadInput;
 }
 
 int run_generate(Args args) {
+    if (take_flag(args, "--help")) {
+        generate_usage(stdout);
+        return kExitOk;
+    }
     bool bad = false;
     const auto scenario = take_option(args, "--scenario", bad);
     const auto seed_text = take_option(args, "--seed", bad);
@@ -139,8 +145,9 @@ int run_generate(Args args) {
     if (fps_text) {
         char* end = nullptr;
         options.fps = std::strtod(fps_text->c_str(), &end);
-        if (end == fps_text->c_str() || *end != '\0' || !(options.fps > 0.0 && options.fps <= 60.0)) {
-            std::fprintf(stderr, "suturebox sim generate: --fps must be a number in (0, 60]\n");
+        // From 0.1: 1e-300 made frame times overflow their int64 nanoseconds.
+        if (end == fps_text->c_str() || *end != '\0' || !(options.fps >= 0.1 && options.fps <= 60.0)) {
+            std::fprintf(stderr, "suturebox sim generate: --fps must be a number in [0.1, 60]\n");
             return kExitBadInput;
         }
     }

@@ -20,6 +20,7 @@
 #include "suturebox/io/detail/opencv_matrix.hpp"
 #include "suturebox/io/file_access.hpp"
 #include "suturebox/io/pnm.hpp"
+#include "suturebox/geometry/rectified_stereo.hpp"
 #include "suturebox/io/stereo_rectifier.hpp"
 
 namespace sb {
@@ -392,6 +393,11 @@ LoadResult<SequenceReader> SequenceReader::open(const std::string& seq_dir) {
     r.calib_ = std::move(*calib);
     if (r.calib_.calibration.width <= 0 || r.calib_.calibration.height <= 0)
         return load_fail(calib_path, "ImageSize", "image size must be positive");
+    // The projections every command that reconstructs builds its stereo
+    // from: checked here so that check-seq refuses what they would refuse.
+    if (auto stereo = RectifiedStereo::from_projections(r.calib_.rectification.P1, r.calib_.rectification.P2); !stereo)
+        return load_fail(calib_path, r.calib_.rectification_from_file ? "P2" : "",
+                         std::string("the rectified projections are unusable: ") + stereo.error().reason);
 
     if (auto images = r.check_images(calib_path); !images) return Fail{images.error()};
     if (!r.desc_.rectified) {

@@ -479,3 +479,5 @@ foreach(case sim_out_foreign_folder sim_out_existing_file sim_out_rerun_replaces
             ${SB_OUT}/sim_a ${SB_RIG} ${SB_TRACER} ${SB_DATA}/config/detector_fixture.yml)
   set_tests_properties(cli:no_data_loss_${case} PROPERTIES FIXTURES_REQUIRED "demo_a;sim_a")
 endforeach()
+sb_cli_test(sim_generate_help 0 "usage: suturebox sim generate" ${SB_BIN} sim generate --help)
+sb_cli_test(sim_generate_tiny_fps 2 "--fps must be a number in \\[0\\.1, 60\\]" ${SB_BIN} sim generate --scenario tiers --seed 1 --fps 1e-300 --out ${SB_OUT}/bad_fps)

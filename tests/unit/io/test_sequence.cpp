@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
+
+#include <sys/stat.h>
 #include <fstream>
 #include <string>
 #include <unistd.h>
@@ -844,4 +846,18 @@ TEST_CASE("sequence committed raw 64x48 fixture with det maps and M1 M2 calibrat
     CHECK(b.has_det_left);
     // The thread (bright in the raw image) is still in the rectified one.
     CHECK(*std::max_element(b.det_left.data(), b.det_left.data() + b.det_left.size_bytes()) > 127);
+}
+
+TEST_CASE("sequence reader refuses what every reconstructing command would: a vertical rig, a FIFO for a frame") {
+    // check-seq used to say ok for calibrations reconstruct then refused.
+    Seq vertical;
+    write_text(vertical.file("calib.yml"),
+               edit(calib_yml(64, 48), "data: [ -6., 0., 0. ]", "data: [ 0., -6., 0. ]"));
+    CHECK_THAT(vertical.error(), Contains("calib.yml") && Contains("unusable") && Contains("vertical"));
+    // A named pipe in place of an image: refused by name, without blocking
+    // in open() (which hung check-seq, reconstruct, detect, track and eval).
+    Seq fifo;
+    fs::remove(fifo.file("000001_L.ppm"));
+    REQUIRE(::mkfifo(fifo.file("000001_L.ppm").c_str(), 0600) == 0);
+    CHECK_THAT(fifo.error(), Contains("000001_L.ppm") && Contains("named pipe"));
 }

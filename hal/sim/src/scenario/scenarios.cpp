@@ -331,8 +331,9 @@ Result<std::unique_ptr<ScenarioGenerator>> ScenarioGenerator::create(ScenarioKin
                                                                      const ScenarioOptions& options) {
     if (options.frames < 0 || options.frames > 100000)
         return fail(Errc::invalid_argument, "scenario: frames must be in [0, 100000] (0: the default)");
-    if (!(options.fps >= 0.0 && options.fps <= 60.0))
-        return fail(Errc::invalid_argument, "scenario: fps must be in [0, 60] (0: the default)");
+    // Not below 0.1: a tiny rate overflowed the frame times' int64 nanoseconds.
+    if (!(options.fps == 0.0 || (options.fps >= 0.1 && options.fps <= 60.0)))
+        return fail(Errc::invalid_argument, "scenario: fps must be 0 (the default) or in [0.1, 60]");
     std::unique_ptr<ScenarioGenerator> g(new ScenarioGenerator());
     g->kind_ = kind;
     g->options_ = options;
