@@ -3,6 +3,7 @@
 format: suturebox-detector
 version: 1
 onnx: "thread-unet.onnx"
+onnx_sha256: "bd961f4d8a922539ca831cd80ccf7e8ebdf095d10a14645934b153ca526f256f"
 tile: 64
 batch: 16
 margin: 4

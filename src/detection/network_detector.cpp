@@ -12,6 +12,7 @@
 #include "suturebox/io/detail/file_storage_util.hpp"
 #include "suturebox/io/detail/int64_values.hpp"
 #include "suturebox/io/file_access.hpp"
+#include "suturebox/io/sha256.hpp"
 
 namespace sb::detect {
 
@@ -237,6 +238,13 @@ LoadResult<NetworkModelInfo> read_model_yml(const std::string& path) {
     if (auto r = string_key("channel_order", order); !r) return Unexpected(r.error());
     if (order != "RGB" && order != "BGR") return load_fail(path, "channel_order", "expected RGB or BGR, got \"" + order + "\"");
     info.bgr = order == "BGR";
+    if (auto r = string_key("onnx_sha256", info.onnx_sha256); !r)
+        return load_fail(path, "onnx_sha256",
+                         r.error().problem + ": the SHA-256 of the ONNX file (64 hex digits, `sha256sum` prints it; "
+                                             "tools/train/export.py writes it), so that a changed file is refused");
+    const bool hex = info.onnx_sha256.size() == 64 &&
+                     info.onnx_sha256.find_first_not_of("0123456789abcdef") == std::string::npos;
+    if (!hex) return load_fail(path, "onnx_sha256", "expected 64 lower-case hex digits, got \"" + info.onnx_sha256 + "\"");
     const std::filesystem::path onnx_path(onnx);
     info.onnx_path = (onnx_path.is_absolute() ? onnx_path : std::filesystem::path(path).parent_path() / onnx_path).string();
     return info;
@@ -250,6 +258,13 @@ LoadResult<bool> check_declared_input(const NetworkModelInfo& info) {
         return Unexpected<LoadError>{e};
     }
     const std::string& bytes = *read;
+    // Before anything reads the graph: the file must be the model its sidecar
+    // (and model card) describes, byte for byte.
+    if (const std::string digest = sha256_hex(bytes); digest != info.onnx_sha256)
+        return load_fail(info.onnx_path, "",
+                         "its SHA-256 is " + digest + " but " + info.yml_path + " (onnx_sha256) says " +
+                             info.onnx_sha256 + ": not the model its sidecar describes; restore the file or export "
+                                                "the model again (tools/train/export.py)");
     const DeclaredInput in = declared_input(bytes, info.input_name);
     if (!in.found)
         return load_fail(info.onnx_path, info.input_name,

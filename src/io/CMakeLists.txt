@@ -1,7 +1,7 @@
 # sb_file_access: the rules for every file the binary reads or writes
 # (regular inputs only, bounded structured text, outputs that never destroy
 # what suturebox did not write). POSIX only, no OpenCV.
-add_library(sb_file_access STATIC file_access.cpp)
+add_library(sb_file_access STATIC file_access.cpp sha256.cpp)
 target_include_directories(sb_file_access PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(sb_file_access PUBLIC sb::core PRIVATE sb::warnings)
 add_library(sb::file_access ALIAS sb_file_access)

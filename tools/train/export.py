@@ -11,6 +11,7 @@ real crops; exits non-zero otherwise. Prints OpenCV's forward time.
 """
 
 import argparse
+import hashlib
 import io
 import json
 import os
@@ -176,8 +177,12 @@ def main(argv=None):
     os.makedirs(out_dir, exist_ok=True)
     sidecar = args.sidecar or os.path.splitext(args.out)[0] + ".yml"
 
+    onnx_data = onnx_bytes(model, args.batch, args.tile)
     with open(args.out, "wb") as f:
-        f.write(onnx_bytes(model, args.batch, args.tile))
+        f.write(onnx_data)
+    # The sidecar carries the file's digest; suturebox refuses an ONNX whose
+    # digest differs (a changed or swapped file), see network_detector.cpp.
+    onnx_sha256 = hashlib.sha256(onnx_data).hexdigest()
 
     info = inspect_onnx(args.out)
     bad = sorted(set(info["ops"]) - ALLOWED_OPS)
@@ -246,6 +251,7 @@ def main(argv=None):
     fs.write("format", "suturebox-detector")
     fs.write("version", 1)
     fs.write("onnx", os.path.relpath(os.path.abspath(args.out), os.path.dirname(os.path.abspath(sidecar))))
+    fs.write("onnx_sha256", onnx_sha256)
     fs.write("tile", int(args.tile))
     fs.write("batch", int(args.batch))
     fs.write("margin", int(args.margin))

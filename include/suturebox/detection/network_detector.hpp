@@ -106,6 +106,9 @@ struct NetworkModelInfo {
     std::string output_name;
     double input_scale = 0.0;
     bool bgr = false; ///< channel_order: BGR
+    /// onnx_sha256: the ONNX file's SHA-256 as the export wrote it; the file
+    /// is refused at start-up unless its digest is this one.
+    std::string onnx_sha256;
 };
 
 class NetworkDetector final : public ThreadDetector {

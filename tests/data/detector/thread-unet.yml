@@ -3,6 +3,7 @@
 format: suturebox-detector
 version: 1
 onnx: "tiny-unet.onnx"
+onnx_sha256: "281a3c523a99b941b3df2d8d1bcb0fc092e751748b07a9a5d3b26945f18fca9a"
 tile: 32
 batch: 4
 margin: 4

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -16,6 +17,7 @@
 #include "suturebox/core/image.hpp"
 #include "suturebox/detection/network_detector.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/io/sha256.hpp"
 #include "temp_dir.hpp"
 
 using Catch::Matchers::Contains;
@@ -56,6 +58,12 @@ std::string edit(std::string text, const std::string& from, const std::string& t
 std::string write_yml(const sb::test::TempDir& dir, const std::string& from, const std::string& to,
                       const std::string& onnx = kDir + "/tiny-unet.onnx") {
     std::string text = edit(read_text(kDir + "/thread-unet.yml"), "onnx: \"tiny-unet.onnx\"", "onnx: \"" + onnx + "\"");
+    // The digest of the ONNX it now names, as the export would write it.
+    const std::filesystem::path named = std::filesystem::path(onnx).is_absolute() ? std::filesystem::path(onnx)
+                                                                                  : dir.path / onnx;
+    if (std::filesystem::exists(named))
+        text = edit(text, "onnx_sha256: \"281a3c523a99b941b3df2d8d1bcb0fc092e751748b07a9a5d3b26945f18fca9a\"",
+                    "onnx_sha256: \"" + sb::sha256_hex(read_text(named.string())) + "\"");
     if (!from.empty()) text = edit(text, from, to);
     std::ofstream(dir.file("model.yml")) << text;
     return dir.file("model.yml");
@@ -171,6 +179,40 @@ TEST_CASE("network detector refuses sidecar values that size unbounded work or w
     std::ofstream(dir.file("tiny.yml")) << edit(read_text(c.model_path), "tile: 32", "tile: 4");
     c.model_path = dir.file("tiny.yml");
     CHECK_THAT(create_error(c), Contains("tiles") && Contains("more than the 4096 allowed"));
+}
+
+TEST_CASE("network detector refuses an ONNX file that is not the one its sidecar describes") {
+    sb::test::TempDir dir("sb-det");
+    auto c = config();
+    // 8 bytes of the weights changed: OpenCV loads it and detects garbage.
+    std::string onnx = read_text(kDir + "/tiny-unet.onnx");
+    REQUIRE(onnx.size() > 400);
+    for (std::size_t i = onnx.size() - 200; i < onnx.size() - 192; ++i) onnx[i] = static_cast<char>(onnx[i] ^ 0x5a);
+    std::ofstream(dir.file("changed.onnx"), std::ios::binary) << onnx;
+    c.model_path = write_yml(dir, "", "", kDir + "/tiny-unet.onnx");
+    std::string yml = read_text(c.model_path);
+    yml = edit(yml, kDir + "/tiny-unet.onnx", dir.file("changed.onnx"));
+    std::ofstream(dir.file("changed.yml")) << yml;
+    c.model_path = dir.file("changed.yml");
+    CHECK_THAT(create_error(c), Contains("changed.onnx") && Contains("SHA-256") && Contains("onnx_sha256") &&
+                                    Contains("281a3c523a99b941b3df2d8d1bcb0fc092e751748b07a9a5d3b26945f18fca9a"));
+    // A sidecar without the digest, or with a malformed one.
+    c.model_path = write_yml(dir, "onnx_sha256:", "onnx_sha256_was:");
+    CHECK_THAT(create_error(c), Contains("onnx_sha256") && Contains("sha256sum"));
+    c.model_path = write_yml(dir, "onnx_sha256: \"281a", "onnx_sha256: \"281A");
+    CHECK_THAT(create_error(c), Contains("onnx_sha256") && Contains("64 lower-case hex digits"));
+}
+
+TEST_CASE("sha256 of the FIPS 180-4 examples and of the committed model") {
+    CHECK(sb::sha256_hex("") == "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+    CHECK(sb::sha256_hex("abc") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+    CHECK(sb::sha256_hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq") ==
+          "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
+    // 55, 56 and 64 bytes: the padding's edge cases.
+    CHECK(sb::sha256_hex(std::string(55, 'a')) == "9f4390f8d30c2dd92ec9f095b65e2b9ae9b0a925a5258e241c9f1e910f734318");
+    CHECK(sb::sha256_hex(std::string(56, 'a')) == "b35439a4ac6f0948b6d6f9e3c6af0f5f590ce20f1bde7090ef7970686ec6738a");
+    CHECK(sb::sha256_hex(std::string(64, 'a')) == "ffe054fe7ae0cb6dc65c3af9b61d5209f439851db43d0ba5997337df154668eb");
+    CHECK(sb::sha256_hex(std::string(1000000, 'a')) == "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
 }
 
 TEST_CASE("network detector refuses a model whose shape does not match the yml") {
