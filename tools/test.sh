@@ -51,6 +51,10 @@ cmake --workflow --preset release
 python3 tools/check-ctest-entries.py build/release
 build/release/firmware_like/suturebox bench --ci > build/release/bench.json
 
+echo "== fuzz: mutants of every file kind through every command that reads it (no signal, no hang, no data lost) =="
+disk_free
+python3 tests/fuzz/fuzz-inputs.py build/release/firmware_like/suturebox build/release/fuzz-inputs
+
 echo "== mutation check (hand-written mutants of the safety-critical code must fail CTest) =="
 disk_free
 python3 tests/mutation/check-mutants.py
