@@ -194,6 +194,9 @@ LoadResult<StereoRectification> read_rectification(const Reader& in, const Stere
     return r;
 }
 
+/// The largest rotation between the two cameras of a stereo pair.
+constexpr double kMaxStereoRotationDeg = 60.0;
+
 /// What every rectification must satisfy, read or computed: finite, a
 /// focal length of the order of the cameras', both principal points inside
 /// the image, the right camera at +x. An absurd computed one (focal 7.9e300
@@ -303,6 +306,16 @@ LoadResult<StereoCalibrationFile> load_stereo_calibration(const std::string& pat
     if (!R) return Unexpected<LoadError>{R.error()};
     c.R = to_eigen<3, 3>(*R);
     if (auto s = geo::check_rotation(c.R); !s) return in.error("R", std::string("not a rotation: ") + s.error().reason);
+    {
+        // A stereo pair's cameras look the same way, give or take their
+        // vergence; beyond 60 degrees the rectification is numerically valid
+        // (a right camera turned 180 degrees was accepted) but meaningless.
+        const double angle_deg = std::acos(std::clamp((c.R.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
+        if (angle_deg > kMaxStereoRotationDeg)
+            return in.error("R", "the cameras are rotated " + number(angle_deg) + " degrees from each other (at most " +
+                                     number(kMaxStereoRotationDeg) +
+                                     " for views that overlap): is R inverted or in another convention?");
+    }
     auto T = in.vector("T");
     if (!T) return Unexpected<LoadError>{T.error()};
     if (T->cols != 3) return in.error("T", "expected 3 elements, got " + std::to_string(T->cols));

@@ -334,16 +334,12 @@ TEST_CASE("a rectification with a principal point outside the image, an absurd f
     e = load_error(y, "rect_focal");
     CHECK(e.key == "P1");
     CHECK(contains(e.problem, "not of the order of the cameras'"));
-    // A computed one from near-degenerate distortion: refused, not printed.
-    YamlCalib wild;
-    wild.D1 = matrix(1, 5, "-1e12, 1e24, 0, 0, 1e30");
-    auto w = sb::load_stereo_calibration(write_text("rect_wild.yml", wild.text()), sb::LengthUnit::m);
-    if (!w) CHECK_FALSE(w.error().problem.empty()); // refused, by either check, with a reason
-    else {
-        // If the rectifier copes, its result is within the bounds.
-        CHECK(w->rectification.P1(0, 2) >= 0.0);
-        CHECK(w->rectification.P1(0, 2) <= 1280.0);
-    }
+    // The right camera turned 180 degrees about x: rectifiable, meaningless.
+    YamlCalib turned;
+    turned.R = matrix(3, 3, "1, 0, 0, 0, -1, 0, 0, 0, -1");
+    e = load_error(turned, "rect_turned");
+    CHECK(e.key == "R");
+    CHECK(contains(e.problem, "rotated 180 degrees"));
 }
 
 TEST_CASE("matrix values that do not survive their dt, and 64-bit rows, are refused", "[calib][io]") {
