@@ -395,11 +395,16 @@ int run_eval_results(const Args& args_in, const EvalMode& mode) {
     }
     for (std::size_t k = 0; k < pairs.size(); ++k)
         if (name_count[pairs[k].name] > 1) pairs[k].name += "-p" + std::to_string(k + 1);
+    // The overlays are an output folder (file_access.hpp): built beside DIR
+    // and renamed into place at the end, replacing only an earlier one of
+    // ours, never a folder of someone's images.
+    std::optional<OutputFolder> overlay_folder;
     if (overlay_dir) {
-        std::error_code ec;
-        fs::create_directories(*overlay_dir, ec);
-        if (ec || !fs::is_directory(*overlay_dir)) return fail(mode, "--overlays " + *overlay_dir + ": cannot create the folder");
+        auto folder = OutputFolder::begin(*overlay_dir);
+        if (!folder) return fail(mode, "--overlays: " + folder.error().message());
+        overlay_folder.emplace(std::move(*folder));
     }
+    if (auto ok = check_output_file(*json_path, "{"); !ok) return fail(mode, "--json: " + ok.error().message());
 
     eval::TierTable table;
     TrackingSummary tracking;
@@ -460,7 +465,7 @@ int run_eval_results(const Args& args_in, const EvalMode& mode) {
                                    c == 0 ? proj.left : proj.right, proj.valid);
                 char file[64];
                 std::snprintf(file, sizeof file, "-%06d_%s.ppm", f.index, c == 0 ? "L" : "R");
-                const std::string path = (fs::path(*overlay_dir) / (p.name + file)).string();
+                const std::string path = (fs::path(overlay_folder->build_path()) / (p.name + file)).string();
                 if (auto w = write_pnm(path, overlay); !w) return fail(mode, w.error().message());
                 ++overlays;
             }
@@ -502,6 +507,12 @@ int run_eval_results(const Args& args_in, const EvalMode& mode) {
     if (auto w = write_output_file(*json_path, js.str(), "{"); !w) {
         std::fprintf(stderr, "%s: %s\n", mode.who, w.error().message().c_str());
         return kExitFailed;
+    }
+    if (overlay_folder) {
+        if (auto c = overlay_folder->commit(); !c) {
+            std::fprintf(stderr, "%s: --overlays: %s\n", mode.who, c.error().message().c_str());
+            return kExitFailed;
+        }
     }
     return kExitOk;
 }

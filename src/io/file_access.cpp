@@ -324,7 +324,17 @@ Result<void, LoadError> check_replaceable(const fs::path& dir) {
                              ", which suturebox did not write there; refusing to replace the folder: "
                              "move it away or choose another output");
     };
-    if (listed.empty()) return foreign("files (and no " + std::string(kOutputManifestName) + " manifest)");
+    if (listed.empty()) {
+        std::string first;
+        for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
+             it.increment(ec)) {
+            if (it->is_directory(ec)) continue;
+            first = it->path().lexically_relative(dir).generic_string();
+            break;
+        }
+        return foreign((first.empty() ? std::string("folders") : first) + " (and no " + kOutputManifestName +
+                       " manifest)");
+    }
     for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
          it.increment(ec)) {
         const auto st = it->symlink_status(ec);

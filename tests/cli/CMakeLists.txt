@@ -472,7 +472,8 @@ set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
 
 # Outputs never destroy what suturebox did not write, never write onto their
 # inputs, and a write error is an error (issue 23; no-data-loss.sh says how).
-foreach(case sim_out_foreign_folder sim_out_existing_file sim_out_rerun_replaces_its_own reconstruct_onto_its_recording
+foreach(case sim_out_foreign_folder sim_out_existing_file sim_out_rerun_replaces_its_own demo_out_foreign_folder
+        eval_overlays_foreign_folder reconstruct_onto_its_recording
         track_onto_its_recording reconstruct_to_dev_full reconstruct_write_error detect_same_name_in_two_folders)
   add_test(NAME cli:no_data_loss_${case}
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/no-data-loss.sh ${case} ${SB_BIN} ${SB_OUT}/no-data-loss ${SB_DEMO_SEQ}

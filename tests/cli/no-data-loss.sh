@@ -55,6 +55,22 @@ sim_out_rerun_replaces_its_own)
   [ "$(cat "$dir/seq/my-notes.txt")" = mine ] || fail "my-notes.txt changed"
   run 0 "frames: 1" "$bin" check-seq "$dir/seq"
   ;;
+demo_out_foreign_folder)
+  # demo deleted OUT/sequence whatever it held.
+  mkdir -p "$dir/out/sequence"
+  echo "mine" > "$dir/out/sequence/calibration-notes.txt"
+  run 2 "sequence: exists and holds .*calibration-notes.txt" "$bin" demo --out "$dir/out" --frames 2 --seed 3 --config "$rig"
+  [ "$(cat "$dir/out/sequence/calibration-notes.txt")" = mine ] || fail "calibration-notes.txt changed"
+  ;;
+eval_overlays_foreign_folder)
+  # --overlays into a folder of someone's images: refused, images kept.
+  mkdir -p "$dir/photos"
+  cp "$demo_seq/000000_L.ppm" "$dir/photos/demo-000000_L.ppm"
+  cp "$dir/photos/demo-000000_L.ppm" "$dir/photo.copy"
+  run 2 "photos: exists and holds" "$bin" eval reconstruction "$demo_seq" --result "$(dirname "$demo_seq")/result.yml" \
+    --json "$dir/e.json" --overlays "$dir/photos"
+  same "$dir/photos/demo-000000_L.ppm" "$dir/photo.copy"
+  ;;
 reconstruct_onto_its_recording | track_onto_its_recording)
   cp -r "$demo_seq" "$dir/seq"
   cp "$dir/seq/sequence.yml" "$dir/sequence.copy"

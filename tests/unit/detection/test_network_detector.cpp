@@ -154,6 +154,9 @@ TEST_CASE("network detector refuses a yml of another format or with bad keys") {
     CHECK_THAT(create_error(c), Contains("version"));
     c.model_path = write_yml(dir, "margin: 4", "margin: 15");
     CHECK_THAT(create_error(c), Contains("margin") && Contains("at most tile / 4"));
+    // 9 of 32 left an inner region of 14 and was accepted: 5x the tiles.
+    c.model_path = write_yml(dir, "margin: 4", "margin: 9");
+    CHECK_THAT(create_error(c), Contains("margin") && Contains("at most tile / 4"));
     c.model_path = write_yml(dir, "channel_order: RGB", "channel_order: RGBA");
     CHECK_THAT(create_error(c), Contains("channel_order"));
     c.model_path = write_yml(dir, "tile: 32", "tile: big");

@@ -217,7 +217,7 @@ TEST_CASE("an output folder replaces only a folder suturebox wrote, and only whe
     put(dir.file("home/docs/thesis.tex"), "years");
     auto home = sb::OutputFolder::begin(dir.file("home"));
     REQUIRE_FALSE(home);
-    CHECK_THAT(home.error().message(), Contains("home") && Contains("no .suturebox-output manifest"));
+    CHECK_THAT(home.error().message(), Contains("home") && Contains("thesis.tex") && Contains("no .suturebox-output manifest"));
     CHECK(slurp(dir.file("home/docs/thesis.tex")) == "years");
     put(dir.file("plain"), "data");
     auto file = sb::OutputFolder::begin(dir.file("plain"));
