@@ -16,6 +16,8 @@
 #include <set>
 #include <system_error>
 
+#include "suturebox/io/detail/unique_fd.hpp"
+
 namespace sb {
 
 namespace fs = std::filesystem;
@@ -34,24 +36,7 @@ const char* file_type_name(mode_t mode) {
     return "not a regular file";
 }
 
-class Descriptor {
-public:
-    explicit Descriptor(int fd) noexcept : fd_(fd) {}
-    ~Descriptor() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    Descriptor(const Descriptor&) = delete;
-    Descriptor& operator=(const Descriptor&) = delete;
-    int get() const noexcept { return fd_; }
-    bool close_now() noexcept {
-        const int fd = fd_;
-        fd_ = -1;
-        return ::close(fd) == 0;
-    }
-
-private:
-    int fd_;
-};
+using Descriptor = io_detail::UniqueFd;
 
 bool write_all(int fd, const char* p, std::size_t n) {
     while (n > 0) {

@@ -5,8 +5,6 @@
 // success path lives on the stack or in the caller's buffer.
 #include "suturebox/io/pnm.hpp"
 
-#include "suturebox/io/file_access.hpp"
-
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -17,6 +15,9 @@
 #include <cstring>
 #include <string>
 
+#include "suturebox/io/detail/unique_fd.hpp"
+#include "suturebox/io/file_access.hpp"
+
 namespace sb {
 
 const char* pnm_format_name(PixelFormat f) noexcept {
@@ -25,26 +26,7 @@ const char* pnm_format_name(PixelFormat f) noexcept {
 
 namespace {
 
-/// Closes the descriptor on every path out of a function.
-class FileDescriptor {
-public:
-    explicit FileDescriptor(int fd) noexcept : fd_(fd) {}
-    ~FileDescriptor() {
-        if (fd_ >= 0) ::close(fd_);
-    }
-    FileDescriptor(const FileDescriptor&) = delete;
-    FileDescriptor& operator=(const FileDescriptor&) = delete;
-    int get() const noexcept { return fd_; }
-    /// Closes now and reports whether close succeeded (it can fail on write).
-    bool close_now() noexcept {
-        const int fd = fd_;
-        fd_ = -1;
-        return ::close(fd) == 0;
-    }
-
-private:
-    int fd_;
-};
+using FileDescriptor = io_detail::UniqueFd;
 
 std::string errno_text(int err) { return std::strerror(err); }
 
