@@ -110,6 +110,7 @@ Status PerceptionTask::track_along() noexcept {
     // Lost on the tiles, which followed the lost model: the fresh 3D tracing
     // needs the whole frame, as at initialisation.
     has_model_ = false;
+    loss_reason_ = report_.reason;
     tracker_.reset();
     pass_after_loss_ = true;
     return start_full_pass();
@@ -170,6 +171,7 @@ void PerceptionTask::finish_full_pass() noexcept {
     if (after_loss) {
         ++counters_.reinit;
         report_.state = track::TrackState::reinit;
+        report_.reason = loss_reason_;
     } else {
         ++counters_.init;
     }

@@ -160,6 +160,9 @@ private:
 
     Pass pass_ = Pass::none;
     bool pass_after_loss_ = false; ///< the pending full pass follows a loss on the tiles
+    /// Why the tiles lost the model, kept for the reinit report that the full
+    /// pass makes (it would otherwise say only "reinit").
+    std::array<char, 128> loss_reason_{};
     int pass_batches_left_ = 0;    ///< of the current image's pass
     PerceptionCounters counters_{};
 };

@@ -43,6 +43,7 @@ constexpr std::int64_t kCameraPeriod = kPerceptionDivider * kTick;
 /// and its warm-up run at start-up, as on the rig).
 struct Shared {
     std::vector<sb::ImageBuffer> left, right;
+    sb::ImageBuffer flipped_left, flipped_right; ///< frame 0 upside down: the thread where no model predicts it
     std::vector<std::vector<Eigen::Vector3d>> truth; ///< centre line, left camera frame, mm
     std::optional<sb::RectifiedStereo> stereo;
     Eigen::Matrix4d T_world_camera = Eigen::Matrix4d::Identity();
@@ -68,6 +69,15 @@ Shared& shared() {
         INFO((r ? "" : r.error().reason));
         REQUIRE(r);
         s->truth.push_back(meta.centre_line_camera);
+    }
+    // Both images flipped about the same row keep the rows aligned: still a
+    // rectified pair of a thread, a valid 3D tracing, far from frame 0's.
+    for (int c = 0; c < 2; ++c) {
+        sb::ImageBuffer& src = c == 0 ? s->left[0] : s->right[0];
+        sb::ImageBuffer dst(kW, kH, sb::PixelFormat::rgb8);
+        for (int y = 0; y < kH; ++y)
+            std::copy(src.view().row(kH - 1 - y), src.view().row(kH - 1 - y) + 3 * kW, dst.view().row(y));
+        (c == 0 ? s->flipped_left : s->flipped_right) = std::move(dst);
     }
     const sb::sim::StereoCameraRig& cam = (*gen)->camera();
     REQUIRE(cam.width == kW);
@@ -106,14 +116,16 @@ struct SceneTask final : sb::rt::Task {
     std::uint64_t late_from = std::numeric_limits<std::uint64_t>::max();    ///< every grab late from here on
     std::uint64_t corrupt_from = std::numeric_limits<std::uint64_t>::max(); ///< every frame corrupt from here on
     std::uint64_t dead_from = std::numeric_limits<std::uint64_t>::max();
+    std::uint64_t flipped_at = std::numeric_limits<std::uint64_t>::max(); ///< show the flipped pair once
+    sb::ImageView flipped_left{}, flipped_right{};
 
     sb::Status run(const sb::rt::CycleContext& c) noexcept override {
         const auto k = c.activation;
         const auto cycle = static_cast<std::uint64_t>(2 * kFrames - 2);
         const auto i = static_cast<int>(k % cycle);
         shown = i < kFrames ? i : static_cast<int>(cycle) - i;
-        camera->left_image = left[static_cast<std::size_t>(shown)];
-        camera->right_image = right[static_cast<std::size_t>(shown)];
+        camera->left_image = k == flipped_at ? flipped_left : left[static_cast<std::size_t>(shown)];
+        camera->right_image = k == flipped_at ? flipped_right : right[static_cast<std::size_t>(shown)];
         if (k == drop_at) camera->drop_next = drop_count;
         if (k == corrupt_at || k >= corrupt_from) camera->corrupt_next = true;
         if (k == wrong_size_at) camera->wrong_size_next = true;
@@ -166,6 +178,8 @@ std::unique_ptr<Box> make_box(const PerceptionTaskConfig& config) {
         b->scene.left[static_cast<std::size_t>(i)] = s.left[static_cast<std::size_t>(i)].view();
         b->scene.right[static_cast<std::size_t>(i)] = s.right[static_cast<std::size_t>(i)].view();
     }
+    b->scene.flipped_left = s.flipped_left.view();
+    b->scene.flipped_right = s.flipped_right.view();
     b->scene.camera = &b->camera;
     auto tracker = sb::track::ThreadTracker::create(*s.stereo, {}, {}, {}, kW, kH, s.T_world_camera);
     REQUIRE(tracker);
@@ -428,6 +442,27 @@ TEST_CASE("runtime perception: the whole full pass in one activation initialises
     CHECK(k.models_delivered == 1);
     CHECK(b->perception->has_model());
     CHECK(model_error(b->perception->model(), shared().truth[0]).mean < 1.5);
+}
+
+TEST_CASE("runtime perception: a model lost on the tiles is replaced by a fresh tracing whose report says why") {
+    PerceptionTaskConfig c;
+    c.full_batches_per_activation = 0;
+    auto b = make_box(c);
+    const auto& k = b->perception->counters();
+    REQUIRE(b->loop->run_lockstep(b->clock, 6 * kPerceptionDivider));
+    REQUIRE(k.tracked >= 4);
+    REQUIRE(k.reinit == 0);
+    // The thread jumps to where no model predicts it: the tiles along the
+    // model find no mask, the whole frame does.
+    b->scene.flipped_at = k.activations;
+    REQUIRE(b->loop->run_lockstep(b->clock, kPerceptionDivider));
+    CHECK(k.reinit == 1);
+    const sb::track::TrackingReport& r = b->perception->last_report();
+    CHECK(r.state == sb::track::TrackState::reinit);
+    // The reason is the tiles' loss, not an empty string the log cannot use.
+    const std::string reason = r.reason_text();
+    INFO(reason);
+    CHECK_THAT(reason, Catch::Matchers::Contains("mask"));
 }
 
 TEST_CASE("runtime perception: bad start-up settings are refused with a reason") {
