@@ -40,6 +40,9 @@ echo "== debug (ASan + UBSan) =="
 disk_free
 cmake --workflow --preset debug
 python3 tools/check-ctest-entries.py build/debug
+# The input fuzz under the sanitizers too: a heap overflow on a bad file that
+# does not crash the release binary is a report here.
+python3 tests/fuzz/fuzz-inputs.py build/debug/firmware_like/suturebox build/debug/fuzz-inputs
 if [ "${SB_KEEP_DEBUG_BUILD:-0}" != 1 ]; then
   echo "removing build/debug ($(du -sm build/debug | cut -f1) MB; SB_KEEP_DEBUG_BUILD=1 keeps it)"
   rm -rf build/debug
