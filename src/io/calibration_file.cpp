@@ -194,6 +194,10 @@ LoadResult<StereoRectification> read_rectification(const Reader& in, const Stere
     return r;
 }
 
+/// The comment every calibration this writer makes starts with: it tells
+/// our own file (which a new one may replace) from a lab's.
+constexpr const char* kCalibrationComment = "suturebox stereo calibration";
+
 /// The largest rotation between the two cameras of a stereo pair.
 constexpr double kMaxStereoRotationDeg = 60.0;
 
@@ -251,7 +255,7 @@ Result<void, LoadError> write_file(const std::string& path, const StereoCalibrat
     std::string text;
     try {
         cv::FileStorage fs(kind, cv::FileStorage::WRITE | cv::FileStorage::MEMORY);
-        fs.writeComment("suturebox stereo calibration; T in " + std::string(to_string(c.units)));
+        fs.writeComment(std::string(kCalibrationComment) + "; T in " + std::string(to_string(c.units)));
         fs << "K1" << to_cv(c.K1) << "D1" << dist(c.D1) << "K2" << to_cv(c.K2) << "D2" << dist(c.D2);
         fs << "R" << to_cv(c.R) << "T" << to_cv(c.T);
         fs << "ImageSize" << (cv::Mat_<int>(1, 2) << c.height, c.width);
@@ -263,9 +267,12 @@ Result<void, LoadError> write_file(const std::string& path, const StereoCalibrat
     } catch (const cv::Exception& e) {
         return load_fail(path, "", "write failed: " + e.msg);
     }
-    // Only a calibration this writer made is replaced, never a lab's own.
-    const std::size_t signature = std::min(text.find("suturebox stereo calibration"), text.size());
-    return write_output_file(path, text, std::string_view(text).substr(0, signature + 28));
+    // Only a calibration this writer made is replaced, never a lab's own:
+    // its kind is everything up to and including the comment it starts with.
+    const std::string_view comment(kCalibrationComment);
+    const std::size_t at = text.find(comment);
+    if (at == std::string::npos) return load_fail(path, "", "write failed: the writer's comment is missing");
+    return write_output_file(path, text, std::string_view(text).substr(0, at + comment.size()));
 }
 
 } // namespace
