@@ -5,7 +5,8 @@
 // boots with Debian's kernel; the unit tests cover the same drivers through
 // their seams. It expects what the VM's init sets up: vcan0 (CAN FD MTU,
 // up), softdog loaded with soft_noboot=1 (an expiry is logged, not a
-// reboot), vivid's capture device at /dev/video0, /dev/kmsg.
+// reboot), vivid's capture device at /dev/video0, /dev/kmsg, and /run/lock
+// for the link locks.
 #include <catch2/catch.hpp>
 
 #include <fcntl.h>
@@ -14,6 +15,7 @@
 #include <net/if.h>
 #include <sys/ioctl.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -41,12 +43,22 @@ constexpr const char* kVideo = "/dev/video0";
 
 Timestamp now() { return sb::hal::MonotonicClock{}.now(); }
 
-std::unique_ptr<SocketCanTransport> open_can(std::span<const can_filter> filters) {
+std::unique_ptr<SocketCanTransport> open_can(std::span<const can_filter> filters,
+                                             const char* lock_dir = sb::hal::kDefaultLinkLockDir) {
     std::string why;
-    auto t = SocketCanTransport::open(kCan, filters, why);
+    auto t = SocketCanTransport::open(kCan, filters, why, lock_dir);
     INFO(why);
     REQUIRE(t.has_value());
     return std::move(*t);
+}
+
+/// The other end of the bus (another node, the simulated arm) stands for
+/// another machine: its link lock lives apart from this host's, or this
+/// host's lock would refuse it.
+std::unique_ptr<SocketCanTransport> open_other_node(std::span<const can_filter> filters) {
+    constexpr const char* kOtherNodeLockDir = "/tmp/other-node-lock";
+    ::mkdir(kOtherNodeLockDir, 0755);
+    return open_can(filters, kOtherNodeLockDir);
 }
 
 canfd_frame fd_frame(canid_t id, std::uint8_t len, std::uint8_t seed) {
@@ -98,7 +110,7 @@ void sleep_ms(int ms) { std::this_thread::sleep_for(std::chrono::milliseconds(ms
 
 TEST_CASE("kernel CAN: FD frames go out on vcan and come back through the receive filter, with timestamps") {
     const can_filter only_0x123[] = {{0x123, CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG}};
-    auto sender = open_can({});
+    auto sender = open_other_node({});
     auto receiver = open_can(only_0x123);
 
     REQUIRE(sender->send(fd_frame(0x124, 64, 7))); // filtered out at the receiver
@@ -156,7 +168,7 @@ TEST_CASE("kernel CAN: a classic CAN frame from another node is received") {
 }
 
 TEST_CASE("kernel CAN: a receiver that falls behind loses frames to the kernel's queue, and SO_RXQ_OVFL counts every one") {
-    auto sender = open_can({});
+    auto sender = open_other_node({});
     auto receiver = open_can({});
     // Far more than a default receive buffer holds; nobody reads meanwhile.
     constexpr int kBurst = 4000;
@@ -193,7 +205,7 @@ TEST_CASE("kernel CAN: the dVRK link and a simulated arm node talk over vcan, th
     const can_filter host_filters[] = {{kStatus + kNode, kExact}, {kHeartbeat + kNode, kExact}, {kEmergency + kNode, kExact}};
     const can_filter arm_filters[] = {{kServoCp + kNode, kExact}, {kStateCommand + kNode, kExact}, {kHostHeartbeat, kExact}};
     auto host = open_can(host_filters);
-    auto arm = open_can(arm_filters);
+    auto arm = open_other_node(arm_filters);
     DvrkCanLink link(*host, kNode, sb::LengthUnit::mm);
     REQUIRE(link.open());
 
@@ -256,6 +268,21 @@ TEST_CASE("kernel CAN: an interface that does not exist is refused by name") {
     CHECK_FALSE(t.has_value());
     CHECK(why.find("nocan0") != std::string::npos);
     CHECK(why.find("SIOCGIFINDEX") != std::string::npos);
+}
+
+TEST_CASE("kernel CAN: a second opener of vcan0 is refused by the link lock until the first closes") {
+    std::string why;
+    {
+        auto first = open_can({});
+        auto second = SocketCanTransport::open(kCan, {}, why);
+        REQUIRE_FALSE(second.has_value());
+        CHECK(second.error().code == sb::Errc::busy);
+        CHECK(why.find("vcan0: the link is already held (pid ") == 0);
+        CHECK(why.find("/run/lock/suturebox-vcan0.lock") != std::string::npos);
+    }
+    auto again = SocketCanTransport::open(kCan, {}, why);
+    INFO(why);
+    CHECK(again.has_value());
 }
 
 TEST_CASE("kernel watchdog: softdog takes the timeout, is kept alive by kicks, and a magic close stops it") {

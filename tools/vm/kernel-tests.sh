@@ -52,7 +52,7 @@ moddir="$cache/$kver/lib/modules/$kver"
 # --- the initramfs ---------------------------------------------------------
 root="$(mktemp -d)"
 trap 'rm -rf "$root"' EXIT
-mkdir -p "$root"/{bin,dev,proc,sys,tmp,tests,modules}
+mkdir -p "$root"/{bin,dev,proc,sys,tmp,run,tests,modules}
 cp "$cache/busybox/bin/busybox" "$root/bin/busybox"
 
 # Modules with their dependencies, in load order (dependencies first).
@@ -98,6 +98,7 @@ mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
 mount -t tmpfs tmp /tmp
+mount -t tmpfs run /run && mkdir -p /run/lock
 while read -r mod opts; do
   insmod "/modules/$mod" $opts || echo "kernel-tests: insmod $mod failed"
 done < /modules/load-order

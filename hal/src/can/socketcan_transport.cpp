@@ -19,7 +19,10 @@ namespace {
 } // namespace
 
 Result<std::unique_ptr<SocketCanTransport>> SocketCanTransport::open(const std::string& interface,
-                                                                      std::span<const can_filter> filters, std::string& why) {
+                                                                      std::span<const can_filter> filters, std::string& why,
+                                                                      std::string_view lock_dir) {
+    auto lock = LinkLock::acquire(interface, lock_dir, why);
+    if (!lock) return Unexpected<Error>{lock.error()};
     const auto failed = [&](const char* call) {
         why = interface + ": " + call + ": " + std::strerror(errno);
         return fail(Errc::io_error, "the CAN interface cannot be opened");
@@ -27,6 +30,7 @@ Result<std::unique_ptr<SocketCanTransport>> SocketCanTransport::open(const std::
     const int fd = ::socket(PF_CAN, SOCK_RAW | SOCK_NONBLOCK | SOCK_CLOEXEC, CAN_RAW);
     if (fd < 0) return failed("socket(PF_CAN, SOCK_RAW, CAN_RAW)");
     std::unique_ptr<SocketCanTransport> t(new SocketCanTransport(fd));
+    t->lock_ = std::move(*lock);
     const int on = 1;
     if (::setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof on) != 0) return failed("CAN_RAW_FD_FRAMES");
     if (!filters.empty() &&

@@ -20,6 +20,7 @@ enum class Errc : std::uint16_t {
     timeout,            ///< a deadline passed before the operation completed
     device_fault,       ///< a HAL device reported a fault
     not_ready,          ///< a device or module has not been initialised
+    busy,               ///< a device is held by another owner (another process's link lock)
 };
 
 /// Short stable name of an error code, for logs and test messages.
@@ -38,6 +39,7 @@ constexpr const char* to_string(Errc e) noexcept {
         case Errc::timeout: return "timeout";
         case Errc::device_fault: return "device_fault";
         case Errc::not_ready: return "not_ready";
+        case Errc::busy: return "busy";
     }
     return "unknown";
 }

@@ -5,9 +5,15 @@
 // (SO_RXQ_OVFL), receive timestamps and a full transmit queue (ENOBUFS)
 // reported as such. The codec (dvrk_protocol.hpp) is separate.
 //
+// open() first takes the interface's LinkLock (link_lock.hpp) and keeps it
+// until the transport is destroyed, after its socket is closed: a second
+// opener of the same interface, in this process or another, is refused
+// before it creates a socket, so two instances never drive one arm.
+//
 // SocketCanTransport::from_fd() is the seam: any socket that carries whole
 // `canfd_frame`s as datagrams (a socketpair in the tests; this machine's
-// kernel has no SocketCAN) runs the same receive and send paths.
+// kernel has no SocketCAN) runs the same receive and send paths; it names
+// no interface and takes no lock.
 #include <linux/can.h>
 #include <sys/socket.h>
 
@@ -15,9 +21,11 @@
 #include <memory>
 #include <span>
 #include <string>
+#include <string_view>
 
 #include "suturebox/core/result.hpp"
 #include "suturebox/hal/clock.hpp"
+#include "suturebox/hal/link_lock.hpp"
 
 namespace sb::hal::can {
 
@@ -61,11 +69,14 @@ public:
 
 class SocketCanTransport final : public CanTransport {
 public:
-    /// Opens a raw CAN FD socket on `interface` (e.g. "can0"), receiving
-    /// only `filters` (empty: everything) and the error frames. Start-up
-    /// only. Errors name the interface and the call.
+    /// Takes the link lock of `interface` (e.g. "can0") in `lock_dir`, then
+    /// opens a raw CAN FD socket on it, receiving only `filters` (empty:
+    /// everything) and the error frames. Start-up only. Errors name the
+    /// interface and the call; a held lock (Errc::busy) also names the lock
+    /// file and its holder's PID. A failed open holds no lock.
     static Result<std::unique_ptr<SocketCanTransport>> open(const std::string& interface, std::span<const can_filter> filters,
-                                                            std::string& why);
+                                                            std::string& why,
+                                                            std::string_view lock_dir = kDefaultLinkLockDir);
     /// The seam: takes over `fd`, a non-blocking datagram socket carrying
     /// whole frames.
     static std::unique_ptr<SocketCanTransport> from_fd(int fd);
@@ -83,6 +94,7 @@ public:
 private:
     explicit SocketCanTransport(int fd) noexcept : fd_(fd) {}
     void on_error_frame(const canfd_frame& f) noexcept;
+    LinkLock lock_; ///< released after the socket is closed (the destructor's body)
     int fd_ = -1;
     BusState bus_ = BusState::active;
     TransportStats stats_{};
