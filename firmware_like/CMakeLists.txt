@@ -23,6 +23,7 @@ add_executable(suturebox
   cmd_jitter.cpp
   cmd_run.cpp
   trial_run.cpp
+  run_marker.cpp
   perception_run.cpp
   tracking_config.cpp
   detector_run.cpp

@@ -2,7 +2,7 @@
 // (module 5), in lockstep against the simulated rig:
 //
 //   run [--sim] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
-//       [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
+//       [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND] [--run-marker PATH]
 //       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
 //
 // One trial (the default): a `trial` scene drawn from the seed, the
@@ -12,6 +12,13 @@
 // true final tail and the time, and the machine's transitions. --log FILE
 // writes the run log (CSV, a row per perception cycle).
 //
+// --run-marker PATH (the systemd unit's, firmware_like/systemd): the run
+// marker (run_marker.hpp) is written before the start and removed when the
+// run ends through its own code. A run that finds one in place is held: the
+// loop runs with the arm disabled and the machine idle, no operator start is
+// given, and the exit code is 4, so a restart after a crash never resumes a
+// pull.
+//
 // N trials (--trials N, seeds S .. S+N-1): in J worker processes (default
 // 2, the machine's cores; each runs OpenCV on one thread, whatever J), a progress line
 // per finished trial, a table at the end, and with --report FILE the
@@ -20,7 +27,7 @@
 // cause of each) and every trial's outcome. Lockstep: the same seed gives
 // the same outcome, whatever J is.
 //
-// Exit code 0 when every trial succeeded, 1 otherwise.
+// Exit code 0 when every trial succeeded, 1 otherwise, 4 when held.
 #include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -32,6 +39,7 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -40,6 +48,7 @@
 #include "commands.hpp"
 #include "detection_config.hpp"
 #include "rig_config.hpp"
+#include "run_marker.hpp"
 #include "tracer_config.hpp"
 #include "tracking_config.hpp"
 #include "trial_run.hpp"
@@ -54,7 +63,7 @@ int usage() {
     std::fprintf(stderr,
                  "usage: suturebox run [--sim] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
                  "                     [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
-                 "                     [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
+                 "                     [--run-marker PATH] [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
                  "                     [--detector DETECTOR.yml]\n"
                  "  The tail-shortening task against the simulated rig, in lockstep: the arm lifts the needle,\n"
                  "  finds the wound, measures the tail and pulls until 3 cm remain. One trial (seed S, default 1)\n"
@@ -62,6 +71,8 @@ int usage() {
                  "  report (--report FILE: JSON). --seconds: the limit of simulated time per trial (default 90);\n"
                  "  --period-ms: the perception period (default 100); --log FILE: the run log (CSV, one trial);\n"
                  "  --fault heartbeat|camera-drop|occlusion|needle-slip|perception-stall: injected mid-pull.\n"
+                 "  --run-marker PATH: written at the start, removed at a clean end; a run that finds it in place\n"
+                 "  (the last one did not end cleanly) keeps the arm disabled and the task idle, and exits 4.\n"
                  "  Defaults: %s, %s, %s, %s.\n",
                  kDefaultRigConfig, kDefaultTracerConfig, kDefaultTrackingConfig, kDefaultDetectorConfig);
     return kExitBadInput;
@@ -109,7 +120,7 @@ std::string string_of(const std::string& json, const char* key) {
 void print_outcome(const TrialOutcome& o) {
     std::printf("trial seed %llu: %s. final state %s; true tail %.1f mm at the end (%.1f at the start, lowest %.1f); "
                 "estimated %.1f mm; %.1f s simulated (%.1f s wall)%s%s\n",
-                static_cast<unsigned long long>(o.seed), o.success ? "SUCCESS" : "FAILURE", o.final_state.c_str(),
+                static_cast<unsigned long long>(o.seed), o.held ? "HELD" : o.success ? "SUCCESS" : "FAILURE", o.final_state.c_str(),
                 o.true_tail_final_mm, o.true_tail_start_mm, o.true_tail_min_mm, o.estimated_tail_mm, o.time_s, o.wall_s,
                 o.camera_moved ? "; camera moved from its calibration" : "", o.over_pulled ? "; OVER-PULLED" : "");
     if (!o.success) std::printf("  cause: %s\n", o.cause.c_str());
@@ -119,6 +130,45 @@ void print_outcome(const TrialOutcome& o) {
                 static_cast<unsigned long long>(o.models), static_cast<unsigned long long>(o.lost),
                 static_cast<unsigned long long>(o.overruns));
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
+}
+
+/// One trial, its progress and outcome, its run log and report.
+int run_one_trial(TrialSetup setup, const std::optional<std::string>& log_path, const std::optional<std::string>& report_path) {
+    // Line by line: under systemd stdout is the journal, and a crash must not
+    // take the last progress lines with it in a buffer.
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);
+    std::FILE* log = nullptr;
+    if (log_path) {
+        log = std::fopen(log_path->c_str(), "wx"); // never over an existing file
+        if (!log) {
+            std::fprintf(stderr, "%s: cannot create %s (it must not exist): %s\n", kWho, log_path->c_str(),
+                         std::strerror(errno));
+            return kExitBadInput;
+        }
+    }
+    setup.run_log = log;
+    setup.progress = stdout;
+    std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; %s\n",
+                static_cast<unsigned long long>(setup.seed),
+                setup.operator_start ? "the operator's start at 0 s" : "held: the arm disabled, no operator start");
+    const TrialOutcome o = run_trial(setup);
+    // ferror: a write that failed mid-run (a full disk) is not always
+    // reported again by the final flush.
+    const bool log_failed = log && std::ferror(log) != 0;
+    if (log && (std::fclose(log) != 0 || log_failed)) {
+        std::fprintf(stderr, "%s: cannot write %s\n", kWho, log_path->c_str());
+        return kExitFailed;
+    }
+    print_outcome(o);
+    if (!setup.operator_start) std::printf("  held: the arm %s, the task %s\n", o.arm_state.c_str(), o.final_state.c_str());
+    if (report_path) {
+        if (auto w = write_output_file(*report_path, trial_json(o) + "\n", "{"); !w) {
+            std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
+            return kExitFailed;
+        }
+    }
+    if (!o.ran) return kExitBadInput;
+    return o.success ? kExitOk : kExitFailed;
 }
 
 } // namespace
@@ -140,6 +190,7 @@ int run_run(const Args& args_in) {
     const auto period_opt = take_option(args, "--period-ms", bad);
     const auto batches_opt = take_option(args, "--full-batches", bad);
     const std::string fault = take_option(args, "--fault", bad).value_or("none");
+    const auto marker_path = take_option(args, "--run-marker", bad);
     const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRigConfig);
     const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracerConfig);
     const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTrackingConfig);
@@ -171,6 +222,10 @@ int run_run(const Args& args_in) {
         std::fprintf(stderr, "%s: --log writes one trial's run log: use it without --trials\n", kWho);
         return kExitBadInput;
     }
+    if (marker_path && *trials != 1) {
+        std::fprintf(stderr, "%s: --run-marker guards one run on the rig: use it without --trials\n", kWho);
+        return kExitBadInput;
+    }
 
     // Before the trials, not after half an hour of them.
     if (report_path) {
@@ -199,36 +254,33 @@ int run_run(const Args& args_in) {
 
     if (*trials == 1) {
         setup.seed = static_cast<std::uint64_t>(*seed);
-        std::FILE* log = nullptr;
-        if (log_path) {
-            log = std::fopen(log_path->c_str(), "wx"); // never over an existing file
-            if (!log) {
-                std::fprintf(stderr, "%s: cannot create %s (it must not exist): %s\n", kWho, log_path->c_str(),
-                             std::strerror(errno));
+        // After the files, before the start: a run refused for a bad file
+        // neither writes a marker nor finds one.
+        std::optional<RunMarker> marker;
+        if (marker_path) {
+            std::string why;
+            marker = RunMarker::begin(*marker_path, why);
+            if (!marker) {
+                std::fprintf(stderr, "%s: %s\n", kWho, why.c_str());
                 return kExitBadInput;
             }
-        }
-        setup.run_log = log;
-        setup.progress = stdout;
-        std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; the operator's start at 0 s\n",
-                    static_cast<unsigned long long>(setup.seed));
-        const TrialOutcome o = run_trial(setup);
-        // ferror: a write that failed mid-run (a full disk) is not always
-        // reported again by the final flush.
-        const bool log_failed = log && std::ferror(log) != 0;
-        if (log && (std::fclose(log) != 0 || log_failed)) {
-            std::fprintf(stderr, "%s: cannot write %s\n", kWho, log_path->c_str());
-            return kExitFailed;
-        }
-        print_outcome(o);
-        if (report_path) {
-            if (auto w = write_output_file(*report_path, trial_json(o) + "\n", "{"); !w) {
-                std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
-                return kExitFailed;
+            if (marker->stale()) {
+                std::fprintf(stderr,
+                             "%s: held: a run marker is in place at %s (%s): another run is under way, or the last one "
+                             "did not end cleanly (a crash, a kill, a watchdog reset or a power loss)\n"
+                             "%s: the arm stays disabled and the task idle, and no operator start is given; after "
+                             "checking the arm and the suture, remove %s to allow a start\n",
+                             kWho, marker->path().c_str(), marker->previous().c_str(), kWho, marker->path().c_str());
+                setup.operator_start = false;
             }
         }
-        if (!o.ran) return kExitBadInput;
-        return o.success ? kExitOk : kExitFailed;
+        const int rc = run_one_trial(setup, log_path, report_path);
+        if (marker) {
+            std::string why;
+            if (!marker->end_cleanly(why)) std::fprintf(stderr, "%s: %s\n", kWho, why.c_str());
+            if (marker->stale()) return kExitHeld;
+        }
+        return rc;
     }
 
     // ---- N trials on J worker processes ----

@@ -10,8 +10,9 @@ namespace sb::app {
 using Args = std::vector<std::string>;
 
 /// Exit codes: 0 success, 1 the job ran and failed its checks, 2 bad usage or
-/// bad input (file, config), 3 internal error.
-enum ExitCode : int { kExitOk = 0, kExitFailed = 1, kExitBadInput = 2, kExitInternal = 3 };
+/// bad input (file, config), 3 internal error, 4 `run` held: its run marker
+/// was in place (the last run did not end cleanly), so nothing was started.
+enum ExitCode : int { kExitOk = 0, kExitFailed = 1, kExitBadInput = 2, kExitInternal = 3, kExitHeld = 4 };
 
 /// The default configuration files, relative to the repository root (the
 /// commands are run from there); every command's --config, --tracer,

@@ -120,6 +120,7 @@ void json_escape(std::string& out, const std::string& s) {
 TrialOutcome run_trial(const TrialSetup& setup) {
     TrialOutcome o;
     o.seed = setup.seed;
+    o.held = !setup.operator_start;
     const auto wall0 = std::chrono::steady_clock::now();
     const auto failed = [&](const std::string& why) {
         o.cause = why;
@@ -193,9 +194,12 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     auto loop = rt::FixedRateLoop::create(spec, task_ptrs, &supervisor, problem);
     if (!loop) return failed(std::string("schedule: ") + problem.reason);
 
-    // The operator's start, at once: the arm is enabled and the machine started.
-    if (auto s = rig->arm().enable(); !s) return failed(std::string("enable: ") + s.error().reason);
-    task.command(tail::OperatorCommand::start);
+    // The operator's start, at once, unless the run is held (after a crash):
+    // the arm is enabled and the machine started.
+    if (setup.operator_start) {
+        if (auto s = rig->arm().enable(); !s) return failed(std::string("enable: ") + s.error().reason);
+        task.command(tail::OperatorCommand::start);
+    }
 
     o.ran = true;
     o.true_tail_start_mm = rig->thread().tail_length();
@@ -287,6 +291,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.re_pulls = machine.re_pulls();
     o.over_pulled = o.true_tail_min_mm < 20.0;
     o.safety_fault = rt::to_string(supervisor.latched().fault);
+    o.arm_state = hal::to_string(rig->arm().controller_state());
     o.frames = pk.activations;
     o.models = pk.models_delivered;
     o.lost = pk.lost;
@@ -304,7 +309,9 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     const double err = std::abs(o.true_tail_final_mm - tc.target_tail_mm);
     o.success = machine.state() == tail::State::done && err <= 10.0 && !o.over_pulled;
     if (!o.success && o.cause.empty()) {
-        if (machine.state() == tail::State::aborted)
+        if (!setup.operator_start)
+            o.cause = "not started: no operator start was given";
+        else if (machine.state() == tail::State::aborted)
             o.cause = std::string("aborted: ") + machine.abort_reason() +
                       (supervisor.stopped() ? std::string(" (") + o.safety_fault + ")" : std::string());
         else if (machine.state() == tail::State::done)

@@ -23,6 +23,10 @@ struct TrialSetup {
     int period_ms = 100;         ///< perception period
     int full_batches = 0;        ///< forwards of a full pass per activation (0: whole)
     double max_seconds = 90.0;   ///< simulated time from the operator's start
+    /// The operator's start at 0 s: the arm enabled and the machine started.
+    /// false (a run held after a crash): the loop runs with the arm disabled
+    /// and the machine idle, and nothing starts them.
+    bool operator_start = true;
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;
     const track::TrackingParams* tracking = nullptr;
@@ -42,6 +46,7 @@ struct TrialOutcome {
     bool ran = false;            ///< the trial ran (false: set-up failed; `cause` says why)
     bool success = false;        ///< the machine finished and the true tail is within 1 cm of 3 cm
     bool over_pulled = false;    ///< the true tail went below 2 cm at some point
+    bool held = false;           ///< no operator start was given (TrialSetup::operator_start)
     std::string final_state;
     std::string cause;           ///< failures: why (the machine's abort reason, or the miss)
     double true_tail_start_mm = 0.0;
@@ -54,6 +59,7 @@ struct TrialOutcome {
     int re_pulls = 0;
     double true_needle_side_mm = 0.0; ///< at the start: the thread's length less the tail
     std::string safety_fault;    ///< the supervisor's latched fault ("none")
+    std::string arm_state;       ///< the arm controller's own state at the end (DISABLED, ENABLED, ...)
     std::uint64_t frames = 0, models = 0, lost = 0, reinit = 0;
     std::uint64_t commands_sent = 0, commands_refused = 0, overruns = 0;
     std::vector<std::string> transitions; ///< "t_s from -> to: reason"

@@ -466,6 +466,18 @@ sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
               COMMAND ${SB_BIN} run --seed 4 --fault occlusion ${SB_RUN_CONFIG})
 
+# run --run-marker (the systemd unit's; firmware_like/systemd): a clean end
+# removes the marker, a run killed mid-task leaves it, and the restart that
+# finds it is held (the arm disabled, the task idle, nothing commanded, exit
+# 4) until a person removes it.
+foreach(case held_by_stale_marker clean_end_removes_marker killed_run_holds_the_restart marker_not_a_file)
+  add_test(NAME cli:run_marker_${case}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run-marker.sh ${case} ${SB_BIN} ${SB_OUT}/run-marker ${SB_RUN_CONFIG})
+  set_tests_properties(cli:run_marker_${case} PROPERTIES FIXTURES_REQUIRED run_out_dir)
+endforeach()
+sb_cli_test(run_marker_missing_dir 2 "--run-marker .*/no-such-dir/run-active: create: No such file or directory" ${SB_BIN} run --seconds 1 --run-marker ${SB_OUT}/no-such-dir/run-active ${SB_RUN_CONFIG})
+sb_cli_test(run_marker_with_trials 2 "--run-marker guards one run on the rig: use it without --trials" ${SB_BIN} run --trials 2 --run-marker ${SB_OUT}/run-active ${SB_RUN_CONFIG})
+
 # Every CLI test has the suite's time limit (tests/CMakeLists.txt).
 get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
 set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
