@@ -48,3 +48,23 @@ install(DIRECTORY ${PROJECT_SOURCE_DIR}/firmware_like/config/
 install(FILES ${PROJECT_SOURCE_DIR}/models/thread-unet.onnx ${PROJECT_SOURCE_DIR}/models/thread-unet.yml
               ${PROJECT_SOURCE_DIR}/models/MODEL_CARD.md
         DESTINATION ${CMAKE_INSTALL_DATADIR}/suturebox/models)
+
+# The rig control computer's service (firmware_like/systemd, docs/runtime.md):
+# the unit under lib/systemd/system, its user (sysusers.d), the udev rule
+# that gives that user the watchdog and cpu_dma_latency, and an example of
+# /etc/default/suturebox. The unit names the binary and the share folder by
+# their installed paths, so it is written at install time, for the prefix
+# that `cmake --install --prefix` gives (not the one configured). systemd
+# and udev look for their files under /usr/lib and /lib, not /usr/local:
+# the rig installs with --prefix /usr.
+set(SB_SYSTEMD_DIR ${PROJECT_SOURCE_DIR}/firmware_like/systemd)
+install(CODE "
+  set(SB_BINDIR \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}\")
+  set(SB_DATADIR \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_DATADIR}\")
+  configure_file(\"${SB_SYSTEMD_DIR}/suturebox.service.in\" \"${CMAKE_CURRENT_BINARY_DIR}/systemd/suturebox.service\" @ONLY)
+  file(INSTALL \"${CMAKE_CURRENT_BINARY_DIR}/systemd/suturebox.service\"
+       DESTINATION \"\${CMAKE_INSTALL_PREFIX}/lib/systemd/system\")
+")
+install(FILES ${SB_SYSTEMD_DIR}/suturebox.sysusers DESTINATION lib/sysusers.d RENAME suturebox.conf)
+install(FILES ${SB_SYSTEMD_DIR}/60-suturebox.rules DESTINATION lib/udev/rules.d)
+install(FILES ${SB_SYSTEMD_DIR}/suturebox.default DESTINATION ${CMAKE_INSTALL_DATADIR}/suturebox/systemd)

@@ -461,6 +461,16 @@ add_test(NAME cli:installed_run_from_share
                  -- ${SB_OUT}/install/bin/suturebox run --seed 4 --seconds 3
          WORKING_DIRECTORY ${SB_OUT}/install/share/suturebox)
 set_tests_properties(cli:installed_run_from_share PROPERTIES FIXTURES_REQUIRED installed)
+# Everything the rig needs is in place under the prefix: the binary, the
+# model, the example configs, the systemd unit (naming the installed binary
+# and share folder), its user, its udev rule and its environment file; and
+# systemd-analyze accepts the unit (skipped where systemd is not installed).
+add_test(NAME cli:installed_files
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/installed-files.sh files ${SB_OUT}/install)
+add_test(NAME cli:installed_unit_verifies
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/installed-files.sh verify ${SB_OUT}/install)
+set_tests_properties(cli:installed_files cli:installed_unit_verifies PROPERTIES FIXTURES_REQUIRED installed)
+set_tests_properties(cli:installed_unit_verifies PROPERTIES SKIP_RETURN_CODE 77)
 # The model lost under the tool for a second: the machine holds, then goes on and succeeds.
 sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
