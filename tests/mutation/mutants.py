@@ -24,6 +24,8 @@ LOOP = "src/runtime/fixed_rate_loop.cpp"
 PROTOCOL = "hal/src/can/dvrk_protocol.cpp"
 LINK = "hal/src/can/dvrk_can_link.cpp"
 WATCHDOG = "hal/src/linux_watchdog.cpp"
+LINK_LOCK = "hal/src/link_lock.cpp"
+TRANSPORT = "hal/src/can/socketcan_transport.cpp"
 THRESHOLD = "src/detection/threshold_detector.cpp"
 
 MUTANTS = [
@@ -147,6 +149,15 @@ MUTANTS = [
     dict(name="a corrupt frame applied", file=LINK,
          find="            if (!decoded) ++counters_.corrupt_frames;\n            return decoded.has_value();",
          replace="            if (!decoded) ++counters_.corrupt_frames;\n            return true || decoded.has_value();",
+         targets=HAL, tests=HAL_TESTS),
+    # -- the link lock: two instances never drive one arm -----------------------
+    dict(name="the link lock never taken (flock skipped)", file=LINK_LOCK,
+         find="        locked = ::flock(fd, LOCK_EX | LOCK_NB);",
+         replace="        locked = 0;",
+         targets=HAL, tests=HAL_TESTS),
+    dict(name="the link lock not taken by the transport's open", file=TRANSPORT,
+         find="    auto lock = LinkLock::acquire(interface, lock_dir, why);\n    if (!lock) return Unexpected<Error>{lock.error()};",
+         replace="    LinkLock unlocked;\n    auto* lock = &unlocked;\n    (void)lock_dir;",
          targets=HAL, tests=HAL_TESTS),
     # -- the watchdog driver ---------------------------------------------------
     dict(name="arm does not kick", file=WATCHDOG,
