@@ -96,6 +96,8 @@ Status validate(const TrackingParams& p) noexcept {
         return fail(Errc::invalid_argument, "probability_threshold must be 1..255");
     if (!positive(p.mask_gate_px)) return fail(Errc::invalid_argument, "mask_gate_px must be > 0");
     if (!positive(p.trace_gate_px)) return fail(Errc::invalid_argument, "trace_gate_px must be > 0");
+    if (!(p.trace_window_px >= 0.0) || !std::isfinite(p.trace_window_px))
+        return fail(Errc::invalid_argument, "trace_window_px must be >= 0");
     if (!(p.roi_margin_px >= 0.0) || !std::isfinite(p.roi_margin_px)) return fail(Errc::invalid_argument, "roi_margin_px must be >= 0");
     if (!positive(p.support_radius_px)) return fail(Errc::invalid_argument, "support_radius_px must be > 0");
     if (!positive(p.max_mean_mask_distance_px)) return fail(Errc::invalid_argument, "loss.max_mean_mask_distance_px must be > 0");
@@ -105,6 +107,10 @@ Status validate(const TrackingParams& p) noexcept {
     if (p.max_trace_failures < 0) return fail(Errc::invalid_argument, "loss.max_trace_failures must be >= 0");
     if (!positive(p.max_length_change) || !(p.max_length_change <= 1.0))
         return fail(Errc::invalid_argument, "loss.max_length_change must be in (0, 1]");
+    if (!fraction(p.retry_min_mask_support)) return fail(Errc::invalid_argument, "retry.min_mask_support must be in [0, 1]");
+    if (!fraction(p.retry_min_trace_agreement)) return fail(Errc::invalid_argument, "retry.min_trace_agreement must be in [0, 1]");
+    if (!positive(p.retry_max_length_change) || !(p.retry_max_length_change <= 1.0))
+        return fail(Errc::invalid_argument, "retry.max_length_change must be in (0, 1]");
     if (!positive(p.reference_width_px)) return fail(Errc::invalid_argument, "scale.reference_width_px must be > 0");
     return {};
 }
@@ -122,6 +128,8 @@ struct ThreadTracker::Workspace {
     bool trace_reversed[2] = {false, false};
 
     recon::ThreadCurve3d curve; ///< the tracked model (knots of `fit`)
+    double p_trace_window_px = 0.0; ///< the tracker's (scaled) trace_window_px
+    recon::ThreadCurve3d curve_before; ///< the model before this frame's update (the mask term's retry starts there)
     double length = 0.0;        ///< its length through the correction points, after the last update or fresh start
     bool tracking = false;
     int trace_failures = 0;
@@ -194,6 +202,34 @@ struct ThreadTracker::Workspace {
         return trace_table[c].at_fraction(trace_reversed[c] ? 1.0 - s : s);
     }
 
+    /// The point of trace c nearest to `p` among those within `window_px`
+    /// of arc length of the trace's point at fraction s (s as the model
+    /// runs). The window keeps the trace's order: at a crossing the other
+    /// strand is a loop's length away along the trace.
+    Eigen::Vector2d trace_near(int c, double s, const Eigen::Vector2d& p, double window_px) const noexcept {
+        const MeasuredPolyline<kTraceTableSamples>& t = trace_table[c];
+        const double at = std::clamp(trace_reversed[c] ? 1.0 - s : s, 0.0, 1.0) * t.length();
+        const auto first = t.cumulative.begin();
+        const auto last = t.cumulative.begin() + t.count;
+        const int lo = std::clamp(static_cast<int>(std::lower_bound(first, last, at - window_px) - first) - 1, 0, t.count - 2);
+        const int hi = std::clamp(static_cast<int>(std::upper_bound(first, last, at + window_px) - first), lo + 1, t.count - 1);
+        Eigen::Vector2d best = t.points[static_cast<std::size_t>(lo)];
+        double best_d2 = (best - p).squaredNorm();
+        for (int i = lo; i < hi; ++i) {
+            const Eigen::Vector2d& a = t.points[static_cast<std::size_t>(i)];
+            const Eigen::Vector2d ab = t.points[static_cast<std::size_t>(i + 1)] - a;
+            const double len2 = ab.squaredNorm();
+            const double u = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+            const Eigen::Vector2d q = a + u * ab;
+            const double d2 = (q - p).squaredNorm();
+            if (d2 < best_d2) {
+                best_d2 = d2;
+                best = q;
+            }
+        }
+        return best;
+    }
+
     /// The component of `v` across the projected model at point i of image c.
     Eigen::Vector2d across(int c, int i, const Eigen::Vector2d& v) const noexcept {
         const auto& pts = projection[c].points;
@@ -261,15 +297,25 @@ struct ThreadTracker::Workspace {
                 const double sr = projection[1].length() > 0.0 ? projection[1].cumulative[ui] / projection[1].length() : 0.0;
                 const Eigen::Vector2d tl = trace_at(0, sl);
                 const Eigen::Vector2d tr = trace_at(1, sr);
-                // Across the thread, each image's offset is triangulated (as
-                // the mask term's); along it, the two images' offsets are one
-                // shift along the 3D thread, so that traces that end at
-                // slightly different places in the two images do not turn
-                // into a false disparity.
-                if ((tl - pl).norm() <= trace_gate && (tr - pr).norm() <= trace_gate &&
-                    triangulate(pl + across(0, i, tl - pl), pr + across(1, i, tr - pr), X)) {
-                    sum += X - P + along(i, tl - pl, tr - pr);
-                    ++terms;
+                // Along the thread, the two images' offsets to the trace's
+                // points at the model's fractions are one shift along the 3D
+                // thread (so the model grows and shrinks with the trace, and
+                // traces that end at slightly different places in the two
+                // images do not turn into a false disparity). Across it, each
+                // image's offset to the nearest trace point within
+                // trace_window_px of that one is triangulated, as the mask
+                // term's: where a trace runs further than the model at one
+                // end, the point at the same fraction lies further along a
+                // curved thread, and its across offset would differ between
+                // the images, a false disparity that folds the model.
+                if ((tl - pl).norm() <= trace_gate && (tr - pr).norm() <= trace_gate) {
+                    const double w = p_trace_window_px;
+                    const Eigen::Vector2d nl = w > 0.0 ? trace_near(0, sl, pl, w) : tl;
+                    const Eigen::Vector2d nr = w > 0.0 ? trace_near(1, sr, pr, w) : tr;
+                    if (triangulate(pl + across(0, i, nl - pl), pr + across(1, i, nr - pr), X)) {
+                        sum += X - P + along(i, tl - pl, tr - pr);
+                        ++terms;
+                    }
                 }
             }
             if (terms == 0) continue;
@@ -349,12 +395,13 @@ Result<std::unique_ptr<ThreadTracker>> ThreadTracker::create(const RectifiedSter
     t->params_ = tracking;
     // Pixel quantities follow the image, as the tracer's do.
     const double scale = width / tracking.reference_width_px;
-    for (double* px : {&t->params_.mask_gate_px, &t->params_.trace_gate_px, &t->params_.roi_margin_px,
+    for (double* px : {&t->params_.mask_gate_px, &t->params_.trace_gate_px, &t->params_.trace_window_px, &t->params_.roi_margin_px,
                        &t->params_.support_radius_px, &t->params_.max_mean_mask_distance_px, &t->params_.trace_agreement_px})
         *px *= scale;
     t->params_.reference_width_px = width;
     t->ws_ = std::make_unique<Workspace>(stereo, reconstruction);
     Workspace& ws = *t->ws_;
+    ws.p_trace_window_px = t->params_.trace_window_px;
     ws.tracing = std::move(*tracing);
     ws.fit = std::move(*fit);
     for (auto& m : ws.mask) {
@@ -487,20 +534,21 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
         }
         fresh_model(TrackState::init);
     } else {
-        bool lost = ws.observation_lost;
-        const bool traced = ws.traces_tabulated;
+        // The corrections and the update in one mode, then the model's
+        // quality against this frame, against the given bars; true when the
+        // model holds.
         const double length_before = ws.length;
-        for (int it = 0; it < p.iterations && !lost; ++it) {
-            if (it > 0) ws.project_model();
-            report.mean_correction = ws.correct_and_update(p.mode, traced, p.mask_gate_px, p.trace_gate_px);
-        }
-        if (!lost) {
+        const auto update_and_check = [&](CorrectionMode mode, bool traced, double min_support, double min_agreement,
+                                          double max_length_change) {
+            for (int it = 0; it < p.iterations; ++it) {
+                if (it > 0) ws.project_model();
+                report.mean_correction = ws.correct_and_update(mode, traced, p.mask_gate_px, p.trace_gate_px);
+            }
             ws.respread();
-            lost = !ws.project_model();
-            if (lost) set_reason(report, "the model is behind the cameras");
-        }
-        if (!lost) {
-            // Quality of the updated model against this frame.
+            if (!ws.project_model()) {
+                set_reason(report, "the model is behind the cameras");
+                return false;
+            }
             double distance = 0.0;
             int supported = 0;
             for (int i = 0; i < ws.n(); ++i) {
@@ -516,7 +564,8 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
             }
             report.mean_mask_distance_px = distance / (2.0 * ws.n());
             report.mask_support = static_cast<double>(supported) / ws.n();
-            if (traced) {
+            report.trace_agreement = 0.0;
+            if (ws.traces_tabulated) {
                 int agreeing = 0;
                 for (int c = 0; c < 2; ++c)
                     for (int k = 0; k < ws.n(); ++k) {
@@ -541,19 +590,60 @@ TrackingReport ThreadTracker::update(recon::ThreadModel& model) noexcept {
             }
             if (report.mean_mask_distance_px > p.max_mean_mask_distance_px) {
                 set_reason(report, "mean mask distance %.2f px > %.2f", report.mean_mask_distance_px, p.max_mean_mask_distance_px);
-                lost = true;
-            } else if (report.mask_support < p.min_mask_support) {
-                set_reason(report, "mask support %.2f < %.2f", report.mask_support, p.min_mask_support);
-                lost = true;
-            } else if (traced && report.trace_agreement < p.min_trace_agreement) {
-                set_reason(report, "trace agreement %.2f < %.2f", report.trace_agreement, p.min_trace_agreement);
-                lost = true;
-            } else if (ws.trace_failures > p.max_trace_failures) {
+                return false;
+            }
+            if (report.mask_support < min_support) {
+                set_reason(report, "mask support %.2f < %.2f", report.mask_support, min_support);
+                return false;
+            }
+            if (ws.traces_tabulated && report.trace_agreement < min_agreement) {
+                set_reason(report, "trace agreement %.2f < %.2f", report.trace_agreement, min_agreement);
+                return false;
+            }
+            if (ws.trace_failures > p.max_trace_failures) {
                 set_reason(report, "the tracer failed %d frames running", ws.trace_failures);
-                lost = true;
-            } else if (!(std::abs(ws.length - length_before) <= p.max_length_change * length_before)) {
+                return false;
+            }
+            if (!(std::abs(ws.length - length_before) <= max_length_change * length_before)) {
                 set_reason(report, "the model's length changed from %.1f to %.1f", length_before, ws.length);
-                lost = true;
+                return false;
+            }
+            return true;
+        };
+
+        bool lost = ws.observation_lost;
+        if (!lost) {
+            ws.curve_before = ws.curve;
+            lost = !update_and_check(p.mode, ws.traces_tabulated, p.min_mask_support, p.min_trace_agreement,
+                                     p.max_length_change);
+            // Where strands lie closer than the trace gate (a loop, a hairpin,
+            // a tail doubled back to the wound), the trace's point at the
+            // model's arc fraction can sit on another strand, and on a
+            // different one in each image: a false disparity that folds the
+            // model. The mask term alone pulls each point only across its own
+            // strand. So when the full update fails its checks, the mask term
+            // from the same start gets its chance before the model is thrown
+            // away for a fresh 3D tracing, but it must explain the frame
+            // better than the full update has to (retry.* bars): where the
+            // trace shows thread the model misses (the thread grew into view)
+            // or the model has drifted from a strand at a crossing, the fresh
+            // tracing is right. Bounded: at most twice one update's iterations.
+            if (lost && p.mode == CorrectionMode::full && p.retry_with_mask_term && ws.traces_tabulated) {
+                const std::array<char, 128> full_failure = report.reason;
+                ws.curve = ws.curve_before;
+                ws.length = length_before;
+                ws.project_model();
+                if (update_and_check(CorrectionMode::mask, false, p.retry_min_mask_support, p.retry_min_trace_agreement,
+                                     p.retry_max_length_change)) {
+                    lost = false;
+                    report.held_by_mask = true;
+                    std::snprintf(report.reason.data(), report.reason.size(), "full update: %.80s; the mask term held",
+                                  full_failure.data());
+                } else {
+                    const std::array<char, 128> mask_failure = report.reason;
+                    std::snprintf(report.reason.data(), report.reason.size(), "%.56s; mask term: %.56s",
+                                  full_failure.data(), mask_failure.data());
+                }
             }
         }
         if (!lost) {

@@ -58,9 +58,20 @@ struct TrackingParams {
     int control_points = 32;         ///< of the tracked model
     double smoothing = 1e-5;         ///< lambda of FixedParameterFit
     int iterations = 5;              ///< corrections + update per frame
+    /// Mode full: when the update fails its checks, retry it from the same
+    /// start with the mask term alone before a fresh 3D tracing; the retry
+    /// must pass these stricter bars.
+    bool retry_with_mask_term = true;
+    double retry_min_mask_support = 0.97;
+    double retry_min_trace_agreement = 0.9;
+    double retry_max_length_change = 0.05;
     int probability_threshold = 77;  ///< mask = probability >= this (the tracer's threshold)
     double mask_gate_px = 15.0;      ///< longer c_mask are ignored (another strand, a false positive)
     double trace_gate_px = 40.0;     ///< longer c_trace are ignored
+    /// c_trace's across component goes to the nearest trace point within
+    /// this arc length of the one at the model's fraction (0: that point,
+    /// the paper's c_trace).
+    double trace_window_px = 0.0;
     double roi_margin_px = 40.0;     ///< the distance transform covers the projection's box plus this
     double support_radius_px = 3.0;  ///< a model point is "on the mask" within this in both images
     // -- loss ---------------------------------------------------------------
@@ -92,7 +103,8 @@ const char* to_string(TrackState s) noexcept;
 
 struct TrackingReport {
     TrackState state = TrackState::lost;
-    /// Why the state is reinit or lost ("" otherwise).
+    /// Why the state is reinit or lost, or why the full update gave way to
+    /// the mask term's (held_by_mask); "" otherwise.
     std::array<char, 128> reason{};
     const char* reason_text() const noexcept { return reason.data(); }
     bool has_model() const noexcept { return state != TrackState::lost; }
@@ -105,6 +117,9 @@ struct TrackingReport {
     double mask_support = 0.0;
     double trace_agreement = 0.0;
     double mean_correction = 0.0; ///< mean |3D correction| of the last iteration, calibration units
+    /// The full update failed its checks and the mask term alone, from the
+    /// same start, held the model (mode full only).
+    bool held_by_mask = false;
 };
 
 class ThreadTracker {

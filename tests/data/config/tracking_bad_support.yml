@@ -5,6 +5,12 @@ correction:
   # full (mean of c_mask and c_trace), mask, trace, or none (a fresh 3D
   # tracing every frame). `suturebox track --mode` overrides it.
   mode: "full"
+  # When the full update fails its checks: "mask" retries it from the same
+  # start with the mask term alone (where strands lie closer than the trace
+  # gate, the trace's point can sit on another strand in each image and fold
+  # the model), held only when it passes the stricter retry.* bars, else a
+  # fresh 3D tracing; "fresh": a fresh 3D tracing at once.
+  when_full_fails: "mask"
   # Correction vectors per frame, at fixed spline parameters t_i = i/(N-1)
   # (the paper's 200).
   points: 200
@@ -15,6 +21,14 @@ correction:
   # or a false positive); likewise a trace correction.
   mask_gate_px: 15
   trace_gate_px: 40
+  # c_trace along the thread is the offset to the trace's point at the
+  # model's arc fraction (the model grows and shrinks with the trace);
+  # across it, the offset to the nearest trace point within this arc length
+  # of that one (0: that point itself, the paper's c_trace). Where a trace
+  # runs further than the model at one end, the point at the same fraction
+  # lies further along a curved thread and its across offset differs
+  # between the images: a false disparity that folds the model.
+  trace_window_px: 0
   # Probability x 255 at or above which a pixel is thread (the tracer's 0.3).
   probability_threshold: 77
   # The distance transform covers the projected model's box plus this.
@@ -42,5 +56,13 @@ loss:
   # mask term alone holds the model).
   max_trace_failures: 3
   max_length_change: 0.15
+retry:
+  # The mask term's retry holds the model only when its projection lies on
+  # the mask (support, as loss.min_mask_support), explains the traces (as
+  # loss.min_trace_agreement: below it the thread grew into view, or the
+  # model left a strand at a crossing) and keeps its length this well.
+  min_mask_support: 0.97
+  min_trace_agreement: 0.9
+  max_length_change: 0.05
 scale:
   reference_width_px: 1280

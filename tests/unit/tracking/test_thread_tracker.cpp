@@ -252,3 +252,51 @@ TEST_CASE("tracking mode none traces every frame afresh, and bad parameters are 
     CHECK(sb::track::correction_mode_from("trace") == CorrectionMode::trace);
     CHECK_FALSE(sb::track::correction_mode_from("kalman").has_value());
 }
+
+TEST_CASE("when the full update fails its checks, the mask term from the same start may hold the model, by its own bars") {
+    // A length bar no full update can meet (the trace term always moves the
+    // length a little) makes every full update fail; the mask term's retry,
+    // with its own bars, then holds the model from where it was.
+    sb::track::TrackingParams params;
+    params.max_length_change = 1e-6;
+    params.retry_min_mask_support = 0.9;
+    params.retry_min_trace_agreement = 0.7;
+    params.retry_max_length_change = 0.15;
+    Thread thread;
+    Maps first(thread);
+    thread.shift = Eigen::Vector3d(1.0, -0.5, 0.3);
+    Maps moved(thread);
+    const auto run = [&](const sb::track::TrackingParams& p) {
+        auto made = ThreadTracker::create(zed_mini(), {}, {}, p, 1280, 720, std::nullopt);
+        REQUIRE(made.has_value());
+        auto model = std::make_unique<ThreadModel>();
+        REQUIRE((*made)->step(first.left.view(), first.right.view(), *model).state == TrackState::init);
+        sb::diag::AllocCounterScope scope;
+        const auto r = (*made)->step(moved.left.view(), moved.right.view(), *model);
+        CHECK(scope.thread_allocations() == 0);
+        return std::make_pair(r, mean_distance(*model, thread));
+    };
+    const auto [held, held_distance] = run(params);
+    INFO(held.reason_text());
+    CHECK(held.state == TrackState::tracked);
+    CHECK(held.held_by_mask);
+    CHECK(std::string(held.reason_text()).find("full update: the model's length changed") == 0);
+    CHECK(held_distance < 0.5); // the mask term followed the move
+
+    // Its bars are its own: one it cannot meet, and the frame is traced afresh.
+    sb::track::TrackingParams strict = params;
+    strict.retry_min_mask_support = 1.0;
+    strict.retry_max_length_change = 1e-6;
+    const auto [fresh, fresh_distance] = run(strict);
+    CHECK(fresh.state == TrackState::reinit);
+    CHECK_FALSE(fresh.held_by_mask);
+    CHECK(std::string(fresh.reason_text()).find("; mask term: ") != std::string::npos);
+
+    // And without the retry (when_full_fails: fresh) the full update's failure is a fresh tracing at once.
+    sb::track::TrackingParams no_retry = params;
+    no_retry.retry_with_mask_term = false;
+    const auto [direct, direct_distance] = run(no_retry);
+    CHECK(direct.state == TrackState::reinit);
+    CHECK_FALSE(direct.held_by_mask);
+    CHECK(direct_distance < 0.5);
+}
