@@ -80,6 +80,7 @@ const Transition& TailShorteningMachine::transition(int i) const noexcept {
 
 void TailShorteningMachine::enter(State to, const char* reason, hal::Timestamp now) noexcept {
     localize_misses_ = 0;
+    disagreements_in_row_ = 0;
     Transition& t = log_[static_cast<std::size_t>(transitions_total_ % kTransitionLogCapacity)];
     t.at = now;
     t.from = state_;
@@ -544,6 +545,7 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
         const bool as_before = std::abs(t.tail_mm - estimate_.tail_mm) <= config_.max_tail_jump_mm;
         if (t.distance_mm <= config_.max_wound_distance_mm && !as_before) return; // an outlier: skipped
         if (t.distance_mm <= config_.max_wound_distance_mm) {
+            localize_misses_ = 0;
             const auto cap = static_cast<int>(window_tail_.size());
             window_tail_[static_cast<std::size_t>(window_count_ % cap)] = t.tail_mm;
             ++window_count_;
@@ -554,9 +556,12 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
             found_wound(in, estimate_.wound, median_of(ts, config_.localize_models), -1);
             return;
         }
-        window_count_ = 0;
+        // A model that misses the wound is the tracker's noise (a fresh
+        // tracing that took another route) until several in a row do: then
+        // the model keeps away from it, and the angle is looked for again
+        // (its fixes start a window of their own).
         if (++localize_misses_ <= config_.max_taut_misses) return;
-        // The model keeps away from it: look for the angle again.
+        window_count_ = 0;
     }
     const WoundFix fix = localize_wound(samples_, config_.localize);
     last_fix_ = fix;
@@ -727,7 +732,7 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
     if (t.distance_mm > config_.max_wound_distance_mm) {
         target_.mode = TargetMode::stand;
-        enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
+        disagreed("the model no longer passes the wound: re-localize", in.now);
         return;
     }
     if (have_needle_offset_ &&
@@ -743,13 +748,14 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         return;
     }
     outliers_in_row_ = 0;
-    last_tail_ = t.tail_mm;
-    have_last_tail_ = true;
     if (std::abs(kinematic_tail - t.tail_mm) > config_.max_motion_disagreement_mm) {
         target_.mode = TargetMode::stand;
-        enter(State::localize, "the model and the arm's motion disagree: re-localize", in.now);
+        disagreed("the model and the arm's motion disagree: re-localize", in.now);
         return;
     }
+    disagreements_in_row_ = 0;
+    last_tail_ = t.tail_mm;
+    have_last_tail_ = true;
     push_tail(t.tail_mm);
     const double to_go = estimate_.tail_mm - config_.target_tail_mm;
     const double cap = re_pulls_ > 0 ? config_.re_pull_speed_mm_s : config_.max_pull_speed_mm_s;
@@ -759,6 +765,18 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         target_.mode = TargetMode::stand;
         enter(State::settle, "the tail's running median reached the target: stop and look", in.now);
     }
+}
+
+bool TailShorteningMachine::disagreed(const char* reason, hal::Timestamp now) noexcept {
+    // The arm stands on this model. One model that misses the wound, or
+    // whose tail the arm's motion contradicts, is the tracker's noise (a
+    // fresh tracing that ran another route through a tangle): skipped, as
+    // the outliers are. Several in a row say the wound or the tail is not
+    // where the machine has it: re-localize.
+    if (++disagreements_in_row_ <= config_.max_outliers_in_row) return false;
+    disagreements_in_row_ = 0;
+    enter(State::localize, reason, now);
+    return true;
 }
 
 void TailShorteningMachine::step_settle(const StepInputs& in) noexcept {
@@ -781,9 +799,10 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
     }
     const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
     if (t.distance_mm > config_.max_wound_distance_mm) {
-        enter(State::localize, "the model no longer passes the wound: re-localize", in.now);
+        disagreed("the model no longer passes the wound: re-localize", in.now);
         return;
     }
+    disagreements_in_row_ = 0;
     // The arm stands: a tail far from the pull's last estimate is measured
     // from the wrong point (another strand near the wound), not confirmed.
     if (std::abs(t.tail_mm - estimate_.tail_mm) > config_.max_tail_jump_mm) return;
@@ -793,15 +812,13 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
     if (window_count_ < config_.confirm_models) return;
     const int n = config_.confirm_models;
     std::array<double, 16> ts{};
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (int i = 0; i < n; ++i) {
-        const double v = window_tail_[static_cast<std::size_t>((window_count_ - 1 - i) % cap)];
-        ts[static_cast<std::size_t>(i)] = v;
-        lo = std::min(lo, v);
-        hi = std::max(hi, v);
-    }
-    if (hi - lo > config_.max_tail_spread_mm) return; // not steady yet: slide on
+    for (int i = 0; i < n; ++i) ts[static_cast<std::size_t>(i)] = window_tail_[static_cast<std::size_t>((window_count_ - 1 - i) % cap)];
     const double med = median_of(ts, n);
+    // Steady: all but one of the newest models within half the spread of
+    // their median (one may be the tracker's noise, as in localize).
+    int apart = 0;
+    for (int i = 0; i < n; ++i) apart += std::abs(ts[static_cast<std::size_t>(i)] - med) > 0.5 * config_.max_tail_spread_mm ? 1 : 0;
+    if (apart > 1) return; // not steady yet: slide on
     recent_count_ = 0;
     push_tail(med);
     last_tail_ = med;

@@ -417,3 +417,38 @@ TEST_CASE("arm follower: sends nothing without a target, starts from the measure
     for (int i = 0; i < 10; ++i) g.tick();
     CHECK(g.context.sent == sent);
 }
+
+TEST_CASE("tail-shortening machine: in the pull one model off the wound is skipped with the arm standing, several in a row re-localize") {
+    // A fresh tracing that runs another route through a tangle misses the
+    // wound for a frame: the pull must not stop and start over for it, nor
+    // pull on it.
+    TailShorteningMachine m(TailShorteningConfig{});
+    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
+    const auto states = lift_with(m, 30, shape);
+    REQUIRE(states.back() == State::localize);
+    const double rise = static_cast<double>(states.size());
+    const double arm_z = 90.0 + rise;
+    const recon::ThreadCurve3d on = fit_curve(shape(rise));
+    std::vector<Eigen::Vector3d> shifted = shape(rise);
+    for (Eigen::Vector3d& p : shifted) p.y() += 20.0;
+    const recon::ThreadCurve3d off = fit_curve(shifted);
+    std::uint64_t count = 1'000'000;
+    // On from the lift's clock (a step each 100 ms after at most 6 to start and acquire).
+    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z));
+    REQUIRE(m.state() == State::pull);
+    CHECK(m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z)).mode == TargetMode::move);
+    // One off the wound: skipped, the arm stands; the next good one pulls on.
+    CHECK(m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z)).mode == TargetMode::stand);
+    CHECK(m.state() == State::pull);
+    CHECK(m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z)).mode == TargetMode::move);
+    // max_outliers_in_row of them in a row are still skipped; one more and the machine re-localizes.
+    const int skipped = TailShorteningConfig{}.max_outliers_in_row;
+    for (int i = 0; i < skipped; ++i) {
+        CHECK(m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z)).mode == TargetMode::stand);
+        REQUIRE(m.state() == State::pull);
+    }
+    m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z));
+    CHECK(m.state() == State::localize);
+    CHECK(std::string(m.transition(m.transition_count() - 1).reason) == "the model no longer passes the wound: re-localize");
+}
