@@ -100,6 +100,14 @@ public:
 
     /// Operator commands (any thread): taken at the task's next run.
     void command(OperatorCommand c) noexcept { slots_.command.store(static_cast<std::uint8_t>(c), std::memory_order_release); }
+    /// As command(), but only when the slot is empty: false while an earlier
+    /// command waits for the task's run (the slot holds one, so a second one
+    /// would replace it unseen). An operator console hands its commands over
+    /// one at a time through this.
+    bool try_command(OperatorCommand c) noexcept {
+        std::uint8_t empty = 0;
+        return slots_.command.compare_exchange_strong(empty, static_cast<std::uint8_t>(c), std::memory_order_acq_rel);
+    }
 
     const TailShorteningMachine& machine() const noexcept { return machine_; }
 

@@ -342,6 +342,7 @@ TEST_CASE("LatestValue carries an arm target whole, and counts what was publishe
     CHECK(v.published() == 1);
 }
 
+#include "suturebox/hal/dry_run_link.hpp"
 #include "suturebox/hal/fakes.hpp"
 
 namespace {
@@ -416,4 +417,96 @@ TEST_CASE("arm follower: sends nothing without a target, starts from the measure
     g.target(TargetMode::none, Eigen::Vector3d::Zero(), 0.0);
     for (int i = 0; i < 10; ++i) g.tick();
     CHECK(g.context.sent == sent);
+}
+
+namespace {
+
+/// The model a perception task would deliver: the same curve, a new model
+/// every perception activation.
+struct SteadyFeed final : ModelFeed {
+    const recon::ThreadCurve3d* curve = nullptr;
+    std::uint64_t count = 0;
+    hal::Timestamp capture{};
+    const recon::ThreadCurve3d* latest(hal::Timestamp& c, std::uint64_t& n) const noexcept override {
+        c = capture;
+        n = count;
+        return curve;
+    }
+};
+
+} // namespace
+
+TEST_CASE("tail-shortening task in the loop: before the operator's start the arm gets heartbeats only, no motion command, and no heap") {
+    // The fast group every tick on an arm that is enabled, homed and
+    // answers at once (the dry-run link: it reports where it was sent),
+    // the machine's task every 100 ticks with a fresh model each time:
+    // everything a start needs, but the start.
+    const recon::ThreadCurve3d c = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, true));
+    hal::LockstepClock clock{hal::Timestamp{0}};
+    hal::Pose start_pose;
+    start_pose.position = Eigen::Vector3d(10.0, 30.0, 90.0);
+    hal::DryRunRobotLink link(start_pose);
+    REQUIRE(link.enable());
+    rt::SafetyLimits limits;
+    limits.checkpoints = rt::kFastCheckpoints;
+    limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(-100, -100, 0), Eigen::Vector3d(100, 100, 200));
+    rt::SafetySupervisor supervisor(limits);
+    rt::FastGroupContext fast{&clock, &link, &supervisor, nullptr, nullptr};
+    TaskSlots slots;
+    ArmFollower follower(fast, slots, 1e-3, 0.5, 40.0);
+    fast.commands = &follower;
+    rt::LinkTask link_task(fast);
+    rt::CommandTask command_task(fast);
+    rt::SuperviseTask supervise_task(fast);
+    TailShorteningMachine m(TailShorteningConfig{});
+    SteadyFeed feed;
+    feed.curve = &c;
+    TailShorteningTask task(m, feed, clock, supervisor, slots);
+    const auto run_ticks = [&](int n) {
+        for (int i = 0; i < n; ++i) {
+            rt::CycleContext cc{clock.now(), clock.now(), 0, 0};
+            REQUIRE(link_task.run(cc));
+            (void)command_task.run(cc);
+            REQUIRE(supervise_task.run(cc));
+            if (clock.now().ns % 100'000'000 == 0) {
+                feed.capture = clock.now();
+                ++feed.count;
+                REQUIRE(task.run(cc));
+            }
+            clock.advance(1'000'000);
+        }
+    };
+    sb::diag::AllocCounterScope scope;
+    run_ticks(5000); // 5 s
+    CHECK(scope.thread_allocations() == 0);
+    CHECK(m.state() == State::idle);
+    // No servo_cp at all: the follower has no target, and nothing is
+    // stopped, so the CommandTask sends no hold either.
+    CHECK(link.servo_commands() == 0);
+    CHECK(link.servo_refused() == 0);
+    CHECK(fast.sent == 0);
+    CHECK(fast.held == 0);
+    CHECK(link.heartbeats() == 5000); // every tick, so the arm's controller keeps it powered
+    CHECK_FALSE(supervisor.stopped());
+    // pause, resume, stop and reset before the start change nothing either.
+    for (OperatorCommand oc : {OperatorCommand::pause, OperatorCommand::resume, OperatorCommand::stop, OperatorCommand::reset}) {
+        REQUIRE(task.try_command(oc));
+        run_ticks(200);
+        CHECK(m.state() == State::idle);
+    }
+    CHECK(link.servo_commands() == 0);
+    CHECK(m.transition_count() == 0);
+    // The slot holds one command: a second one waits until the task took the first.
+    REQUIRE(task.try_command(OperatorCommand::start));
+    CHECK_FALSE(task.try_command(OperatorCommand::pause));
+    run_ticks(100);
+    CHECK(m.state() != State::idle);
+    run_ticks(3000);
+    CHECK(link.servo_commands() > 0); // started: the machine moves the arm
+    CHECK(fast.refused == 0);
+    REQUIRE(m.transition_count() >= 2);
+    CHECK(m.transition(0).reason == std::string("the operator's start"));
+    CHECK(m.state() == State::lift);
+    CHECK(link.measured_cp().pose.position.z() > 90.0); // lifting
+    CHECK(link.transport_sends() == 0);
 }
