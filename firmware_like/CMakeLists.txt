@@ -23,6 +23,7 @@ add_executable(suturebox
   cmd_jitter.cpp
   cmd_run.cpp
   trial_run.cpp
+  control_box.cpp
   perception_run.cpp
   tracking_config.cpp
   detector_run.cpp
@@ -32,7 +33,7 @@ add_executable(suturebox
   detection_config.cpp)
 target_compile_definitions(suturebox PRIVATE SUTUREBOX_VERSION="${PROJECT_VERSION}")
 target_link_libraries(suturebox PRIVATE
-  sb::core sb::nurbs sb::geometry sb::reconstruction sb::tracking sb::runtime sb::tailshorten sb::perception sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter sb::eval_metrics
+  sb::core sb::nurbs sb::geometry sb::reconstruction sb::tracking sb::runtime sb::tailshorten sb::operator sb::perception sb::camera sb::hal sb::config sb::io sb::detection sb::sim_scenario sb_bench sb::alloc_counter sb::eval_metrics
   opencv::core opencv::imgproc sb::warnings)
 
 # `cmake --install`: the binary, and its data as the binary looks for it

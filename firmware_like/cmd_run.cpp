@@ -1,20 +1,28 @@
 // `suturebox run`: the control box's main job, the tail-shortening task
 // (module 5), in lockstep against the simulated rig:
 //
-//   run [--sim] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
+//   run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
 //       [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
 //       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
 //
-// One trial (the default): a `trial` scene drawn from the seed, the
-// operator's start at once, the loop (trial_run.hpp) until the machine is
-// done or aborted or N simulated seconds have passed; a progress line per
-// simulated second and at every state change, then the outcome with the
-// true final tail and the time, and the machine's transitions. --log FILE
-// writes the run log (CSV, a row per perception cycle).
+// The arm never moves before the operator's start: --start gives it on
+// the command line (scripts, batch trials); otherwise the operator gives
+// it at the terminal (the key s; stdin a terminal) or on stdin (a line
+// "start", possibly "@SECONDS start"; stdin a pipe or a file). Pause,
+// resume, stop, reset and quit come the same way, with or without --start
+// (operator_console.hpp).
 //
-// N trials (--trials N, seeds S .. S+N-1): in J worker processes (default
-// 2, the machine's cores; each runs OpenCV on one thread, whatever J), a progress line
-// per finished trial, a table at the end, and with --report FILE the
+// One trial (the default): a `trial` scene drawn from the seed, the loop
+// (control_box.hpp, trial_run.hpp) until the machine is done or aborted or
+// N simulated seconds have passed since the operator's start; a progress
+// line per simulated second and at every state change, then the outcome
+// with the true final tail and the time, and the machine's transitions.
+// --log FILE writes the run log (CSV, a row per perception cycle).
+//
+// N trials (--trials N, seeds S .. S+N-1, with --start: nobody is at a
+// terminal of a worker process): in J worker processes (default 2, the
+// machine's cores; each runs OpenCV on one thread, whatever J), a progress
+// line per finished trial, a table at the end, and with --report FILE the
 // report as JSON: trials, successes, success_rate,
 // mean_abs_tail_error_cm, mean_time_s, over_pulled, failures (seed and
 // cause of each) and every trial's outcome. Lockstep: the same seed gives
@@ -32,11 +40,13 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "cli_args.hpp"
 #include "suturebox/io/file_access.hpp"
+#include "suturebox/operator/operator_console.hpp"
 #include "commands.hpp"
 #include "detection_config.hpp"
 #include "rig_config.hpp"
@@ -52,16 +62,21 @@ constexpr const char* kWho = "suturebox run";
 
 int usage() {
     std::fprintf(stderr,
-                 "usage: suturebox run [--sim] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
+                 "usage: suturebox run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
                  "                     [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
                  "                     [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
                  "                     [--detector DETECTOR.yml]\n"
                  "  The tail-shortening task against the simulated rig, in lockstep: the arm lifts the needle,\n"
                  "  finds the wound, measures the tail and pulls until 3 cm remain. One trial (seed S, default 1)\n"
                  "  with its progress and outcome, or N trials (seeds S..S+N-1) on J processes (default 2) with a\n"
-                 "  report (--report FILE: JSON). --seconds: the limit of simulated time per trial (default 90);\n"
-                 "  --period-ms: the perception period (default 100); --log FILE: the run log (CSV, one trial);\n"
-                 "  --fault heartbeat|camera-drop|occlusion|needle-slip|perception-stall: injected mid-pull.\n"
+                 "  report (--report FILE: JSON). --seconds: the limit of simulated time from the operator's start\n"
+                 "  (default 90); --period-ms: the perception period (default 100); --log FILE: the run log (CSV,\n"
+                 "  one trial); --fault heartbeat|camera-drop|occlusion|needle-slip|perception-stall: injected mid-pull.\n"
+                 "  The operator: the arm never moves before the operator's start. --start gives it on the command\n"
+                 "  line (needed with --trials). Otherwise, at a terminal: keys s start, p pause, r resume, x stop,\n"
+                 "  R reset, q quit (the run keeps to the wall clock); stdin a pipe or a file: one command a line\n"
+                 "  (start, pause, resume, stop, reset, quit or s p r x R q), '@SECONDS command' at that simulated\n"
+                 "  time from the loop's start. The same commands work with --start.\n"
                  "  Defaults: %s, %s, %s, %s.\n",
                  kDefaultRigConfig, kDefaultTracerConfig, kDefaultTrackingConfig, kDefaultDetectorConfig);
     return kExitBadInput;
@@ -130,7 +145,8 @@ int run_run(const Args& args_in) {
         return kExitOk;
     }
     bool bad = false;
-    take_flag(args, "--sim"); // the only backend so far, and the default
+    take_flag(args, "--sim"); // the default backend
+    const bool start_flag = take_flag(args, "--start");
     const auto seed_opt = take_option(args, "--seed", bad);
     const auto trials_opt = take_option(args, "--trials", bad);
     const auto jobs_opt = take_option(args, "--jobs", bad);
@@ -171,6 +187,13 @@ int run_run(const Args& args_in) {
         std::fprintf(stderr, "%s: --log writes one trial's run log: use it without --trials\n", kWho);
         return kExitBadInput;
     }
+    if (*trials != 1 && !start_flag) {
+        std::fprintf(stderr,
+                     "%s: --trials runs on worker processes, where no operator is at a terminal: add --start "
+                     "(the operator's start for every trial, given here)\n",
+                     kWho);
+        return kExitBadInput;
+    }
 
     // Before the trials, not after half an hour of them.
     if (report_path) {
@@ -196,6 +219,7 @@ int run_run(const Args& args_in) {
     setup.tracking = &*tracking;
     setup.detector = &*detector_settings;
     setup.fault = fault;
+    setup.start_at_once = start_flag;
 
     if (*trials == 1) {
         setup.seed = static_cast<std::uint64_t>(*seed);
@@ -210,9 +234,17 @@ int run_run(const Args& args_in) {
         }
         setup.run_log = log;
         setup.progress = stdout;
-        std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; the operator's start at 0 s\n",
-                    static_cast<unsigned long long>(setup.seed));
+        // The operator's terminal: keys at a terminal, lines from a pipe or a file.
+        std::unique_ptr<op::OperatorConsole> console = op::OperatorConsole::open(STDIN_FILENO, stderr);
+        setup.console = console.get();
+        std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; %s\n",
+                    static_cast<unsigned long long>(setup.seed),
+                    start_flag ? "the operator's start at 0 s (--start)"
+                               : console->interactive() ? "the operator's start from the terminal"
+                                                        : "the operator's start from stdin");
+        std::fflush(stdout);
         const TrialOutcome o = run_trial(setup);
+        console.reset(); // the terminal as it was, before the outcome is printed
         // ferror: a write that failed mid-run (a full disk) is not always
         // reported again by the final flush.
         const bool log_failed = log && std::ferror(log) != 0;

@@ -8,54 +8,14 @@
 #include <memory>
 #include <span>
 
-#include "detector_run.hpp"
+#include "control_box.hpp"
 #include "suturebox/hal/fakes.hpp"
-#include "suturebox/perception/perception_task.hpp"
-#include "suturebox/runtime/fast_group.hpp"
-#include "suturebox/runtime/fixed_rate_loop.hpp"
 #include "suturebox/sim/rectified_stereo_rig.hpp"
 #include "suturebox/sim/scenarios.hpp"
-#include "suturebox/tailshorten/tail_shortening_task.hpp"
 
 namespace sb::app {
 
 namespace {
-
-constexpr std::int64_t kTickNs = 1'000'000;
-
-/// The perception task's newest model, for the machine.
-class PerceptionFeed final : public tail::ModelFeed {
-public:
-    explicit PerceptionFeed(const perception::PerceptionTask& p) noexcept : p_(p) {}
-    const recon::ThreadCurve3d* latest(hal::Timestamp& capture, std::uint64_t& count) const noexcept override {
-        if (!p_.has_model()) return nullptr;
-        capture = p_.counters().last_capture;
-        count = p_.counters().models_delivered;
-        if (blind_) return nullptr; // fault injection: occluded
-        return &p_.model().curve;
-    }
-    bool blind_ = false;
-
-private:
-    const perception::PerceptionTask& p_;
-};
-
-/// A task that can be stalled (fault injection: a perception stall).
-class StallableTask final : public rt::Task {
-public:
-    explicit StallableTask(rt::Task& inner) noexcept : inner_(inner) {}
-    Status run(const rt::CycleContext& c) noexcept override { return stalled_ ? Status{} : inner_.run(c); }
-    bool stalled_ = false;
-
-private:
-    rt::Task& inner_;
-};
-
-/// The region of the world the simulated camera sees well enough to keep
-/// the needle side in view (world frame, mm), for the pull direction.
-Eigen::AlignedBox3d simulated_needle_region() {
-    return Eigen::AlignedBox3d(Eigen::Vector3d(-140.0, -100.0, 0.0), Eigen::Vector3d(140.0, 40.0, 140.0));
-}
 
 /// How far the model is from the true centre line, for the run log (off
 /// the loop's path; the machine never sees it): the mean and largest
@@ -115,6 +75,72 @@ void json_escape(std::string& out, const std::string& s) {
     }
 }
 
+/// The simulated rig's part of a session: the world advanced before each
+/// tick, the faults injected, its truth for the run log and the outcome.
+class SimulatedRigHooks final : public SessionHooks {
+public:
+    SimulatedRigHooks(const TrialSetup& setup, ControlBox& box, sim::SimRig& rig, sim::SimStereoCamera& camera,
+                      TrialOutcome& o) noexcept
+        : setup_(setup), box_(box), rig_(rig), camera_(camera), o_(o) {}
+
+    bool before_tick(std::uint64_t, hal::Timestamp t, std::string& why) override {
+        if (t > rig_.now())
+            if (auto a = rig_.advance_to(t); !a) {
+                why = std::string("the simulated rig: ") + a.error().reason;
+                return false;
+            }
+        // Fault injection: 0.3 s into the first pull.
+        const tail::TailShorteningMachine& machine = box_.machine();
+        if (machine.state() == tail::State::pull && pull_seen_ns_ < 0) pull_seen_ns_ = t.ns;
+        if (setup_.fault != "none" && fault_at_ns_ < 0 && pull_seen_ns_ >= 0 && t.ns - pull_seen_ns_ >= 300'000'000) {
+            fault_at_ns_ = t.ns;
+            if (setup_.fault == "heartbeat") rig_.arm().inject_drop_next(sim::LinkDirection::to_host, 1u << 30);
+            if (setup_.fault == "camera-drop") camera_.inject_drop_next(static_cast<std::uint32_t>(1000 / setup_.period_ms));
+            if (setup_.fault == "needle-slip") rig_.inject_needle_slip();
+            if (setup_.fault == "occlusion") box_.feed().blind_ = true;
+            if (setup_.fault == "perception-stall") box_.perception_slot().stalled_ = true;
+        }
+        if (fault_at_ns_ >= 0 && t.ns - fault_at_ns_ >= 1'000'000'000) {
+            box_.feed().blind_ = false;             // the tool moved away
+            box_.perception_slot().stalled_ = false; // a one-second stall
+        }
+        return true;
+    }
+
+    void after_tick(hal::Timestamp) override {
+        o_.true_tail_min_mm = std::min(o_.true_tail_min_mm, rig_.thread().tail_length());
+    }
+
+    BoardTruth truth(const tail::ModelSamples* model) override {
+        BoardTruth b;
+        b.true_tail_mm = rig_.thread().tail_length();
+        b.true_length_mm = rig_.thread().total_length();
+        if (model) {
+            const ModelVersusTruth vs = compare_with_truth(*model, rig_.thread().nodes());
+            b.model_err_mean_mm = vs.mean_mm;
+            b.model_err_max_mm = vs.max_mm;
+            b.truth_covered = vs.covered;
+        }
+        const tail::WoundFix& fix = box_.machine().last_fix();
+        b.fix_to_true_wound_mm = fix.found ? (fix.wound - rig_.thread().wound_point()).norm() : std::nan("");
+        // the straight distance from the needle end to the wound over the needle side's length: 1 when taut
+        b.true_needle_side_taut = (rig_.thread().nodes()[0] - rig_.thread().wound_point()).norm() /
+                                  std::max(1e-9, rig_.thread().wound_coordinate());
+        return b;
+    }
+
+    bool exhausted(std::string&) override { return false; }
+
+private:
+    const TrialSetup& setup_;
+    ControlBox& box_;
+    sim::SimRig& rig_;
+    sim::SimStereoCamera& camera_;
+    TrialOutcome& o_;
+    std::int64_t fault_at_ns_ = -1;  // when the injected fault began
+    std::int64_t pull_seen_ns_ = -1; // when the machine first pulled
+};
+
 } // namespace
 
 TrialOutcome run_trial(const TrialSetup& setup) {
@@ -138,152 +164,62 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.camera_moved = (*gen)->camera_moved();
     std::unique_ptr<sim::SimRig> rig = (*gen)->take_rig();
     if (!rig) return failed("the scenario handed over no rig");
-    auto made = make_detector("network", *setup.detector, cam.width, cam.height);
-    if (!made) return failed(made.error().message());
     auto stereo = sim::rectified_stereo(cam);
     if (!stereo) return failed(stereo.error().reason);
-    auto tracker = track::ThreadTracker::create(*stereo, *setup.tracer, reconstruction_params(*setup.rig), *setup.tracking,
-                                                cam.width, cam.height, Eigen::Matrix4d(cam.T_world_left.matrix()));
-    if (!tracker) return failed(tracker.error().reason);
 
+    // The simulated board: its clock, camera, arm and watchdog.
     const std::int64_t period_ns = static_cast<std::int64_t>(setup.period_ms) * kTickNs;
     hal::LockstepClock clock(rig->now());
-    sim::SimStereoCamera camera(*rig, period_ns);
+    sim::SimStereoCamera sim_camera(*rig, period_ns);
     hal::FakeWatchdog watchdog; // the simulated rig's watchdog: it records its kicks
-    rt::SafetyLimits limits;
-    limits.checkpoints = rt::kFastCheckpoints;
+    Board board;
+    board.clock = &clock;
+    board.camera = &sim_camera;
+    board.link = &rig->arm();
+    board.watchdog = &watchdog;
+    board.stereo = *stereo;
+    board.width = cam.width;
+    board.height = cam.height;
+    board.T_world_left = cam.T_world_left;
     const auto& ws = rig->arm().config().workspace;
-    limits.workspace = Eigen::AlignedBox3d(ws.min, ws.max);
-    rt::SafetySupervisor supervisor(limits);
-    rt::FastGroupContext fast{&clock, &rig->arm(), &supervisor, &watchdog, nullptr};
-    tail::TaskSlots slots;
-    tail::ArmFollower follower(fast, slots, static_cast<double>(kTickNs) * 1e-9, 0.5 * limits.max_step,
-                               0.8 * limits.max_speed);
-    fast.commands = &follower;
-    rt::LinkTask link_task(fast);
-    rt::CommandTask command_task(fast);
-    rt::SuperviseTask supervise_task(fast);
-    perception::PerceptionTaskConfig pc;
-    pc.full_batches_per_activation = setup.full_batches;
-    auto perception = perception::PerceptionTask::create(clock, camera, *made->detector, **tracker, supervisor, pc);
-    if (!perception) return failed(perception.error().reason);
-    StallableTask perception_slot(**perception);
-    PerceptionFeed feed(**perception);
-    tail::TailShorteningConfig tc;
-    tc.workspace = limits.workspace;
-    tc.T_world_camera = cam.T_world_left;
-    tc.needle_region = simulated_needle_region();
-    tail::TailShorteningMachine machine(tc);
-    tail::TailShorteningTask task(machine, feed, clock, supervisor, slots);
-    if (auto s = watchdog.arm(100'000'000); !s) return failed(s.error().reason);
-    if (auto s = camera.start(); !s) return failed(s.error().reason);
-
-    const rt::RateGroupSpec groups[] = {{"fast", 1, 0, -1}, {"perception", setup.period_ms, 0, -1}};
-    const rt::TaskSpec tasks[] = {{"link", 0, 300'000},
-                                  {"command", 0, 200'000},
-                                  {"supervise", 0, 200'000},
-                                  {"perception", 1, period_ns - 2 * kTickNs},
-                                  {"tailshorten", 1, kTickNs}};
-    rt::Task* task_ptrs[] = {&link_task, &command_task, &supervise_task, &perception_slot, &task};
-    rt::ScheduleSpec spec;
-    spec.tick_ns = kTickNs;
-    spec.groups = groups;
-    spec.tasks = tasks;
-    rt::ScheduleProblem problem;
-    auto loop = rt::FixedRateLoop::create(spec, task_ptrs, &supervisor, problem);
-    if (!loop) return failed(std::string("schedule: ") + problem.reason);
-
-    // The operator's start, at once: the arm is enabled and the machine started.
-    if (auto s = rig->arm().enable(); !s) return failed(std::string("enable: ") + s.error().reason);
-    task.command(tail::OperatorCommand::start);
+    board.workspace = Eigen::AlignedBox3d(ws.min, ws.max);
+    board.needle_region = default_needle_region();
+    ControlBoxSettings cs;
+    cs.period_ms = setup.period_ms;
+    cs.full_batches = setup.full_batches;
+    cs.rig = setup.rig;
+    cs.tracer = setup.tracer;
+    cs.tracking = setup.tracking;
+    cs.detector = setup.detector;
+    std::string why;
+    std::unique_ptr<ControlBox> box = ControlBox::create(board, cs, why);
+    if (!box) return failed(why);
 
     o.ran = true;
     o.true_tail_start_mm = rig->thread().tail_length();
     o.true_tail_min_mm = o.true_tail_start_mm;
     o.true_needle_side_mm = rig->thread().total_length() - o.true_tail_start_mm;
-    if (setup.run_log)
-        std::fprintf(setup.run_log, "t_s,state,tail_estimate_mm,pulled_mm,arm_x,arm_y,arm_z,models,model_length_mm,tracking,true_tail_mm,true_length_mm,fix_taut_mm,fix_tail_mm,fix_angle_deg,localize_note,model_err_mean_mm,model_err_max_mm,truth_covered,tracking_reason,mask_distance_px,mask_support,trace_agreement,traced,fix_to_true_wound_mm,true_needle_side_taut\n");
-    const hal::Timestamp start = clock.now();
-    const auto ticks = static_cast<std::uint64_t>(setup.max_seconds * 1000.0);
-    std::int64_t fault_at_ns = -1;  // when the injected fault began
-    std::int64_t pull_seen_ns = -1; // when the machine first pulled
-    tail::State last_logged = tail::State::idle;
-    static tail::ModelSamples log_samples; // the run log's model length (off the loop's path)
-    for (std::uint64_t k = 0; k < ticks; ++k) {
-        const hal::Timestamp t = start + static_cast<std::int64_t>(k) * kTickNs;
-        if (t > rig->now())
-            if (auto a = rig->advance_to(t); !a) {
-                o.cause = std::string("the simulated rig: ") + a.error().reason;
-                break;
-            }
-        // Fault injection: 0.3 s into the first pull.
-        if (machine.state() == tail::State::pull && pull_seen_ns < 0) pull_seen_ns = t.ns;
-        if (setup.fault != "none" && fault_at_ns < 0 && pull_seen_ns >= 0 && t.ns - pull_seen_ns >= 300'000'000) {
-            fault_at_ns = t.ns;
-            if (setup.fault == "heartbeat") rig->arm().inject_drop_next(sim::LinkDirection::to_host, 1u << 30);
-            if (setup.fault == "camera-drop") camera.inject_drop_next(static_cast<std::uint32_t>(1000 / setup.period_ms));
-            if (setup.fault == "needle-slip") rig->inject_needle_slip();
-            if (setup.fault == "occlusion") feed.blind_ = true;
-            if (setup.fault == "perception-stall") perception_slot.stalled_ = true;
-        }
-        if (fault_at_ns >= 0 && t.ns - fault_at_ns >= 1'000'000'000) {
-            feed.blind_ = false;             // the tool moved away
-            perception_slot.stalled_ = false; // a one-second stall
-        }
-        if (auto s = (*loop)->run_lockstep(clock, 1); !s) {
-            o.cause = std::string("loop: ") + s.error().reason;
-            break;
-        }
-        const double true_tail = rig->thread().tail_length();
-        o.true_tail_min_mm = std::min(o.true_tail_min_mm, true_tail);
-        const bool perception_tick = k % static_cast<std::uint64_t>(setup.period_ms) == 0;
-        if (setup.run_log && perception_tick) {
-            const hal::Pose p = rig->arm().measured_cp().pose;
-            const tail::TailEstimate& e = machine.estimate();
-            double model_length = std::nan("");
-            ModelVersusTruth vs;
-            if ((*perception)->has_model()) {
-                tail::sample_model((*perception)->model().curve, cam.T_world_left, log_samples);
-                model_length = log_samples.length;
-                vs = compare_with_truth(log_samples, rig->thread().nodes());
-            }
-            std::fprintf(setup.run_log, "%.3f,%s,%.2f,%.2f,%.2f,%.2f,%.2f,%llu,%.2f,%s,%.2f,%.2f,%.1f,%.1f,%.1f,%s,%.2f,%.2f,%.3f,\"%s\",%.2f,%.3f,%.3f,%d,%.1f,%.3f\n",
-                         static_cast<double>(t.ns - start.ns) * 1e-9, tail::to_string(machine.state()),
-                         e.valid ? e.tail_mm : std::nan(""), e.pulled_mm, p.position.x(), p.position.y(), p.position.z(),
-                         static_cast<unsigned long long>((*perception)->counters().models_delivered), model_length,
-                         track::to_string((*perception)->last_report().state), true_tail, rig->thread().total_length(),
-                         machine.last_fix().taut_mm, machine.last_fix().tail_mm,
-                         machine.last_fix().angle_rad * 180.0 / M_PI, machine.localize_note(), vs.mean_mm, vs.max_mm,
-                         vs.covered, (*perception)->last_report().reason.data(), (*perception)->last_report().mean_mask_distance_px,
-                         (*perception)->last_report().mask_support, (*perception)->last_report().trace_agreement,
-                         (*perception)->last_report().traced ? 1 : 0,
-                         machine.last_fix().found ? (machine.last_fix().wound - rig->thread().wound_point()).norm() : std::nan(""),
-                         // the straight distance from the needle end to the wound over the needle side's length: 1 when taut
-                         (rig->thread().nodes()[0] - rig->thread().wound_point()).norm() /
-                             std::max(1e-9, rig->thread().wound_coordinate()));
-        }
-        if (setup.progress && (k % 1000 == 0 || machine.state() != last_logged)) {
-            const tail::TailEstimate& e = machine.estimate();
-            const rt::GroupStats& pg = (*loop)->group_stats(1);
-            std::fprintf(setup.progress, "  %6.2f s  %-9s  tail %s  pulled %5.1f mm  frames %llu  slips %llu  true tail %.1f mm\n",
-                         static_cast<double>(t.ns - start.ns) * 1e-9, tail::to_string(machine.state()),
-                         e.valid ? fmt("%5.1f mm", e.tail_mm).c_str() : "   --   ", e.pulled_mm,
-                         static_cast<unsigned long long>((*perception)->counters().activations),
-                         static_cast<unsigned long long>(pg.slips), true_tail);
-            last_logged = machine.state();
-        }
-        if (machine.state() == tail::State::done || machine.state() == tail::State::aborted) {
-            // A few more ticks so the arm stands still on the last command,
-            // then the outcome.
-            if (machine.finished_at().ns + 500'000'000 <= t.ns) break;
-        }
-    }
-    const perception::PerceptionCounters& pk = (*perception)->counters();
+    SimulatedRigHooks hooks(setup, *box, *rig, sim_camera, o);
+    SessionSetup ss;
+    ss.max_seconds = setup.max_seconds;
+    ss.start_at_once = setup.start_at_once;
+    ss.console = setup.console;
+    ss.progress = setup.progress;
+    ss.run_log = setup.run_log;
+    const SessionEnd end = run_session(*box, hooks, ss);
+    o.started = end.started;
+    o.ended_because = end.ended_because;
+    o.cause = end.failure;
+
+    const tail::TailShorteningMachine& machine = box->machine();
+    const rt::SafetySupervisor& supervisor = box->supervisor();
+    const perception::PerceptionCounters& pk = box->perception().counters();
     o.final_state = tail::to_string(machine.state());
     o.true_tail_final_mm = rig->thread().tail_length();
     o.estimated_tail_mm = machine.state() == tail::State::done ? machine.final_tail_mm() : machine.estimate().tail_mm;
-    const hal::Timestamp end = machine.finished_at().ns > 0 ? machine.finished_at() : clock.now();
-    o.time_s = static_cast<double>(end.ns - start.ns) * 1e-9;
+    const hal::Timestamp from = machine.started_at().ns > 0 ? machine.started_at() : end.loop_start;
+    const hal::Timestamp to = machine.finished_at().ns > 0 ? machine.finished_at() : clock.now();
+    o.time_s = static_cast<double>(to.ns - from.ns) * 1e-9;
     o.re_pulls = machine.re_pulls();
     o.over_pulled = o.true_tail_min_mm < 20.0;
     o.safety_fault = rt::to_string(supervisor.latched().fault);
@@ -291,24 +227,30 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.models = pk.models_delivered;
     o.lost = pk.lost;
     o.reinit = pk.reinit;
-    o.commands_sent = fast.sent;
-    o.commands_refused = fast.refused;
-    for (int i = 0; i < (*loop)->task_count(); ++i) o.overruns += (*loop)->task_stats(i).overruns;
+    o.commands_sent = box->fast().sent;
+    o.commands_refused = box->fast().refused;
+    for (int i = 0; i < box->loop().task_count(); ++i) o.overruns += box->loop().task_stats(i).overruns;
     for (int i = 0; i < machine.transition_count(); ++i) {
         const tail::Transition& tr = machine.transition(i);
         char line[320];
-        std::snprintf(line, sizeof line, "%.2f s %s -> %s: %s", static_cast<double>(tr.at.ns - start.ns) * 1e-9,
+        std::snprintf(line, sizeof line, "%.2f s %s -> %s: %s", static_cast<double>(tr.at.ns - end.loop_start.ns) * 1e-9,
                       tail::to_string(tr.from), tail::to_string(tr.to), tr.reason);
         o.transitions.emplace_back(line);
     }
-    const double err = std::abs(o.true_tail_final_mm - tc.target_tail_mm);
+    const double err = std::abs(o.true_tail_final_mm - machine.config().target_tail_mm);
     o.success = machine.state() == tail::State::done && err <= 10.0 && !o.over_pulled;
     if (!o.success && o.cause.empty()) {
-        if (machine.state() == tail::State::aborted)
+        if (!o.started)
+            o.cause = "the operator never started the task: " + o.ended_because;
+        else if (machine.state() == tail::State::aborted)
             o.cause = std::string("aborted: ") + machine.abort_reason() +
                       (supervisor.stopped() ? std::string(" (") + o.safety_fault + ")" : std::string());
         else if (machine.state() == tail::State::done)
             o.cause = "done, but the true tail is " + fmt("%.1f mm", o.true_tail_final_mm);
+        else if (end.operator_quit)
+            o.cause = std::string("the operator quit in ") + o.final_state;
+        else if (machine.state() == tail::State::idle)
+            o.cause = "ended in idle: " + o.ended_because;
         else
             o.cause = std::string("not finished within the time limit, in ") + o.final_state;
     }

@@ -1,10 +1,11 @@
 #pragma once
 // One simulated tail-shortening trial in lockstep (`suturebox run`): the
-// control box's loop (fast group: link, command through the supervisor,
-// supervise; perception group: the U-Net and the tracker, then the
-// tail-shortening machine) against the simulated rig of a `trial` scene.
-// The machine sees only the model, the arm's measured pose and the clock;
-// the simulator's truth is read here, after each tick, for the outcome only.
+// control box's loop (control_box.hpp: fast group: link, command through
+// the supervisor, supervise; perception group: the U-Net and the tracker,
+// then the tail-shortening machine) on the simulated rig of a `trial`
+// scene, the board composed here. The machine sees only the model, the
+// arm's measured pose and the clock; the simulator's truth is read here,
+// after each tick, for the outcome only.
 #include <cstdint>
 #include <cstdio>
 #include <string>
@@ -15,6 +16,10 @@
 #include "suturebox/reconstruction/thread_reconstructor.hpp"
 #include "suturebox/tracing/thread_tracer.hpp"
 #include "suturebox/tracking/thread_tracker.hpp"
+
+namespace sb::op {
+class OperatorConsole;
+}
 
 namespace sb::app {
 
@@ -29,6 +34,11 @@ struct TrialSetup {
     const DetectorSettings* detector = nullptr;
     std::FILE* progress = nullptr; ///< a line per simulated second (null: none)
     std::FILE* run_log = nullptr;  ///< CSV, a row per perception cycle (null: none)
+    /// --start: the operator's start given on the command line, at 0 s.
+    /// Without it the start comes from `console`, or never.
+    bool start_at_once = false;
+    op::OperatorConsole* console = nullptr; ///< the operator's terminal (null: none)
+
     /// Fault injection (tests, `--fault`): none, heartbeat (the arm's link
     /// goes silent mid-pull), camera-drop (a second of frames lost
     /// mid-pull), occlusion (no detections for a second mid-pull, as under
@@ -49,6 +59,8 @@ struct TrialOutcome {
     double true_tail_min_mm = 0.0;
     double estimated_tail_mm = 0.0; ///< the machine's confirmed (or last) estimate
     double time_s = 0.0;         ///< simulated, from the operator's start to done/aborted (or the limit)
+    bool started = false;        ///< the operator's start was given
+    std::string ended_because;   ///< what ended the run (done, the limit, the operator's quit, ...)
     double wall_s = 0.0;
     bool camera_moved = false;
     int re_pulls = 0;

@@ -3,7 +3,8 @@
 # machine, builds the release binary and runs the main job.
 #
 # The main job is the tail-shortening task (module 5) on the simulated rig:
-# `suturebox run --seed 4`, one trial in lockstep with the U-Net, the
+# `suturebox run --start --seed 4` (--start: the operator's start is given
+# on the command line; without it the task waits for the operator), one trial in lockstep with the U-Net, the
 # tracker and the state machine in the loop, its progress and its outcome
 # (seed 4 is one the machine succeeds on; `run --trials N` gives the
 # success rate). Then the perception pipeline on its own, as before:
@@ -25,7 +26,7 @@ cmake --build --preset release --target suturebox
 out="${1:-out}"
 mkdir -p "$out"
 rm -f "$out/trial-run-log.csv"
-build/release/firmware_like/suturebox run --seed 4 --log "$out/trial-run-log.csv" --report "$out/trial.json"
+build/release/firmware_like/suturebox run --start --seed 4 --log "$out/trial-run-log.csv" --report "$out/trial.json"
 build/release/firmware_like/suturebox demo --out "$out/demo"
 build/release/firmware_like/suturebox sim generate --scenario tailshorten --seed 1 --out "$out/sim-tailshorten"
 # Module 1 on that recording: the committed U-Net's probability maps

@@ -1,6 +1,7 @@
 # Tests of the suturebox binary as a user runs it: exit codes, messages that
 # name the file and the key, and bit-for-bit determinism of the main job.
 set(SB_EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/expect.sh)
+set(SB_IN_ORDER ${CMAKE_CURRENT_SOURCE_DIR}/in-order.sh)
 set(SB_BIN $<TARGET_FILE:suturebox>)
 set(SB_DATA ${PROJECT_SOURCE_DIR}/tests/data)
 set(SB_RIG ${PROJECT_SOURCE_DIR}/firmware_like/config/rig.yml)
@@ -415,7 +416,7 @@ set(SB_RUN_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACK
 sb_cli_test(run_bad_seconds 2 "--seconds must be a whole number in \\[1, 3600\\]" ${SB_BIN} run --seconds 0 ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_period 2 "--period-ms must be a whole number in \\[10, 1000\\]" ${SB_BIN} run --period-ms 5 ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_fault 2 "--fault must be heartbeat, camera-drop" ${SB_BIN} run --fault meteor ${SB_RUN_CONFIG})
-sb_cli_test(run_log_with_trials 2 "--log writes one trial's run log" ${SB_BIN} run --trials 2 --log x.csv ${SB_RUN_CONFIG})
+sb_cli_test(run_log_with_trials 2 "--log writes one trial's run log" ${SB_BIN} run --start --trials 2 --log x.csv ${SB_RUN_CONFIG})
 sb_cli_test(run_missing_detector_file 2 "no-such-detector\\.yml" ${SB_BIN} run --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DATA}/config/no-such-detector.yml)
 add_test(NAME cli:run_out_dir COMMAND ${CMAKE_COMMAND} -E make_directory ${SB_OUT})
 set_tests_properties(cli:run_out_dir PROPERTIES FIXTURES_SETUP run_out_dir)
@@ -424,7 +425,7 @@ foreach(r a b)
                 MATCH "^trial seed 4: SUCCESS\\. final state done; true tail [0-9]+\\.[0-9] mm at the end \\(52\\.5 at the start, lowest [0-9]+\\.[0-9]\\)"
                       "confirm -> done: the tail is confirmed"
                       "safety: none; commands sent [0-9]+, refused 0"
-                COMMAND ${SB_BIN} run --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
+                COMMAND ${SB_BIN} run --start --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
   set_tests_properties(cli:run_trial_${r} PROPERTIES FIXTURES_SETUP run_${r} FIXTURES_REQUIRED run_out_dir)
 endforeach()
 add_test(NAME cli:run_trial_is_bit_identical
@@ -435,18 +436,18 @@ set_tests_properties(cli:run_trial_is_bit_identical PROPERTIES FIXTURES_REQUIRED
 sb_cli_expect(run_fault_heartbeat RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(arm heartbeat lost\\)"
                     "lowest [2-9][0-9]\\.[0-9]\\)"
-              COMMAND ${SB_BIN} run --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
 # A perception stall of a second: the supervisor's perception timeout.
 sb_cli_expect(run_fault_perception_stall RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(perception timeout\\)"
                     "lowest [2-9][0-9]\\.[0-9]\\)"
-              COMMAND ${SB_BIN} run --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
 # Two trials on two worker processes: the progress lines, the table and the report.
 sb_cli_expect(run_two_trials RC 0
               MATCH "^\\[  [12]/2 +[0-9]+ s\\] seed 4: success, true tail [0-9]+\\.[0-9] mm"
                     "^\\[  [12]/2 +[0-9]+ s\\] seed 5: success"
                     "^ +2 +2 +100\\.0% +[0-9.]+ cm +[0-9.]+ s +0 "
-              COMMAND ${SB_BIN} run --trials 2 --seed 4 --jobs 2 --report ${SB_OUT}/two-trials.json ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --trials 2 --seed 4 --jobs 2 --report ${SB_OUT}/two-trials.json ${SB_RUN_CONFIG})
 set_tests_properties(cli:run_two_trials PROPERTIES FIXTURES_SETUP two_trials FIXTURES_REQUIRED run_out_dir)
 add_test(NAME cli:run_two_trials_report
          COMMAND ${SB_EXPECT} 0 "\"trials\": 2," "\"successes\": 2," "\"success_rate\": 1\\.0000," "\"over_pulled\": 0,"
@@ -458,13 +459,47 @@ add_test(NAME cli:install_to_prefix COMMAND ${CMAKE_COMMAND} --install ${CMAKE_B
 set_tests_properties(cli:install_to_prefix PROPERTIES FIXTURES_SETUP installed FIXTURES_REQUIRED run_out_dir)
 add_test(NAME cli:installed_run_from_share
          COMMAND ${SB_EXPECT} 1 "^trial seed 4: FAILURE\\. final state lift" "cause: not finished within the time limit, in lift"
-                 -- ${SB_OUT}/install/bin/suturebox run --seed 4 --seconds 3
+                 -- ${SB_OUT}/install/bin/suturebox run --start --seed 4 --seconds 3
          WORKING_DIRECTORY ${SB_OUT}/install/share/suturebox)
 set_tests_properties(cli:installed_run_from_share PROPERTIES FIXTURES_REQUIRED installed)
 # The model lost under the tool for a second: the machine holds, then goes on and succeeds.
 sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
-              COMMAND ${SB_BIN} run --seed 4 --fault occlusion ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --seed 4 --fault occlusion ${SB_RUN_CONFIG})
+
+# The operator (issue 22): the arm never moves before an explicit start.
+# --trials runs on worker processes with nobody at a terminal: it needs
+# --start. Without --start and with nothing on stdin, the trial ends
+# without a start and without one command to the arm. A script on stdin
+# (timed: the same run every time) starts, pauses, resumes, stops and
+# resets the task; its transitions show in that order with their reasons,
+# and the reset returns the machine to idle.
+sb_cli_test(run_trials_need_start 2 "--trials runs on worker processes.*add --start" ${SB_BIN} run --trials 2 ${SB_RUN_CONFIG})
+add_test(NAME cli:run_without_start_moves_nothing
+         COMMAND ${SB_IN_ORDER} 1 "# nobody at the console\\n"
+                 "the operator's start from stdin"
+                 "waiting for operator start"
+                 "^trial seed 4: FAILURE\\. final state idle"
+                 "cause: the operator never started the task: the operator's input ended without a start"
+                 "safety: none; commands sent 0, refused 0"
+                 -- ${SB_BIN} run --seed 4 ${SB_RUN_CONFIG})
+add_test(NAME cli:run_operator_script
+         COMMAND ${SB_IN_ORDER} 1 "# a scripted operator\\n@0.5 start\\n@4 pause\\n@5 resume\\n@7 stop\\n@8 reset\\n"
+                 "operator: waiting for 'start' on stdin"
+                 "^ +0\\.00 s  waiting for operator start"
+                 "^ +0\\.50 s  operator: start"
+                 "^ +4\\.00 s  operator: pause"
+                 "^ +5\\.00 s  operator: resume"
+                 "^ +7\\.00 s  operator: stop"
+                 "^ +8\\.00 s  operator: reset"
+                 "^trial seed 4: FAILURE\\. final state idle"
+                 "cause: ended in idle: the operator's reset, and no start after it"
+                 "^  0\\.50 s idle -> wait_arm: the operator's start"
+                 "^  4\\.00 s [a-z_]+ -> paused: the operator's pause"
+                 "^  5\\.00 s paused -> [a-z_]+: the operator's resume"
+                 "^  7\\.00 s [a-z_]+ -> aborted: the operator's stop"
+                 "^  8\\.00 s aborted -> idle: the operator's reset"
+                 -- ${SB_BIN} run --seed 4 --seconds 20 ${SB_RUN_CONFIG})
 
 # Every CLI test has the suite's time limit (tests/CMakeLists.txt).
 get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)

@@ -1,0 +1,199 @@
+#pragma once
+// The control box's loop, composed once for every board (`suturebox run`):
+//
+//   fast group (1 ms):        LinkTask -> CommandTask (ArmFollower) -> SuperviseTask
+//   perception group (P ms):  PerceptionTask -> TailShorteningTask
+//
+// with the SafetySupervisor, the schedule table and the fixed-rate loop in
+// lockstep. A board hands it what it has: a lockstep clock, a StereoCamera,
+// a RobotLink, a SafetyWatchdog, the rectified stereo geometry of the
+// camera and its pose in the arm's frame, the arm's reach. The simulated
+// rig (trial_run.cpp) is such a board; nothing here knows which one runs,
+// and nothing here includes the simulator.
+//
+// run_session() is the driver both share: one tick at a time, the
+// operator's commands between ticks (never before an explicit start: a
+// --start on the command line, or the operator's console), the progress
+// lines and the run log.
+#include <cstdint>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <Eigen/Geometry>
+
+#include "detection_config.hpp"
+#include "detector_run.hpp"
+#include "rig_config.hpp"
+#include "suturebox/geometry/rectified_stereo.hpp"
+#include "suturebox/hal/clock.hpp"
+#include "suturebox/hal/robot_link.hpp"
+#include "suturebox/hal/stereo_camera.hpp"
+#include "suturebox/hal/watchdog.hpp"
+#include "suturebox/perception/perception_task.hpp"
+#include "suturebox/runtime/fast_group.hpp"
+#include "suturebox/runtime/fixed_rate_loop.hpp"
+#include "suturebox/runtime/safety_supervisor.hpp"
+#include "suturebox/tailshorten/tail_shortening_task.hpp"
+#include "suturebox/tracing/thread_tracer.hpp"
+#include "suturebox/tracking/thread_tracker.hpp"
+
+namespace sb::op {
+class OperatorConsole;
+}
+
+namespace sb::app {
+
+inline constexpr std::int64_t kTickNs = 1'000'000;
+
+/// What a board gives the control box. Everything must outlive it.
+struct Board {
+    hal::LockstepClock* clock = nullptr;
+    hal::StereoCamera* camera = nullptr;
+    hal::RobotLink* link = nullptr;
+    hal::SafetyWatchdog* watchdog = nullptr;
+    std::optional<RectifiedStereo> stereo; ///< of the camera's rectified images
+    int width = 0, height = 0;
+    Eigen::Isometry3d T_world_left = Eigen::Isometry3d::Identity(); ///< the left rectified camera in the arm's frame
+    Eigen::AlignedBox3d workspace;        ///< the arm's reach (world, mm): the supervisor's and the machine's
+    /// Where the camera sees the needle well enough to keep the needle side
+    /// in view (world, mm), for the pull's direction.
+    Eigen::AlignedBox3d needle_region;
+};
+
+struct ControlBoxSettings {
+    int period_ms = 100;       ///< perception period
+    int full_batches = 0;      ///< forwards of a full pass per activation (0: whole)
+    const RigConfig* rig = nullptr;
+    const trace::TracerParams* tracer = nullptr;
+    const track::TrackingParams* tracking = nullptr;
+    const DetectorSettings* detector = nullptr;
+};
+
+/// The region the rig's camera sees the needle well in (world frame, mm):
+/// the camera over the pad, the robot on the +y side.
+Eigen::AlignedBox3d default_needle_region();
+
+/// The perception task's newest model, for the machine.
+class PerceptionFeed final : public tail::ModelFeed {
+public:
+    explicit PerceptionFeed(const perception::PerceptionTask& p) noexcept : p_(p) {}
+    const recon::ThreadCurve3d* latest(hal::Timestamp& capture, std::uint64_t& count) const noexcept override;
+    bool blind_ = false; ///< fault injection: the model withheld (occluded)
+
+private:
+    const perception::PerceptionTask& p_;
+};
+
+/// A task that can be stalled (fault injection: a perception stall).
+class StallableTask final : public rt::Task {
+public:
+    explicit StallableTask(rt::Task& inner) noexcept : inner_(inner) {}
+    Status run(const rt::CycleContext& c) noexcept override { return stalled_ ? Status{} : inner_.run(c); }
+    bool stalled_ = false;
+
+private:
+    rt::Task& inner_;
+};
+
+/// The loop and its tasks, composed at start-up (allocates); tick() does not touch the heap.
+class ControlBox {
+public:
+    /// Errors in `why`.
+    static std::unique_ptr<ControlBox> create(const Board& board, const ControlBoxSettings& settings, std::string& why);
+
+    /// One 1 ms tick of the loop in lockstep.
+    Status tick() noexcept { return loop_->run_lockstep(*board_.clock, 1); }
+
+    const Board& board() const noexcept { return board_; }
+    rt::SafetySupervisor& supervisor() noexcept { return *supervisor_; }
+    const rt::FastGroupContext& fast() const noexcept { return fast_; }
+    const tail::ArmFollower& follower() const noexcept { return *follower_; }
+    perception::PerceptionTask& perception() noexcept { return *perception_; }
+    PerceptionFeed& feed() noexcept { return *feed_; }
+    StallableTask& perception_slot() noexcept { return *perception_slot_; }
+    tail::TailShorteningMachine& machine() noexcept { return *machine_; }
+    tail::TailShorteningTask& task() noexcept { return *task_; }
+    rt::FixedRateLoop& loop() noexcept { return *loop_; }
+    int period_ms() const noexcept { return period_ms_; }
+
+private:
+    ControlBox() = default;
+    Board board_;
+    int period_ms_ = 100;
+    DetectorRun detector_;
+    std::unique_ptr<track::ThreadTracker> tracker_;
+    std::unique_ptr<rt::SafetySupervisor> supervisor_;
+    rt::FastGroupContext fast_{};
+    tail::TaskSlots slots_;
+    std::unique_ptr<tail::ArmFollower> follower_;
+    std::unique_ptr<rt::LinkTask> link_task_;
+    std::unique_ptr<rt::CommandTask> command_task_;
+    std::unique_ptr<rt::SuperviseTask> supervise_task_;
+    std::unique_ptr<perception::PerceptionTask> perception_;
+    std::unique_ptr<StallableTask> perception_slot_;
+    std::unique_ptr<PerceptionFeed> feed_;
+    std::unique_ptr<tail::TailShorteningMachine> machine_;
+    std::unique_ptr<tail::TailShorteningTask> task_;
+    rt::RateGroupSpec groups_[2]{};
+    rt::TaskSpec tasks_[5]{};
+    std::unique_ptr<rt::FixedRateLoop> loop_;
+};
+
+/// What only a board knows, for the run log (the simulator's truth; NaN
+/// where a board has none).
+struct BoardTruth {
+    double true_tail_mm = std::nan("");
+    double true_length_mm = std::nan("");
+    double model_err_mean_mm = std::nan("");
+    double model_err_max_mm = std::nan("");
+    double truth_covered = std::nan("");
+    double fix_to_true_wound_mm = std::nan("");
+    double true_needle_side_taut = std::nan("");
+};
+
+/// A board's part of the session: called by run_session between ticks.
+class SessionHooks {
+public:
+    virtual ~SessionHooks() = default;
+    /// Before tick `k` at `t` (the simulated world advanced to it, faults
+    /// injected). False: the session stops, `why` says why.
+    virtual bool before_tick(std::uint64_t k, hal::Timestamp t, std::string& why) = 0;
+    /// After the tick (the outcome's bookkeeping).
+    virtual void after_tick(hal::Timestamp t) = 0;
+    /// The board's truth for a run log row (`model`: the newest model's
+    /// samples, null when there is none).
+    virtual BoardTruth truth(const tail::ModelSamples* model) = 0;
+    /// The board has nothing more to give (the recording ended): `why` says so.
+    virtual bool exhausted(std::string& why) = 0;
+};
+
+/// How a session is driven.
+struct SessionSetup {
+    double max_seconds = 90.0;  ///< simulated time from the operator's start
+    bool start_at_once = false; ///< --start: the operator started the task on the command line
+    op::OperatorConsole* console = nullptr; ///< the operator's terminal (null: none)
+    std::FILE* progress = nullptr; ///< a line per simulated second and at every state change (null: none)
+    std::FILE* run_log = nullptr;  ///< CSV, a row per perception cycle (null: none)
+};
+
+/// How a session ended.
+struct SessionEnd {
+    std::string failure;       ///< a board or loop failure that ended it ("": none)
+    std::string ended_because; ///< what ended it, for the summary
+    bool started = false;      ///< the operator's start was given
+    bool operator_quit = false;
+    hal::Timestamp loop_start{};
+};
+
+/// Runs the loop until the machine is done or aborted (and 0.5 s more, so
+/// the arm stands on its last command), the limit, the board's end, or the
+/// operator's quit. See docs/runtime.md for the operator's commands.
+SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup& setup);
+
+/// The run log's header (one line, no newline).
+const char* run_log_header();
+
+} // namespace sb::app
