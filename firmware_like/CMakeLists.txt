@@ -24,6 +24,8 @@ add_executable(suturebox
   cmd_run.cpp
   trial_run.cpp
   control_box.cpp
+  sequence_recording.cpp
+  sim_calibration.cpp
   perception_run.cpp
   tracking_config.cpp
   detector_run.cpp

@@ -2,7 +2,7 @@
 // (module 5), in lockstep against the simulated rig:
 //
 //   run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
-//       [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
+//       [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
 //       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
 //
 // The arm never moves before the operator's start: --start gives it on
@@ -17,7 +17,8 @@
 // N simulated seconds have passed since the operator's start; a progress
 // line per simulated second and at every state change, then the outcome
 // with the true final tail and the time, and the machine's transitions.
-// --log FILE writes the run log (CSV, a row per perception cycle).
+// --log FILE writes the run log (CSV, a row per perception cycle); --record
+// DIR the frames the perception task grabbed, as a recorded sequence.
 //
 // N trials (--trials N, seeds S .. S+N-1, with --start: nobody is at a
 // terminal of a worker process): in J worker processes (default 2, the
@@ -63,7 +64,7 @@ constexpr const char* kWho = "suturebox run";
 int usage() {
     std::fprintf(stderr,
                  "usage: suturebox run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
-                 "                     [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
+                 "                     [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
                  "                     [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
                  "                     [--detector DETECTOR.yml]\n"
                  "  The tail-shortening task against the simulated rig, in lockstep: the arm lifts the needle,\n"
@@ -71,7 +72,8 @@ int usage() {
                  "  with its progress and outcome, or N trials (seeds S..S+N-1) on J processes (default 2) with a\n"
                  "  report (--report FILE: JSON). --seconds: the limit of simulated time from the operator's start\n"
                  "  (default 90); --period-ms: the perception period (default 100); --log FILE: the run log (CSV,\n"
-                 "  one trial); --fault heartbeat|camera-drop|occlusion|needle-slip|perception-stall: injected mid-pull.\n"
+                 "  one trial); --record DIR: the frames the perception task grabbed, as a recorded sequence (one\n"
+                 "  trial); --fault heartbeat|camera-drop|occlusion|needle-slip|perception-stall: injected mid-pull.\n"
                  "  The operator: the arm never moves before the operator's start. --start gives it on the command\n"
                  "  line (needed with --trials). Otherwise, at a terminal: keys s start, p pause, r resume, x stop,\n"
                  "  R reset, q quit (the run keeps to the wall clock); stdin a pipe or a file: one command a line\n"
@@ -152,6 +154,7 @@ int run_run(const Args& args_in) {
     const auto jobs_opt = take_option(args, "--jobs", bad);
     const auto report_path = take_option(args, "--report", bad);
     const auto log_path = take_option(args, "--log", bad);
+    const auto record_dir = take_option(args, "--record", bad);
     const auto seconds_opt = take_option(args, "--seconds", bad);
     const auto period_opt = take_option(args, "--period-ms", bad);
     const auto batches_opt = take_option(args, "--full-batches", bad);
@@ -185,6 +188,10 @@ int run_run(const Args& args_in) {
     }
     if (log_path && *trials != 1) {
         std::fprintf(stderr, "%s: --log writes one trial's run log: use it without --trials\n", kWho);
+        return kExitBadInput;
+    }
+    if (record_dir && *trials != 1) {
+        std::fprintf(stderr, "%s: --record records one trial: use it without --trials\n", kWho);
         return kExitBadInput;
     }
     if (*trials != 1 && !start_flag) {
@@ -234,6 +241,7 @@ int run_run(const Args& args_in) {
         }
         setup.run_log = log;
         setup.progress = stdout;
+        if (record_dir) setup.record_dir = *record_dir;
         // The operator's terminal: keys at a terminal, lines from a pipe or a file.
         std::unique_ptr<op::OperatorConsole> console = op::OperatorConsole::open(STDIN_FILENO, stderr);
         setup.console = console.get();
@@ -253,6 +261,22 @@ int run_run(const Args& args_in) {
             return kExitFailed;
         }
         print_outcome(o);
+        bool record_failed = false;
+        if (record_dir && o.ran) {
+            if (!o.record_error.empty()) {
+                std::fprintf(stderr, "%s: --record: %s\n", kWho, o.record_error.c_str());
+                record_failed = true;
+            } else {
+                std::printf("recorded %llu frames -> %s (the perception task grabbed %llu good frames)\n",
+                            static_cast<unsigned long long>(o.recorded_frames), record_dir->c_str(),
+                            static_cast<unsigned long long>(o.frames_grabbed_ok));
+            }
+            // The recording stays valid: the missing frames are index gaps,
+            // which a replay reports as dropped frames.
+            if (o.recorded_dropped > 0)
+                std::printf("recording: %llu grabbed frames NOT recorded: the recording ring was full\n",
+                            static_cast<unsigned long long>(o.recorded_dropped));
+        }
         if (report_path) {
             if (auto w = write_output_file(*report_path, trial_json(o) + "\n", "{"); !w) {
                 std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
@@ -260,7 +284,7 @@ int run_run(const Args& args_in) {
             }
         }
         if (!o.ran) return kExitBadInput;
-        return o.success ? kExitOk : kExitFailed;
+        return o.success && !record_failed ? kExitOk : kExitFailed;
     }
 
     // ---- N trials on J worker processes ----

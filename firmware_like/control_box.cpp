@@ -163,6 +163,7 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
     const auto max_ns = static_cast<std::int64_t>(setup.max_seconds * 1e9);
     std::int64_t start_given_ns = -1; // when the operator's start was handed to the task
     bool quitting = false;            // the operator asked to quit: end once the arm stands
+    bool recording = setup.recording != nullptr;
     const auto say = [&](const char* text) {
         if (progress) std::fprintf(progress, "operator: %s\n", text);
         if (progress) std::fflush(progress);
@@ -241,6 +242,14 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
             break;
         }
         hooks.after_tick(t);
+        if (recording) {
+            std::string why;
+            if (!setup.recording->drain(why)) {
+                end.record_error = why;
+                recording = false;
+                if (progress) std::fprintf(progress, "recording stopped: %s\n", why.c_str());
+            }
+        }
 
         const bool perception_tick = k % static_cast<std::uint64_t>(box.period_ms()) == 0;
         if (setup.run_log && perception_tick) {
@@ -323,6 +332,10 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
         } else {
             idle = false;
         }
+    }
+    if (recording) {
+        std::string why;
+        if (!setup.recording->drain(why)) end.record_error = why;
     }
     return end;
 }

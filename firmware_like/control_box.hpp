@@ -13,8 +13,8 @@
 //
 // run_session() is the driver both share: one tick at a time, the
 // operator's commands between ticks (never before an explicit start: a
-// --start on the command line, or the operator's console), the progress
-// lines and the run log.
+// --start on the command line, or the operator's console), the recorded
+// frames written between ticks, the progress lines and the run log.
 #include <cstdint>
 #include <cmath>
 #include <cstdio>
@@ -170,22 +170,33 @@ public:
     virtual bool exhausted(std::string& why) = 0;
 };
 
+/// Frames to write between ticks (--record): what the recording camera's
+/// ring holds goes to a recorded sequence.
+class SessionRecording {
+public:
+    virtual ~SessionRecording() = default;
+    /// Writes every frame waiting; false: a write failed (`why`), and nothing more is written.
+    virtual bool drain(std::string& why) = 0;
+};
+
 /// How a session is driven.
 struct SessionSetup {
     double max_seconds = 90.0;  ///< simulated time from the operator's start
     bool start_at_once = false; ///< --start: the operator started the task on the command line
     op::OperatorConsole* console = nullptr; ///< the operator's terminal (null: none)
+    SessionRecording* recording = nullptr;  ///< null: none
     std::FILE* progress = nullptr; ///< a line per simulated second and at every state change (null: none)
     std::FILE* run_log = nullptr;  ///< CSV, a row per perception cycle (null: none)
 };
 
 /// How a session ended.
 struct SessionEnd {
-    std::string failure;       ///< a board or loop failure that ended it ("": none)
+    std::string failure;       ///< a board, loop or recording failure that ended it ("": none)
     std::string ended_because; ///< what ended it, for the summary
     bool started = false;      ///< the operator's start was given
     bool operator_quit = false;
     hal::Timestamp loop_start{};
+    std::string record_error;  ///< the recording's first write error ("": none); the run went on
 };
 
 /// Runs the loop until the machine is done or aborted (and 0.5 s more, so

@@ -9,6 +9,9 @@
 #include <span>
 
 #include "control_box.hpp"
+#include "sequence_recording.hpp"
+#include "sim_calibration.hpp"
+#include "suturebox/camera/recording_camera.hpp"
 #include "suturebox/hal/fakes.hpp"
 #include "suturebox/sim/rectified_stereo_rig.hpp"
 #include "suturebox/sim/scenarios.hpp"
@@ -172,9 +175,21 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     hal::LockstepClock clock(rig->now());
     sim::SimStereoCamera sim_camera(*rig, period_ns);
     hal::FakeWatchdog watchdog; // the simulated rig's watchdog: it records its kicks
+    std::unique_ptr<camera::RecordingStereoCamera> recorder;
+    std::unique_ptr<SequenceRecording> recording;
+    if (!setup.record_dir.empty()) {
+        // A few frames of room: in lockstep the ring is emptied after every tick.
+        auto r = camera::RecordingStereoCamera::create(sim_camera, 4);
+        if (!r) return failed(std::string("--record: ") + r.error().reason);
+        recorder = std::move(*r);
+        std::string why;
+        recording = SequenceRecording::create(setup.record_dir, sim_calibration(cam), Eigen::Matrix4d(cam.T_world_left.matrix()),
+                                              *recorder, why);
+        if (!recording) return failed("--record: " + why);
+    }
     Board board;
     board.clock = &clock;
-    board.camera = &sim_camera;
+    board.camera = recorder ? static_cast<hal::StereoCamera*>(recorder.get()) : &sim_camera;
     board.link = &rig->arm();
     board.watchdog = &watchdog;
     board.stereo = *stereo;
@@ -204,6 +219,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     ss.max_seconds = setup.max_seconds;
     ss.start_at_once = setup.start_at_once;
     ss.console = setup.console;
+    ss.recording = recording.get();
     ss.progress = setup.progress;
     ss.run_log = setup.run_log;
     const SessionEnd end = run_session(*box, hooks, ss);
@@ -227,6 +243,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.models = pk.models_delivered;
     o.lost = pk.lost;
     o.reinit = pk.reinit;
+    o.frames_grabbed_ok = pk.frames_ok;
     o.commands_sent = box->fast().sent;
     o.commands_refused = box->fast().refused;
     for (int i = 0; i < box->loop().task_count(); ++i) o.overruns += box->loop().task_stats(i).overruns;
@@ -253,6 +270,12 @@ TrialOutcome run_trial(const TrialSetup& setup) {
             o.cause = "ended in idle: " + o.ended_because;
         else
             o.cause = std::string("not finished within the time limit, in ") + o.final_state;
+    }
+    if (recording) {
+        o.recorded_dropped = recording->dropped();
+        o.record_error = end.record_error;
+        if (o.record_error.empty()) (void)recording->finish(o.record_error);
+        o.recorded_frames = recording->written();
     }
     o.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
     return o;

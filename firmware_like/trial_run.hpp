@@ -38,7 +38,9 @@ struct TrialSetup {
     /// Without it the start comes from `console`, or never.
     bool start_at_once = false;
     op::OperatorConsole* console = nullptr; ///< the operator's terminal (null: none)
-
+    /// --record DIR: the frames the perception task grabbed, as a recorded
+    /// sequence ("": none).
+    std::string record_dir;
     /// Fault injection (tests, `--fault`): none, heartbeat (the arm's link
     /// goes silent mid-pull), camera-drop (a second of frames lost
     /// mid-pull), occlusion (no detections for a second mid-pull, as under
@@ -69,6 +71,11 @@ struct TrialOutcome {
     std::uint64_t frames = 0, models = 0, lost = 0, reinit = 0;
     std::uint64_t commands_sent = 0, commands_refused = 0, overruns = 0;
     std::vector<std::string> transitions; ///< "t_s from -> to: reason"
+    // --record (not in the JSON: a trial's report is the same with or without it)
+    std::uint64_t recorded_frames = 0;
+    std::uint64_t recorded_dropped = 0; ///< good frames the ring had no room for
+    std::uint64_t frames_grabbed_ok = 0; ///< the perception task's good grabs
+    std::string record_error;           ///< "": the recording was written
 };
 
 /// Runs one trial. Never throws; a set-up failure is reported in the outcome.

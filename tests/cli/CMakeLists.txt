@@ -501,6 +501,27 @@ add_test(NAME cli:run_operator_script
                  "^  8\\.00 s aborted -> idle: the operator's reset"
                  -- ${SB_BIN} run --seed 4 --seconds 20 ${SB_RUN_CONFIG})
 
+# --record DIR: the frames the perception task grabbed (2 simulated
+# seconds at 10 Hz: 20), written between cycles as a recorded sequence that
+# check-seq reads back, as many frames as were grabbed. A folder holding a
+# file suturebox did not write is refused before the trial, and kept.
+sb_cli_expect(run_record RC 1
+              MATCH "^recorded 20 frames -> .*recorded-trial \\(the perception task grabbed 20 good frames\\)"
+              COMMAND ${SB_BIN} run --start --seed 4 --seconds 2 --record ${SB_OUT}/recorded-trial ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_record PROPERTIES FIXTURES_SETUP recorded_trial FIXTURES_REQUIRED run_out_dir)
+sb_cli_test(run_record_check_seq 0 "^frames: 20 over 1\\.900 s" ${SB_BIN} check-seq ${SB_OUT}/recorded-trial)
+set_tests_properties(cli:run_record_check_seq PROPERTIES FIXTURES_REQUIRED recorded_trial)
+add_test(NAME cli:run_record_foreign_folder_setup
+         COMMAND sh -c "mkdir -p ${SB_OUT}/foreign-record && echo mine > ${SB_OUT}/foreign-record/lab-notes.txt")
+set_tests_properties(cli:run_record_foreign_folder_setup PROPERTIES FIXTURES_SETUP foreign_record)
+sb_cli_test(run_record_refuses_a_foreign_folder 2 "cause: --record: .*lab-notes\\.txt"
+            ${SB_BIN} run --start --seed 4 --seconds 1 --record ${SB_OUT}/foreign-record ${SB_RUN_CONFIG})
+sb_cli_test(run_record_keeps_the_foreign_file 0 "^mine$" ${CMAKE_COMMAND} -E cat ${SB_OUT}/foreign-record/lab-notes.txt)
+set_tests_properties(cli:run_record_refuses_a_foreign_folder PROPERTIES FIXTURES_SETUP foreign_record_refused
+                     FIXTURES_REQUIRED foreign_record)
+set_tests_properties(cli:run_record_keeps_the_foreign_file PROPERTIES FIXTURES_REQUIRED "foreign_record;foreign_record_refused")
+sb_cli_test(run_record_with_trials 2 "--record records one trial" ${SB_BIN} run --start --trials 2 --record x ${SB_RUN_CONFIG})
+
 # Every CLI test has the suite's time limit (tests/CMakeLists.txt).
 get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
 set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})

@@ -10,12 +10,14 @@
 #include <Eigen/Geometry>
 #include <vector>
 
+#include "suturebox/camera/recording_camera.hpp"
 #include "suturebox/camera/replay_camera.hpp"
 #include "suturebox/camera/v4l2_source.hpp"
 #include "suturebox/camera/yuyv.hpp"
 #include "suturebox/camera/zed_camera.hpp"
 #include "suturebox/camera/zed_conf.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
+#include "suturebox/hal/fakes.hpp"
 #include "temp_dir.hpp"
 
 using namespace sb::camera;
@@ -228,4 +230,63 @@ TEST_CASE("the replay camera: a recording in lockstep, in real time, and with a 
         CHECK((*cam)->describe_corrupt_frame().find("frame0000_right.pgm") != std::string::npos);
     }
     CHECK_FALSE(ReplayStereoCamera::open("/no/such/sequence", clock, false, why).has_value());
+}
+
+using namespace sb;
+
+TEST_CASE("the recording camera: copies each good frame into its ring in the grab, counts what the ring had no room for") {
+    hal::LockstepClock clock(hal::Timestamp{0});
+    hal::CameraInfo ci;
+    ci.width = 8;
+    ci.height = 4;
+    ci.format = PixelFormat::rgb8;
+    ci.nominal_period_ns = 100'000'000;
+    hal::FakeStereoCamera inner(clock, ci);
+    ImageBuffer left_src(8, 4, PixelFormat::rgb8), right_src(8, 4, PixelFormat::rgb8);
+    inner.left_image = left_src.view();
+    inner.right_image = right_src.view();
+    auto rec = camera::RecordingStereoCamera::create(inner, 2);
+    REQUIRE(rec);
+    camera::RecordingStereoCamera& cam = **rec;
+    CHECK(cam.info().width == 8);
+    REQUIRE(cam.start());
+    ImageBuffer l(8, 4, PixelFormat::rgb8), r(8, 4, PixelFormat::rgb8);
+    const auto grab = [&](std::uint8_t value) {
+        std::fill(left_src.data(), left_src.data() + left_src.stride() * 4, value);
+        std::fill(right_src.data(), right_src.data() + right_src.stride() * 4, static_cast<std::uint8_t>(value + 1));
+        return cam.grab(l.view(), r.view(), clock.now() + 200'000'000);
+    };
+    sb::diag::AllocCounterScope scope;
+    CHECK(grab(10).status == hal::FrameStatus::ok);
+    inner.corrupt_next = true;
+    CHECK(grab(20).status == hal::FrameStatus::corrupt); // not used, not recorded
+    inner.late_next = true;
+    CHECK(grab(30).status == hal::FrameStatus::timeout);
+    CHECK(grab(40).status == hal::FrameStatus::ok);
+    CHECK(grab(50).status == hal::FrameStatus::ok); // the ring holds 2: not recorded
+    CHECK(scope.thread_allocations() == 0);
+    CHECK(cam.recorded() == 2);
+    CHECK(cam.dropped() == 1);
+    camera::RecordingStereoCamera::Frame f;
+    REQUIRE(cam.take(f));
+    CHECK(f.left.row(3)[23] == 10);
+    CHECK(f.right.row(0)[0] == 11);
+    CHECK(f.frame_number == 1);
+    CHECK(f.capture_time.ns == 100'000'000);
+    CHECK(cam.take(f)); // the same frame until released
+    CHECK(f.left.row(0)[0] == 10);
+    cam.release();
+    REQUIRE(cam.take(f));
+    CHECK(f.left.row(0)[0] == 40);
+    CHECK(f.frame_number > 1);
+    cam.release();
+    CHECK_FALSE(cam.take(f));
+    // Room again: the next good frame is kept.
+    CHECK(grab(60).status == hal::FrameStatus::ok);
+    REQUIRE(cam.take(f));
+    CHECK(f.left.row(0)[0] == 60);
+    cam.release();
+    CHECK(cam.recorded() == 3);
+    CHECK(cam.dropped() == 1);
+    CHECK_FALSE(camera::RecordingStereoCamera::create(inner, 0));
 }
