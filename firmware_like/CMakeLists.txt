@@ -24,6 +24,7 @@ add_executable(suturebox
   cmd_run.cpp
   trial_run.cpp
   control_box.cpp
+  replay_run.cpp
   sequence_recording.cpp
   sim_calibration.cpp
   perception_run.cpp

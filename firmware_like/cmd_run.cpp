@@ -4,6 +4,8 @@
 //   run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
 //       [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
 //       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
+//   run --replay SEQ [--start] [--arm-start X,Y,Z] [--log FILE] [--commands FILE]
+//       [--seconds N] [--period-ms MS] [--full-batches K] [--config ...] ...
 //
 // The arm never moves before the operator's start: --start gives it on
 // the command line (scripts, batch trials); otherwise the operator gives
@@ -29,7 +31,14 @@
 // cause of each) and every trial's outcome. Lockstep: the same seed gives
 // the same outcome, whatever J is.
 //
-// Exit code 0 when every trial succeeded, 1 otherwise.
+// --replay SEQ (replay_run.hpp): the same loop over a recorded sequence,
+// the arm a dry run: its commands are computed and logged, never sent. A
+// progress line per simulated second, a summary at the end; --log FILE the
+// run log, --commands FILE every command the dry-run arm was given.
+//
+// Exit code 0 when every trial succeeded (a replay: started, and ran to its
+// end or the operator's quit), 1 otherwise, 2 for bad input (a missing or
+// corrupt recording among it).
 #include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -41,6 +50,7 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <optional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -53,6 +63,7 @@
 #include "rig_config.hpp"
 #include "tracer_config.hpp"
 #include "tracking_config.hpp"
+#include "replay_run.hpp"
 #include "trial_run.hpp"
 
 namespace sb::app {
@@ -79,6 +90,14 @@ int usage() {
                  "  R reset, q quit (the run keeps to the wall clock); stdin a pipe or a file: one command a line\n"
                  "  (start, pause, resume, stop, reset, quit or s p r x R q), '@SECONDS command' at that simulated\n"
                  "  time from the loop's start. The same commands work with --start.\n"
+                 "       suturebox run --replay SEQ [--start] [--arm-start X,Y,Z] [--log FILE] [--commands FILE]\n"
+                 "                     [--seconds N] [--period-ms MS] [--full-batches K] [--config ...] ...\n"
+                 "  Perception and the tail-shortening machine over a recorded sequence (docs/recording-format.md;\n"
+                 "  it must have T_world_camera, in mm); the arm is a dry run that sends nothing anywhere: it\n"
+                 "  reports the pose it was last commanded, from --arm-start (world frame, mm; default 0,40,100).\n"
+                 "  The perception period is the recording's frame period unless --period-ms; --seconds from the\n"
+                 "  operator's start (default: the recording's end). --log FILE: the run log; --commands FILE: every\n"
+                 "  command the dry-run arm was given (CSV). The operator as above.\n"
                  "  Defaults: %s, %s, %s, %s.\n",
                  kDefaultRigConfig, kDefaultTracerConfig, kDefaultTrackingConfig, kDefaultDetectorConfig);
     return kExitBadInput;
@@ -138,6 +157,111 @@ void print_outcome(const TrialOutcome& o) {
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
 }
 
+/// "X,Y,Z" (finite numbers).
+std::optional<Eigen::Vector3d> parse_point(const std::string& text) {
+    Eigen::Vector3d p;
+    const char* at = text.c_str();
+    for (int i = 0; i < 3; ++i) {
+        char* end = nullptr;
+        p[i] = std::strtod(at, &end);
+        if (end == at || !std::isfinite(p[i])) return std::nullopt;
+        at = end;
+        if (i < 2) {
+            if (*at != ',') return std::nullopt;
+            ++at;
+        }
+    }
+    if (*at != '\0') return std::nullopt;
+    return p;
+}
+
+/// A file that must not exist yet (the run log, the command log).
+std::FILE* create_new(const std::optional<std::string>& path, bool& failed) {
+    if (!path) return nullptr;
+    std::FILE* f = std::fopen(path->c_str(), "wx"); // never over an existing file
+    if (!f) {
+        std::fprintf(stderr, "%s: cannot create %s (it must not exist): %s\n", kWho, path->c_str(), std::strerror(errno));
+        failed = true;
+    }
+    return f;
+}
+
+/// Closes `f`; false (said) when a write failed on the way.
+bool close_written(std::FILE* f, const std::optional<std::string>& path) {
+    if (!f) return true;
+    // ferror: a write that failed mid-run (a full disk) is not always
+    // reported again by the final flush.
+    const bool failed = std::ferror(f) != 0;
+    if (std::fclose(f) != 0 || failed) {
+        std::fprintf(stderr, "%s: cannot write %s\n", kWho, path->c_str());
+        return false;
+    }
+    return true;
+}
+
+int run_replay_command(const std::string& sequence, const std::optional<std::string>& arm_start_text,
+                       const std::optional<std::string>& log_path, const std::optional<std::string>& commands_path,
+                       bool start_flag, int period_ms, int full_batches, double seconds, const RigConfig& rig,
+                       const trace::TracerParams& tracer, const track::TrackingParams& tracking,
+                       const DetectorSettings& detector) {
+    ReplaySetup setup;
+    setup.sequence = sequence;
+    setup.period_ms = period_ms;
+    setup.full_batches = full_batches;
+    setup.max_seconds = seconds;
+    setup.rig = &rig;
+    setup.tracer = &tracer;
+    setup.tracking = &tracking;
+    setup.detector = &detector;
+    setup.start_at_once = start_flag;
+    setup.arm_start.position = default_dry_run_start();
+    if (arm_start_text) {
+        const auto p = parse_point(*arm_start_text);
+        if (!p) {
+            std::fprintf(stderr, "%s: --arm-start must be X,Y,Z in mm (three numbers, commas, no spaces)\n", kWho);
+            return kExitBadInput;
+        }
+        setup.arm_start.position = *p;
+    }
+    bool failed = false;
+    setup.run_log = create_new(log_path, failed);
+    setup.commands_log = failed ? nullptr : create_new(commands_path, failed);
+    if (failed) {
+        if (setup.run_log) std::fclose(setup.run_log);
+        return kExitBadInput;
+    }
+    setup.progress = stdout;
+    std::unique_ptr<op::OperatorConsole> console = op::OperatorConsole::open(STDIN_FILENO, stderr);
+    setup.console = console.get();
+    const ReplayOutcome o = run_replay(setup);
+    console.reset();
+    const bool logs_ok = close_written(setup.run_log, log_path) & close_written(setup.commands_log, commands_path);
+    if (!o.ran) {
+        std::fprintf(stderr, "%s: --replay: %s\n", kWho, o.error.c_str());
+        return kExitBadInput;
+    }
+    std::printf("replay: %s after %zu of %zu frames at %d ms; final state %s%s\n",
+                o.failure.empty() ? o.ended_because.c_str() : "FAILED", o.frames_replayed, o.frames_in_recording,
+                o.period_ms, o.final_state.c_str(), o.started ? "" : " (never started)");
+    if (!o.failure.empty()) std::printf("  failure: %s\n", o.failure.c_str());
+    std::printf("  arm (dry run): %llu servo commands computed (%llu goals, %llu holds; the supervisor refused %llu), "
+                "%llu heartbeats; sent to an arm: %llu\n",
+                static_cast<unsigned long long>(o.servo_commands), static_cast<unsigned long long>(o.goals_sent),
+                static_cast<unsigned long long>(o.holds_sent), static_cast<unsigned long long>(o.refused),
+                static_cast<unsigned long long>(o.heartbeats), static_cast<unsigned long long>(o.transport_sends));
+    if (commands_path)
+        std::printf("  commands logged: %llu -> %s%s\n", static_cast<unsigned long long>(o.commands_logged),
+                    commands_path->c_str(),
+                    o.journal_lost ? (" (" + std::to_string(o.journal_lost) + " not: the journal was full)").c_str() : "");
+    std::printf("  perception: %llu models, %llu frames without one; corrupt frames %llu; safety: %s\n",
+                static_cast<unsigned long long>(o.models), static_cast<unsigned long long>(o.lost),
+                static_cast<unsigned long long>(o.corrupt_frames), o.safety_fault.c_str());
+    if (!o.corrupt_frame_why.empty()) std::printf("  the last corrupt frame: %s\n", o.corrupt_frame_why.c_str());
+    for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
+    if (!logs_ok) return kExitFailed;
+    return o.failure.empty() && o.started ? kExitOk : kExitFailed;
+}
+
 } // namespace
 
 int run_run(const Args& args_in) {
@@ -155,6 +279,9 @@ int run_run(const Args& args_in) {
     const auto report_path = take_option(args, "--report", bad);
     const auto log_path = take_option(args, "--log", bad);
     const auto record_dir = take_option(args, "--record", bad);
+    const auto replay_seq = take_option(args, "--replay", bad);
+    const auto arm_start_opt = take_option(args, "--arm-start", bad);
+    const auto commands_path = take_option(args, "--commands", bad);
     const auto seconds_opt = take_option(args, "--seconds", bad);
     const auto period_opt = take_option(args, "--period-ms", bad);
     const auto batches_opt = take_option(args, "--full-batches", bad);
@@ -190,6 +317,17 @@ int run_run(const Args& args_in) {
         std::fprintf(stderr, "%s: --log writes one trial's run log: use it without --trials\n", kWho);
         return kExitBadInput;
     }
+    if (replay_seq) {
+        const char* not_with = trials_opt ? "--trials" : seed_opt ? "--seed" : fault != "none" ? "--fault"
+                               : record_dir ? "--record" : report_path ? "--report" : jobs_opt ? "--jobs" : nullptr;
+        if (not_with) {
+            std::fprintf(stderr, "%s: --replay runs one recording: %s is for the simulated rig\n", kWho, not_with);
+            return kExitBadInput;
+        }
+    } else if (arm_start_opt || commands_path) {
+        std::fprintf(stderr, "%s: %s is for the dry-run arm of --replay\n", kWho, arm_start_opt ? "--arm-start" : "--commands");
+        return kExitBadInput;
+    }
     if (record_dir && *trials != 1) {
         std::fprintf(stderr, "%s: --record records one trial: use it without --trials\n", kWho);
         return kExitBadInput;
@@ -216,6 +354,12 @@ int run_run(const Args& args_in) {
     auto detector_settings = load_detector_settings(detector_path);
     const bool files_ok = loaded(rig_config) & loaded(tracer) & loaded(tracking) & loaded(detector_settings);
     if (!files_ok) return kExitBadInput;
+
+    if (replay_seq)
+        return run_replay_command(*replay_seq, arm_start_opt, log_path, commands_path, start_flag,
+                                  period_opt ? static_cast<int>(*period_ms) : 0, static_cast<int>(*full_batches),
+                                  seconds_opt ? static_cast<double>(*seconds) : 3600.0, *rig_config, *tracer, *tracking,
+                                  *detector_settings);
 
     TrialSetup setup;
     setup.period_ms = static_cast<int>(*period_ms);

@@ -8,8 +8,9 @@
 // lockstep. A board hands it what it has: a lockstep clock, a StereoCamera,
 // a RobotLink, a SafetyWatchdog, the rectified stereo geometry of the
 // camera and its pose in the arm's frame, the arm's reach. The simulated
-// rig (trial_run.cpp) is such a board; nothing here knows which one runs,
-// and nothing here includes the simulator.
+// rig (trial_run.cpp) and a recorded sequence with the dry-run arm
+// (replay_run.cpp) are such boards; nothing here knows which one runs, and
+// nothing here includes the simulator.
 //
 // run_session() is the driver both share: one tick at a time, the
 // operator's commands between ticks (never before an explicit start: a

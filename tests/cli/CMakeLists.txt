@@ -522,6 +522,53 @@ set_tests_properties(cli:run_record_refuses_a_foreign_folder PROPERTIES FIXTURES
 set_tests_properties(cli:run_record_keeps_the_foreign_file PROPERTIES FIXTURES_REQUIRED "foreign_record;foreign_record_refused")
 sb_cli_test(run_record_with_trials 2 "--record records one trial" ${SB_BIN} run --start --trials 2 --record x ${SB_RUN_CONFIG})
 
+# --replay SEQ: perception and the machine over a recording, the arm a dry
+# run. The trial recorded above replays to its end; the dry-run arm was
+# given commands (logged, one row each, and in the run log's command
+# columns) and sent nothing to any arm. A simulated recording replays under
+# a scripted operator as the simulated rig does. A missing recording and a
+# truncated frame are refused at start-up, naming the file, exit 2.
+add_test(NAME cli:run_replay_logs_removed
+         COMMAND ${CMAKE_COMMAND} -E rm -f ${SB_OUT}/replay-log.csv ${SB_OUT}/replay-commands.csv)
+set_tests_properties(cli:run_replay_logs_removed PROPERTIES FIXTURES_SETUP replay_logs_removed FIXTURES_REQUIRED run_out_dir)
+sb_cli_expect(run_replay_recorded RC 0
+              MATCH "^replay .*recorded-trial: 20 frames at 100 ms behind the camera; the arm a DRY RUN from \\(0\\.0, 40\\.0, 100\\.0\\) mm"
+                    "^replay: the recording ended after 20 of 20 frames at 100 ms"
+                    "arm \\(dry run\\): [1-9][0-9]* servo commands computed \\([1-9][0-9]* goals, 0 holds; the supervisor refused 0\\), [0-9]+ heartbeats; sent to an arm: 0$"
+                    "commands logged: [1-9][0-9]* -> .*replay-commands\\.csv$"
+                    "perception: 20 models"
+                    "idle -> wait_arm: the operator's start"
+              COMMAND ${SB_BIN} run --replay ${SB_OUT}/recorded-trial --start --log ${SB_OUT}/replay-log.csv
+                      --commands ${SB_OUT}/replay-commands.csv ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_replay_recorded PROPERTIES FIXTURES_SETUP replayed
+                     FIXTURES_REQUIRED "recorded_trial;replay_logs_removed")
+sb_cli_test(run_replay_commands_logged 0 "^0\\.001,servo_cp,0\\.0000,40\\.0000,100\\.0000,1\\.000000,"
+            ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-commands.csv)
+sb_cli_test(run_replay_run_log 0 ",cmd_x,cmd_y,cmd_z,commands_sent,holds_sent$" ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-log.csv)
+set_tests_properties(cli:run_replay_commands_logged cli:run_replay_run_log PROPERTIES FIXTURES_REQUIRED replayed)
+sb_cli_test(run_replay_missing 2 "--replay: .*does-not-exist: no such directory" ${SB_BIN} run --replay ${SB_OUT}/does-not-exist --start ${SB_RUN_CONFIG})
+sb_cli_test(run_replay_not_with_trials 2 "--replay runs one recording: --trials is for the simulated rig" ${SB_BIN} run --replay x --start --trials 2 ${SB_RUN_CONFIG})
+sb_cli_test(run_arm_start_without_replay 2 "--arm-start is for the dry-run arm of --replay" ${SB_BIN} run --start --arm-start 0,40,100 ${SB_RUN_CONFIG})
+sb_cli_test(run_replay_sim_generate 0 "digest " ${SB_BIN} sim generate --scenario trial --seed 5 --frames 6 --no-uv --out ${SB_OUT}/sim-trial-replay)
+set_tests_properties(cli:run_replay_sim_generate PROPERTIES FIXTURES_SETUP sim_trial_replay FIXTURES_REQUIRED run_out_dir)
+add_test(NAME cli:run_replay_sim_operator
+         COMMAND ${SB_IN_ORDER} 0 "@0.2 start\\n@0.6 pause\\n@0.8 resume\\n"
+                 "^replay .*sim-trial-replay: 6 frames at 200 ms"
+                 "true tail [0-9]+\\.[0-9] mm"
+                 "^replay: the recording ended after 6 of 6 frames at 200 ms"
+                 "sent to an arm: 0$"
+                 "^  0\\.20 s idle -> wait_arm: the operator's start"
+                 "^  0\\.60 s [a-z_]+ -> paused: the operator's pause"
+                 "^  0\\.80 s paused -> [a-z_]+: the operator's resume"
+                 -- ${SB_BIN} run --replay ${SB_OUT}/sim-trial-replay ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_replay_sim_operator PROPERTIES FIXTURES_REQUIRED sim_trial_replay)
+add_test(NAME cli:run_replay_truncated_frame_setup
+         COMMAND sh -c "rm -rf ${SB_OUT}/truncated-replay && cp -r ${SB_OUT}/sim-trial-replay ${SB_OUT}/truncated-replay && truncate -s 1000 ${SB_OUT}/truncated-replay/000002_L.ppm")
+set_tests_properties(cli:run_replay_truncated_frame_setup PROPERTIES FIXTURES_SETUP truncated_replay FIXTURES_REQUIRED sim_trial_replay)
+sb_cli_test(run_replay_truncated_frame 2 "--replay: .*truncated-replay/sequence\\.yml: frames\\[2\\]\\.left: .*000002_L\\.ppm: raster: truncated"
+            ${SB_BIN} run --replay ${SB_OUT}/truncated-replay --start ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_replay_truncated_frame PROPERTIES FIXTURES_REQUIRED truncated_replay)
+
 # Every CLI test has the suite's time limit (tests/CMakeLists.txt).
 get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
 set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
