@@ -313,7 +313,7 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
                 end.ended_because = std::string("the task ") + tail::to_string(machine.state());
                 break;
             }
-            if (interactive && !said_terminal) {
+            if (interactive && !said_terminal && !quitting) {
                 say("R resets the task (then s starts it again), q quits");
                 said_terminal = true;
             }

@@ -190,6 +190,10 @@ void OperatorConsole::poll() noexcept {
         const int n = ::poll(&pf, 1, 0);
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) return;
+        if (pf.revents & POLLNVAL) {
+            closed_ = true; // no stdin at all: nothing will ever come
+            return;
+        }
         if (!(pf.revents & (POLLIN | POLLHUP | POLLERR))) return;
         char buf[256];
         const ssize_t got = ::read(fd_, buf, sizeof buf);
@@ -204,7 +208,13 @@ void OperatorConsole::poll() noexcept {
         for (ssize_t i = 0; i < got; ++i) {
             const char c = buf[i];
             if (raw_) {
-                if (c == '\n' || c == '\r' || c == ' ') continue;
+                // Ctrl-D, the end of input at a terminal, is a quit; other
+                // control keys and blanks are nobody's command.
+                if (c == '\x04') {
+                    push(Request::quit, -1);
+                    continue;
+                }
+                if (static_cast<unsigned char>(c) < 0x20 || c == ' ' || c == '\x7f') continue;
                 const Request r = request_of_key(c);
                 if (r != Request::none) {
                     push(r, -1);

@@ -467,7 +467,7 @@ sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
               COMMAND ${SB_BIN} run --start --seed 4 --fault occlusion ${SB_RUN_CONFIG})
 
-# The operator (issue 22): the arm never moves before an explicit start.
+# The operator: the arm never moves before an explicit start.
 # --trials runs on worker processes with nobody at a terminal: it needs
 # --start. Without --start and with nothing on stdin, the trial ends
 # without a start and without one command to the arm. A script on stdin

@@ -14,7 +14,7 @@
 //     (seconds from the loop's start): the same script gives the same run.
 //
 // Keys and words: s start, p pause, r resume, x stop, R reset, q quit
-// (stop, then end the run). Blank lines and lines starting with '#' are
+// (stop, then end the run; Ctrl-D at a terminal too). Blank lines and lines starting with '#' are
 // ignored; anything else is refused with a message and nothing happens.
 // Requests apply in the order they came; a timed one waits for its time
 // and holds those after it. Fixed capacity, no heap after open().

@@ -9,7 +9,7 @@
 using namespace sb;
 using namespace sb::hal;
 
-TEST_CASE("dry-run link: reports the start pose, then the pose last commanded; journals every command; sends nothing") {
+TEST_CASE("dry-run link: reports the start pose, then the pose last commanded, journals every command, sends nothing") {
     Pose start;
     start.position = Eigen::Vector3d(0.0, 40.0, 100.0);
     DryRunRobotLink link(start, 3);

@@ -32,8 +32,14 @@ struct Pipe {
     }
 };
 
+/// Where the console's messages go in the tests: unbuffered, as stderr is
+/// (a buffered stream allocates its buffer at its first write).
 std::FILE* quiet() {
-    static std::FILE* f = std::fopen("/dev/null", "w");
+    static std::FILE* f = [] {
+        std::FILE* n = std::fopen("/dev/null", "w");
+        if (n) std::setvbuf(n, nullptr, _IONBF, 0);
+        return n;
+    }();
     return f;
 }
 
@@ -151,7 +157,9 @@ TEST_CASE("operator console: at a terminal, single keys in raw mode, and the ter
         CHECK((raw.c_lflag & ICANON) == 0);
         CHECK((raw.c_lflag & ECHO) == 0);
         CHECK((raw.c_lflag & ISIG) != 0); // Ctrl-C still signals
-        REQUIRE(::write(master, "sz p", 4) == 4); // no Enter: each key counts as it comes
+        // No Enter: each key counts as it comes; a blank and a control key
+        // are nobody's command, Ctrl-D (the end of input) quits.
+        REQUIRE(::write(master, "sz p\x01\x04", 6) == 6);
         usleep(20'000);
         c->poll();
         CHECK(c->refused() == 1); // z
@@ -162,6 +170,10 @@ TEST_CASE("operator console: at a terminal, single keys in raw mode, and the ter
         REQUIRE(c->due(0, r));
         CHECK(r == Request::pause);
         c->pop();
+        REQUIRE(c->due(0, r));
+        CHECK(r == Request::quit);
+        c->pop();
+        CHECK_FALSE(c->pending());
         CHECK_FALSE(c->interrupted());
     }
     termios after{};
