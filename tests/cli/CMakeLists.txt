@@ -569,9 +569,6 @@ sb_cli_test(run_replay_truncated_frame 2 "--replay: .*truncated-replay/sequence\
             ${SB_BIN} run --replay ${SB_OUT}/truncated-replay --start ${SB_RUN_CONFIG})
 set_tests_properties(cli:run_replay_truncated_frame PROPERTIES FIXTURES_REQUIRED truncated_replay)
 
-# Every CLI test has the suite's time limit (tests/CMakeLists.txt).
-get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
-set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
 
 # Outputs never destroy what suturebox did not write, never write onto their
 # inputs, and a write error is an error (issue 23; no-data-loss.sh says how).
@@ -585,3 +582,8 @@ foreach(case sim_out_foreign_folder sim_out_existing_file sim_out_rerun_replaces
 endforeach()
 sb_cli_test(sim_generate_help 0 "usage: suturebox sim generate" ${SB_BIN} sim generate --help)
 sb_cli_test(sim_generate_tiny_fps 2 "--fps must be a number in \\[0\\.1, 60\\]" ${SB_BIN} sim generate --scenario tiers --seed 1 --fps 1e-300 --out ${SB_OUT}/bad_fps)
+
+# Every CLI test has the suite's time limit (tests/CMakeLists.txt): last,
+# so that it covers every test above.
+get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
+set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
