@@ -142,6 +142,14 @@ std::string string_of(const std::string& json, const char* key) {
     return out;
 }
 
+void print_cycle_heap(std::uint64_t allocations, double first_s) {
+    if (allocations == 0)
+        std::printf("  heap allocations in the loop's cycles: 0\n");
+    else
+        std::printf("  heap allocations in the loop's cycles: %llu (the first at %.3f s)\n",
+                    static_cast<unsigned long long>(allocations), first_s);
+}
+
 void print_outcome(const TrialOutcome& o) {
     std::printf("trial seed %llu: %s. final state %s; true tail %.1f mm at the end (%.1f at the start, lowest %.1f); "
                 "estimated %.1f mm; %.1f s simulated (%.1f s wall)%s%s\n",
@@ -154,6 +162,7 @@ void print_outcome(const TrialOutcome& o) {
                 static_cast<unsigned long long>(o.commands_refused), static_cast<unsigned long long>(o.frames),
                 static_cast<unsigned long long>(o.models), static_cast<unsigned long long>(o.lost),
                 static_cast<unsigned long long>(o.overruns));
+    print_cycle_heap(o.cycle_heap_allocations, o.first_allocating_tick_s);
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
 }
 
@@ -257,6 +266,7 @@ int run_replay_command(const std::string& sequence, const std::optional<std::str
                 static_cast<unsigned long long>(o.models), static_cast<unsigned long long>(o.lost),
                 static_cast<unsigned long long>(o.corrupt_frames), o.safety_fault.c_str());
     if (!o.corrupt_frame_why.empty()) std::printf("  the last corrupt frame: %s\n", o.corrupt_frame_why.c_str());
+    print_cycle_heap(o.cycle_heap_allocations, o.first_allocating_tick_s);
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
     if (!logs_ok) return kExitFailed;
     return o.failure.empty() && o.started ? kExitOk : kExitFailed;

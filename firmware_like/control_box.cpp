@@ -5,6 +5,7 @@
 
 #include <algorithm>
 
+#include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/operator/operator_console.hpp"
 
 namespace sb::app {
@@ -237,8 +238,13 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
         }
 
         if (!hooks.before_tick(k, t, end.failure)) break;
-        if (auto s = box.tick(); !s) {
-            end.failure = std::string("loop: ") + s.error().reason;
+        const diag::AllocCounterScope cycle_heap;
+        const Status ticked = box.tick();
+        const std::uint64_t allocations = cycle_heap.process_allocations();
+        end.cycle_heap_allocations += allocations;
+        if (allocations > 0 && end.first_allocating_tick_ns < 0) end.first_allocating_tick_ns = since;
+        if (!ticked) {
+            end.failure = std::string("loop: ") + ticked.error().reason;
             break;
         }
         hooks.after_tick(t);

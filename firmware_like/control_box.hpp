@@ -197,6 +197,11 @@ struct SessionEnd {
     bool started = false;      ///< the operator's start was given
     bool operator_quit = false;
     hal::Timestamp loop_start{};
+    /// Heap allocations inside the loop's ticks, any thread (the process's
+    /// counter, sb::alloc_counter; OpenCV's forwards are served by the pool
+    /// and not counted), and the first tick that made one (-1: none).
+    std::uint64_t cycle_heap_allocations = 0;
+    std::int64_t first_allocating_tick_ns = -1;
     std::string record_error;  ///< the recording's first write error ("": none); the run went on
 };
 

@@ -182,6 +182,8 @@ ReplayOutcome run_replay(const ReplaySetup& setup) {
     o.failure = end.failure;
     o.ended_because = end.ended_because;
     o.started = end.started;
+    o.cycle_heap_allocations = end.cycle_heap_allocations;
+    o.first_allocating_tick_s = static_cast<double>(end.first_allocating_tick_ns) * 1e-9;
     o.frames_replayed = (*camera)->frames_delivered();
     o.corrupt_frames = (*camera)->corrupt_frames();
     if (o.corrupt_frames > 0) o.corrupt_frame_why = (*camera)->describe_corrupt_frame();

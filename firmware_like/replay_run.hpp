@@ -74,6 +74,8 @@ struct ReplayOutcome {
     std::uint64_t transport_sends = 0; ///< messages that left the process for an arm: 0
     std::uint64_t commands_logged = 0;
     std::uint64_t journal_lost = 0;
+    std::uint64_t cycle_heap_allocations = 0; ///< inside the loop's ticks
+    double first_allocating_tick_s = -1.0;
     std::vector<std::string> transitions;
 };
 

@@ -224,6 +224,8 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     ss.run_log = setup.run_log;
     const SessionEnd end = run_session(*box, hooks, ss);
     o.started = end.started;
+    o.cycle_heap_allocations = end.cycle_heap_allocations;
+    o.first_allocating_tick_s = static_cast<double>(end.first_allocating_tick_ns) * 1e-9;
     o.ended_because = end.ended_because;
     o.cause = end.failure;
 

@@ -413,6 +413,14 @@ sb_cli_test(jitter_bad_interval 2 "--interval-us in \\[100, 10000\\]" ${SB_BIN} 
 # give the same report bit for bit; the injected faults end in their
 # documented states, the tail never pulled below 2 cm.
 set(SB_RUN_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DETECTOR})
+# The loop's ticks touch no heap (OpenCV's forwards are served by the
+# allocation pool); a sanitizer build has no pool, so there only the line
+# itself is checked.
+if(SUTUREBOX_SANITIZE)
+  set(SB_CYCLE_HEAP "heap allocations in the loop's cycles: [0-9]+")
+else()
+  set(SB_CYCLE_HEAP "heap allocations in the loop's cycles: 0$")
+endif()
 sb_cli_test(run_bad_seconds 2 "--seconds must be a whole number in \\[1, 3600\\]" ${SB_BIN} run --seconds 0 ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_period 2 "--period-ms must be a whole number in \\[10, 1000\\]" ${SB_BIN} run --period-ms 5 ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_fault 2 "--fault must be heartbeat, camera-drop" ${SB_BIN} run --fault meteor ${SB_RUN_CONFIG})
@@ -425,6 +433,7 @@ foreach(r a b)
                 MATCH "^trial seed 4: SUCCESS\\. final state done; true tail [0-9]+\\.[0-9] mm at the end \\(52\\.5 at the start, lowest [0-9]+\\.[0-9]\\)"
                       "confirm -> done: the tail is confirmed"
                       "safety: none; commands sent [0-9]+, refused 0"
+                      "${SB_CYCLE_HEAP}"
                 COMMAND ${SB_BIN} run --start --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
   set_tests_properties(cli:run_trial_${r} PROPERTIES FIXTURES_SETUP run_${r} FIXTURES_REQUIRED run_out_dir)
 endforeach()
@@ -507,6 +516,7 @@ add_test(NAME cli:run_operator_script
 # file suturebox did not write is refused before the trial, and kept.
 sb_cli_expect(run_record RC 1
               MATCH "^recorded 20 frames -> .*recorded-trial \\(the perception task grabbed 20 good frames\\)"
+                    "${SB_CYCLE_HEAP}"
               COMMAND ${SB_BIN} run --start --seed 4 --seconds 2 --record ${SB_OUT}/recorded-trial ${SB_RUN_CONFIG})
 set_tests_properties(cli:run_record PROPERTIES FIXTURES_SETUP recorded_trial FIXTURES_REQUIRED run_out_dir)
 sb_cli_test(run_record_check_seq 0 "^frames: 20 over 1\\.900 s" ${SB_BIN} check-seq ${SB_OUT}/recorded-trial)
@@ -537,6 +547,7 @@ sb_cli_expect(run_replay_recorded RC 0
                     "arm \\(dry run\\): [1-9][0-9]* servo commands computed \\([1-9][0-9]* goals, 0 holds; the supervisor refused 0\\), [0-9]+ heartbeats; sent to an arm: 0$"
                     "commands logged: [1-9][0-9]* -> .*replay-commands\\.csv$"
                     "perception: 20 models"
+                    "${SB_CYCLE_HEAP}"
                     "idle -> wait_arm: the operator's start"
               COMMAND ${SB_BIN} run --replay ${SB_OUT}/recorded-trial --start --log ${SB_OUT}/replay-log.csv
                       --commands ${SB_OUT}/replay-commands.csv ${SB_RUN_CONFIG})
