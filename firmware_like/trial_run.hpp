@@ -76,7 +76,9 @@ struct TrialOutcome {
     std::uint64_t recorded_dropped = 0; ///< good frames the ring had no room for
     std::uint64_t frames_grabbed_ok = 0; ///< the perception task's good grabs
     std::string record_error;           ///< "": the recording was written
-    std::uint64_t cycle_heap_allocations = 0; ///< inside the loop's ticks (not in the JSON: wall-clock free, but build-dependent)
+    /// Heap allocations inside the loop's ticks (not in the JSON: they
+    /// depend on the build; a sanitizer's has no allocation pool).
+    std::uint64_t cycle_heap_allocations = 0;
     double first_allocating_tick_s = -1.0;
 };
 
