@@ -3,9 +3,10 @@
 //
 //   run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
 //       [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
+//       [--run-marker PATH]
 //       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
 //   run --replay SEQ [--start] [--arm-start X,Y,Z] [--log FILE] [--commands FILE]
-//       [--seconds N] [--period-ms MS] [--full-batches K] [--config ...] ...
+//       [--seconds N] [--period-ms MS] [--full-batches K] [--run-marker PATH] [--config ...] ...
 //
 // The arm never moves before the operator's start: --start gives it on
 // the command line (scripts, batch trials); otherwise the operator gives
@@ -36,9 +37,17 @@
 // progress line per simulated second, a summary at the end; --log FILE the
 // run log, --commands FILE every command the dry-run arm was given.
 //
+// --run-marker PATH (the systemd unit's, firmware_like/systemd; one run, a
+// trial or a replay): the run marker (run_marker.hpp) is written before
+// the operator's start and removed when the run ends through its own code.
+// A run that finds one in place is held: the loop runs with the arm
+// disabled and the machine idle, no start is taken (neither --start's nor
+// the console's), and the exit code is 4, so a restart after a crash never
+// resumes a pull.
+//
 // Exit code 0 when every trial succeeded (a replay: started, and ran to its
-// end or the operator's quit), 1 otherwise, 2 for bad input (a missing or
-// corrupt recording among it).
+// end or the operator's quit), 1 otherwise (never started among it), 2 for
+// bad input (a missing or corrupt recording among it), 4 when held.
 #include <poll.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -50,8 +59,8 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
-#include <optional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -61,6 +70,7 @@
 #include "commands.hpp"
 #include "detection_config.hpp"
 #include "rig_config.hpp"
+#include "run_marker.hpp"
 #include "tracer_config.hpp"
 #include "tracking_config.hpp"
 #include "replay_run.hpp"
@@ -76,7 +86,7 @@ int usage() {
     std::fprintf(stderr,
                  "usage: suturebox run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
                  "                     [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
-                 "                     [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
+                 "                     [--run-marker PATH] [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
                  "                     [--detector DETECTOR.yml]\n"
                  "  The tail-shortening task against the simulated rig, in lockstep: the arm lifts the needle,\n"
                  "  finds the wound, measures the tail and pulls until 3 cm remain. One trial (seed S, default 1)\n"
@@ -90,8 +100,12 @@ int usage() {
                  "  R reset, q quit (the run keeps to the wall clock); stdin a pipe or a file: one command a line\n"
                  "  (start, pause, resume, stop, reset, quit or s p r x R q), '@SECONDS command' at that simulated\n"
                  "  time from the loop's start. The same commands work with --start.\n"
+                 "  --run-marker PATH (one run): written before the start, removed at a clean end; a run that finds\n"
+                 "  it in place (the last one did not end cleanly) is held: it takes no start (neither --start's\n"
+                 "  nor the terminal's or stdin's), keeps the arm disabled and the task idle, and exits 4.\n"
                  "       suturebox run --replay SEQ [--start] [--arm-start X,Y,Z] [--log FILE] [--commands FILE]\n"
-                 "                     [--seconds N] [--period-ms MS] [--full-batches K] [--config ...] ...\n"
+                 "                     [--seconds N] [--period-ms MS] [--full-batches K] [--run-marker PATH]\n"
+                 "                     [--config ...] ...\n"
                  "  Perception and the tail-shortening machine over a recorded sequence (docs/recording-format.md;\n"
                  "  it must have T_world_camera, in mm); the arm is a dry run that sends nothing anywhere: it\n"
                  "  reports the pose it was last commanded, from --arm-start (world frame, mm; default 0,40,100).\n"
@@ -153,7 +167,8 @@ void print_cycle_heap(std::uint64_t allocations, double first_s) {
 void print_outcome(const TrialOutcome& o) {
     std::printf("trial seed %llu: %s. final state %s; true tail %.1f mm at the end (%.1f at the start, lowest %.1f); "
                 "estimated %.1f mm; %.1f s simulated (%.1f s wall)%s%s\n",
-                static_cast<unsigned long long>(o.seed), o.success ? "SUCCESS" : "FAILURE", o.final_state.c_str(),
+                static_cast<unsigned long long>(o.seed), o.held ? "HELD" : o.success ? "SUCCESS" : "FAILURE",
+                o.final_state.c_str(),
                 o.true_tail_final_mm, o.true_tail_start_mm, o.true_tail_min_mm, o.estimated_tail_mm, o.time_s, o.wall_s,
                 o.camera_moved ? "; camera moved from its calibration" : "", o.over_pulled ? "; OVER-PULLED" : "");
     if (!o.success) std::printf("  cause: %s\n", o.cause.c_str());
@@ -210,7 +225,7 @@ bool close_written(std::FILE* f, const std::optional<std::string>& path) {
 
 int run_replay_command(const std::string& sequence, const std::optional<std::string>& arm_start_text,
                        const std::optional<std::string>& log_path, const std::optional<std::string>& commands_path,
-                       bool start_flag, int period_ms, int full_batches, double seconds, const RigConfig& rig,
+                       bool start_flag, bool held, int period_ms, int full_batches, double seconds, const RigConfig& rig,
                        const trace::TracerParams& tracer, const track::TrackingParams& tracking,
                        const DetectorSettings& detector) {
     ReplaySetup setup;
@@ -223,6 +238,7 @@ int run_replay_command(const std::string& sequence, const std::optional<std::str
     setup.tracking = &tracking;
     setup.detector = &detector;
     setup.start_at_once = start_flag;
+    setup.held = held;
     setup.arm_start.position = default_dry_run_start();
     if (arm_start_text) {
         const auto p = parse_point(*arm_start_text);
@@ -251,7 +267,7 @@ int run_replay_command(const std::string& sequence, const std::optional<std::str
     }
     std::printf("replay: %s after %zu of %zu frames at %d ms; final state %s%s\n",
                 o.failure.empty() ? o.ended_because.c_str() : "FAILED", o.frames_replayed, o.frames_in_recording,
-                o.period_ms, o.final_state.c_str(), o.started ? "" : " (never started)");
+                o.period_ms, o.final_state.c_str(), o.held ? " (HELD: no start taken)" : o.started ? "" : " (never started)");
     if (!o.failure.empty()) std::printf("  failure: %s\n", o.failure.c_str());
     std::printf("  arm (dry run): %llu servo commands computed (%llu goals, %llu holds; the supervisor refused %llu), "
                 "%llu heartbeats; sent to an arm: %llu\n",
@@ -268,8 +284,71 @@ int run_replay_command(const std::string& sequence, const std::optional<std::str
     if (!o.corrupt_frame_why.empty()) std::printf("  the last corrupt frame: %s\n", o.corrupt_frame_why.c_str());
     print_cycle_heap(o.cycle_heap_allocations, o.first_allocating_tick_s);
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
+    if (held) std::printf("  held: the arm %s, the task %s\n", o.arm_state.c_str(), o.final_state.c_str());
     if (!logs_ok) return kExitFailed;
     return o.failure.empty() && o.started ? kExitOk : kExitFailed;
+}
+
+/// One trial on the simulated board: its progress and outcome, its run log, recording and report.
+int run_one_trial(TrialSetup setup, const std::optional<std::string>& log_path,
+                  const std::optional<std::string>& report_path, const std::optional<std::string>& record_dir) {
+    std::FILE* log = nullptr;
+    if (log_path) {
+        log = std::fopen(log_path->c_str(), "wx"); // never over an existing file
+        if (!log) {
+            std::fprintf(stderr, "%s: cannot create %s (it must not exist): %s\n", kWho, log_path->c_str(),
+                         std::strerror(errno));
+            return kExitBadInput;
+        }
+    }
+    setup.run_log = log;
+    setup.progress = stdout;
+    if (record_dir) setup.record_dir = *record_dir;
+    // The operator's terminal: keys at a terminal, lines from a pipe or a file.
+    std::unique_ptr<op::OperatorConsole> console = op::OperatorConsole::open(STDIN_FILENO, stderr);
+    setup.console = console.get();
+    std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; %s\n",
+                static_cast<unsigned long long>(setup.seed),
+                setup.held                 ? "held: the arm disabled, no operator start is taken"
+                : setup.start_at_once      ? "the operator's start at 0 s (--start)"
+                : console->interactive()   ? "the operator's start from the terminal"
+                                           : "the operator's start from stdin");
+    std::fflush(stdout);
+    const TrialOutcome o = run_trial(setup);
+    console.reset(); // the terminal as it was, before the outcome is printed
+    // ferror: a write that failed mid-run (a full disk) is not always
+    // reported again by the final flush.
+    const bool log_failed = log && std::ferror(log) != 0;
+    if (log && (std::fclose(log) != 0 || log_failed)) {
+        std::fprintf(stderr, "%s: cannot write %s\n", kWho, log_path->c_str());
+        return kExitFailed;
+    }
+    print_outcome(o);
+    if (setup.held) std::printf("  held: the arm %s, the task %s\n", o.arm_state.c_str(), o.final_state.c_str());
+    bool record_failed = false;
+    if (record_dir && o.ran) {
+        if (!o.record_error.empty()) {
+            std::fprintf(stderr, "%s: --record: %s\n", kWho, o.record_error.c_str());
+            record_failed = true;
+        } else {
+            std::printf("recorded %llu frames -> %s (the perception task grabbed %llu good frames)\n",
+                        static_cast<unsigned long long>(o.recorded_frames), record_dir->c_str(),
+                        static_cast<unsigned long long>(o.frames_grabbed_ok));
+        }
+        // The recording stays valid: the missing frames are index gaps,
+        // which a replay reports as dropped frames.
+        if (o.recorded_dropped > 0)
+            std::printf("recording: %llu grabbed frames NOT recorded: the recording ring was full\n",
+                        static_cast<unsigned long long>(o.recorded_dropped));
+    }
+    if (report_path) {
+        if (auto w = write_output_file(*report_path, trial_json(o) + "\n", "{"); !w) {
+            std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
+            return kExitFailed;
+        }
+    }
+    if (!o.ran) return kExitBadInput;
+    return o.success && !record_failed ? kExitOk : kExitFailed;
 }
 
 } // namespace
@@ -296,6 +375,7 @@ int run_run(const Args& args_in) {
     const auto period_opt = take_option(args, "--period-ms", bad);
     const auto batches_opt = take_option(args, "--full-batches", bad);
     const std::string fault = take_option(args, "--fault", bad).value_or("none");
+    const auto marker_path = take_option(args, "--run-marker", bad);
     const std::string rig_path = take_option(args, "--config", bad).value_or(kDefaultRigConfig);
     const std::string tracer_path = take_option(args, "--tracer", bad).value_or(kDefaultTracerConfig);
     const std::string tracking_path = take_option(args, "--tracking", bad).value_or(kDefaultTrackingConfig);
@@ -338,6 +418,10 @@ int run_run(const Args& args_in) {
         std::fprintf(stderr, "%s: %s is for the dry-run arm of --replay\n", kWho, arm_start_opt ? "--arm-start" : "--commands");
         return kExitBadInput;
     }
+    if (marker_path && *trials != 1) {
+        std::fprintf(stderr, "%s: --run-marker guards one run on the rig: use it without --trials\n", kWho);
+        return kExitBadInput;
+    }
     if (record_dir && *trials != 1) {
         std::fprintf(stderr, "%s: --record records one trial: use it without --trials\n", kWho);
         return kExitBadInput;
@@ -365,12 +449,6 @@ int run_run(const Args& args_in) {
     const bool files_ok = loaded(rig_config) & loaded(tracer) & loaded(tracking) & loaded(detector_settings);
     if (!files_ok) return kExitBadInput;
 
-    if (replay_seq)
-        return run_replay_command(*replay_seq, arm_start_opt, log_path, commands_path, start_flag,
-                                  period_opt ? static_cast<int>(*period_ms) : 0, static_cast<int>(*full_batches),
-                                  seconds_opt ? static_cast<double>(*seconds) : 3600.0, *rig_config, *tracer, *tracking,
-                                  *detector_settings);
-
     TrialSetup setup;
     setup.period_ms = static_cast<int>(*period_ms);
     setup.full_batches = static_cast<int>(*full_batches);
@@ -382,63 +460,45 @@ int run_run(const Args& args_in) {
     setup.fault = fault;
     setup.start_at_once = start_flag;
 
+    // One run: a trial, or a replay (which refuses --trials).
     if (*trials == 1) {
         setup.seed = static_cast<std::uint64_t>(*seed);
-        std::FILE* log = nullptr;
-        if (log_path) {
-            log = std::fopen(log_path->c_str(), "wx"); // never over an existing file
-            if (!log) {
-                std::fprintf(stderr, "%s: cannot create %s (it must not exist): %s\n", kWho, log_path->c_str(),
-                             std::strerror(errno));
+        // Line by line: under systemd stdout is the journal, and a crash must
+        // not take the last progress lines with it in a buffer.
+        std::setvbuf(stdout, nullptr, _IOLBF, 0);
+        // After the files, before the start: a run refused for a bad file
+        // neither writes a marker nor finds one.
+        std::optional<RunMarker> marker;
+        if (marker_path) {
+            std::string why;
+            marker = RunMarker::begin(*marker_path, why);
+            if (!marker) {
+                std::fprintf(stderr, "%s: %s\n", kWho, why.c_str());
                 return kExitBadInput;
             }
-        }
-        setup.run_log = log;
-        setup.progress = stdout;
-        if (record_dir) setup.record_dir = *record_dir;
-        // The operator's terminal: keys at a terminal, lines from a pipe or a file.
-        std::unique_ptr<op::OperatorConsole> console = op::OperatorConsole::open(STDIN_FILENO, stderr);
-        setup.console = console.get();
-        std::printf("trial seed %llu: the simulated rig, the U-Net and the tracker; %s\n",
-                    static_cast<unsigned long long>(setup.seed),
-                    start_flag ? "the operator's start at 0 s (--start)"
-                               : console->interactive() ? "the operator's start from the terminal"
-                                                        : "the operator's start from stdin");
-        std::fflush(stdout);
-        const TrialOutcome o = run_trial(setup);
-        console.reset(); // the terminal as it was, before the outcome is printed
-        // ferror: a write that failed mid-run (a full disk) is not always
-        // reported again by the final flush.
-        const bool log_failed = log && std::ferror(log) != 0;
-        if (log && (std::fclose(log) != 0 || log_failed)) {
-            std::fprintf(stderr, "%s: cannot write %s\n", kWho, log_path->c_str());
-            return kExitFailed;
-        }
-        print_outcome(o);
-        bool record_failed = false;
-        if (record_dir && o.ran) {
-            if (!o.record_error.empty()) {
-                std::fprintf(stderr, "%s: --record: %s\n", kWho, o.record_error.c_str());
-                record_failed = true;
-            } else {
-                std::printf("recorded %llu frames -> %s (the perception task grabbed %llu good frames)\n",
-                            static_cast<unsigned long long>(o.recorded_frames), record_dir->c_str(),
-                            static_cast<unsigned long long>(o.frames_grabbed_ok));
-            }
-            // The recording stays valid: the missing frames are index gaps,
-            // which a replay reports as dropped frames.
-            if (o.recorded_dropped > 0)
-                std::printf("recording: %llu grabbed frames NOT recorded: the recording ring was full\n",
-                            static_cast<unsigned long long>(o.recorded_dropped));
-        }
-        if (report_path) {
-            if (auto w = write_output_file(*report_path, trial_json(o) + "\n", "{"); !w) {
-                std::fprintf(stderr, "%s: %s\n", kWho, w.error().message().c_str());
-                return kExitFailed;
+            if (marker->stale()) {
+                std::fprintf(stderr,
+                             "%s: held: a run marker is in place at %s (%s): another run is under way, or the last one "
+                             "did not end cleanly (a crash, a kill, a watchdog reset or a power loss)\n"
+                             "%s: the arm stays disabled and the task idle, and no operator start is taken (neither "
+                             "--start's nor the operator console's); after checking the arm and the suture, remove %s to "
+                             "allow a start\n",
+                             kWho, marker->path().c_str(), marker->previous().c_str(), kWho, marker->path().c_str());
+                setup.held = true;
             }
         }
-        if (!o.ran) return kExitBadInput;
-        return o.success && !record_failed ? kExitOk : kExitFailed;
+        const int rc = replay_seq ? run_replay_command(*replay_seq, arm_start_opt, log_path, commands_path, start_flag,
+                                                       setup.held, period_opt ? static_cast<int>(*period_ms) : 0,
+                                                       static_cast<int>(*full_batches),
+                                                       seconds_opt ? static_cast<double>(*seconds) : 3600.0, *rig_config,
+                                                       *tracer, *tracking, *detector_settings)
+                                  : run_one_trial(setup, log_path, report_path, record_dir);
+        if (marker) {
+            std::string why;
+            if (!marker->end_cleanly(why)) std::fprintf(stderr, "%s: %s\n", kWho, why.c_str());
+            if (marker->stale()) return kExitHeld;
+        }
+        return rc;
     }
 
     // ---- N trials on J worker processes ----

@@ -175,7 +175,13 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
         if (start_given_ns < 0) start_given_ns = at_ns;
         end.started = true;
     };
-    if (setup.start_at_once) {
+    if (setup.held) {
+        // Nothing below hands a start over: the arm stays disabled, the machine idle.
+        if (interactive)
+            say("held: the run marker is in place, so no start is taken (q quits)");
+        else if (console)
+            say("held: the run marker is in place, so no start is taken; commands on stdin are refused");
+    } else if (setup.start_at_once) {
         give_start(0);
         box.task().command(tail::OperatorCommand::start);
         if (interactive) say("started on the command line (--start); p pause, r resume, x stop, R reset, q quit");
@@ -199,8 +205,8 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
         const std::int64_t since = t.ns - start.ns;
         // The limit runs from the operator's start. Before it, a scripted
         // run waits at most as long; an operator at a terminal as long as
-        // they like.
-        if (start_given_ns >= 0 ? since - start_given_ns >= max_ns : !interactive && since >= max_ns) {
+        // they like, unless the run is held: then no start can come.
+        if (start_given_ns >= 0 ? since - start_given_ns >= max_ns : (!interactive || setup.held) && since >= max_ns) {
             end.ended_because = start_given_ns >= 0 ? "the time limit" : "no operator start within the time limit";
             break;
         }
@@ -214,7 +220,13 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
                 say("interrupted: the task stops and the run ends");
             }
             op::Request r;
-            if (!quitting && console->due(since, r)) {
+            if (!quitting && setup.held && console->due(since, r) && r != op::Request::quit) {
+                // Held: only a quit is taken; the machine never leaves idle.
+                console->pop();
+                if (progress)
+                    std::fprintf(progress, "  %6.2f s  operator: %s refused: the run is held\n",
+                                 static_cast<double>(since) * 1e-9, op::to_string(r));
+            } else if (!quitting && console->due(since, r)) {
                 const tail::OperatorCommand c = command_of(r);
                 const bool idle_or_done = machine.state() == tail::State::idle || terminal(machine.state());
                 if (r == op::Request::quit && idle_or_done) {
@@ -296,7 +308,8 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
             const bool waiting = machine.state() == tail::State::idle;
             std::fprintf(progress, "  %6.2f s  %-9s  tail %s  pulled %5.1f mm  frames %llu  slips %llu%s\n",
                          static_cast<double>(since) * 1e-9,
-                         waiting ? "waiting for operator start" : tail::to_string(machine.state()),
+                         waiting ? (setup.held ? "held, no start taken" : "waiting for operator start")
+                                 : tail::to_string(machine.state()),
                          e.valid ? fmt("%5.1f mm", e.tail_mm).c_str() : "   --   ", e.pulled_mm,
                          static_cast<unsigned long long>(perception.counters().activations),
                          static_cast<unsigned long long>(pg.slips),

@@ -14,8 +14,9 @@
 //
 // run_session() is the driver both share: one tick at a time, the
 // operator's commands between ticks (never before an explicit start: a
-// --start on the command line, or the operator's console), the recorded
-// frames written between ticks, the progress lines and the run log.
+// --start on the command line, or the operator's console; never at all in
+// a held run), the recorded frames written between ticks, the progress
+// lines and the run log.
 #include <cstdint>
 #include <cmath>
 #include <cstdio>
@@ -184,6 +185,13 @@ public:
 struct SessionSetup {
     double max_seconds = 90.0;  ///< simulated time from the operator's start
     bool start_at_once = false; ///< --start: the operator started the task on the command line
+    /// The run is held (its run marker was in place: the last run did not
+    /// end cleanly, run_marker.hpp): no start reaches the machine, whatever
+    /// `start_at_once` or the console says, so the arm is never enabled and
+    /// no servo command is sent. The console's other commands are refused
+    /// too, but a quit; the session ends at the limit, the quit, or the end
+    /// of the operator's input.
+    bool held = false;
     op::OperatorConsole* console = nullptr; ///< the operator's terminal (null: none)
     SessionRecording* recording = nullptr;  ///< null: none
     std::FILE* progress = nullptr; ///< a line per simulated second and at every state change (null: none)

@@ -161,7 +161,8 @@ ReplayOutcome run_replay(const ReplaySetup& setup) {
                      "replay %s: %zu frames at %d ms behind the camera; the arm a DRY RUN from (%.1f, %.1f, %.1f) mm: "
                      "its commands are computed and logged, never sent; %s\n",
                      setup.sequence.c_str(), o.frames_in_recording, period_ms, p.x(), p.y(), p.z(),
-                     setup.start_at_once                            ? "the operator's start at 0 s (--start)"
+                     setup.held                                     ? "HELD: no operator start is taken"
+                     : setup.start_at_once                          ? "the operator's start at 0 s (--start)"
                      : setup.console && setup.console->interactive() ? "the operator's start from the terminal"
                                                                      : "the operator's start from stdin");
         std::fflush(setup.progress);
@@ -171,6 +172,7 @@ ReplayOutcome run_replay(const ReplaySetup& setup) {
     SessionSetup ss;
     ss.max_seconds = setup.max_seconds;
     ss.start_at_once = setup.start_at_once;
+    ss.held = setup.held;
     ss.console = setup.console;
     ss.progress = setup.progress;
     ss.run_log = setup.run_log;
@@ -182,6 +184,8 @@ ReplayOutcome run_replay(const ReplaySetup& setup) {
     o.failure = end.failure;
     o.ended_because = end.ended_because;
     o.started = end.started;
+    o.held = setup.held;
+    o.arm_state = hal::to_string(box->fast().last_state.operating_state);
     o.cycle_heap_allocations = end.cycle_heap_allocations;
     o.first_allocating_tick_s = static_cast<double>(end.first_allocating_tick_ns) * 1e-9;
     o.frames_replayed = (*camera)->frames_delivered();

@@ -47,6 +47,8 @@ struct ReplaySetup {
     const DetectorSettings* detector = nullptr;
     hal::Pose arm_start;       ///< the dry-run arm's pose before any command
     bool start_at_once = false;
+    /// --run-marker found its marker in place: no start is taken (SessionSetup::held).
+    bool held = false;
     op::OperatorConsole* console = nullptr;
     std::FILE* progress = nullptr;
     std::FILE* run_log = nullptr;      ///< CSV, a row per perception cycle
@@ -59,6 +61,8 @@ struct ReplayOutcome {
     std::string failure;         ///< the loop or a write failed mid-run
     std::string ended_because;
     bool started = false;
+    bool held = false;           ///< no start was taken: the run marker was in place
+    std::string arm_state;       ///< the dry-run arm's operating state at the end, as the loop last read it
     int period_ms = 0;
     std::size_t frames_in_recording = 0;
     std::size_t frames_replayed = 0;

@@ -149,6 +149,7 @@ private:
 TrialOutcome run_trial(const TrialSetup& setup) {
     TrialOutcome o;
     o.seed = setup.seed;
+    o.held = setup.held;
     const auto wall0 = std::chrono::steady_clock::now();
     const auto failed = [&](const std::string& why) {
         o.cause = why;
@@ -218,6 +219,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     SessionSetup ss;
     ss.max_seconds = setup.max_seconds;
     ss.start_at_once = setup.start_at_once;
+    ss.held = setup.held;
     ss.console = setup.console;
     ss.recording = recording.get();
     ss.progress = setup.progress;
@@ -241,6 +243,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.re_pulls = machine.re_pulls();
     o.over_pulled = o.true_tail_min_mm < 20.0;
     o.safety_fault = rt::to_string(supervisor.latched().fault);
+    o.arm_state = hal::to_string(rig->arm().controller_state());
     o.frames = pk.activations;
     o.models = pk.models_delivered;
     o.lost = pk.lost;
@@ -259,7 +262,9 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     const double err = std::abs(o.true_tail_final_mm - machine.config().target_tail_mm);
     o.success = machine.state() == tail::State::done && err <= 10.0 && !o.over_pulled;
     if (!o.success && o.cause.empty()) {
-        if (!o.started)
+        if (setup.held)
+            o.cause = "not started: held by its run marker, no operator start was taken (" + o.ended_because + ")";
+        else if (!o.started)
             o.cause = "the operator never started the task: " + o.ended_because;
         else if (machine.state() == tail::State::aborted)
             o.cause = std::string("aborted: ") + machine.abort_reason() +

@@ -38,6 +38,10 @@ struct TrialSetup {
     /// Without it the start comes from `console`, or never.
     bool start_at_once = false;
     op::OperatorConsole* console = nullptr; ///< the operator's terminal (null: none)
+    /// --run-marker found its marker in place (the last run did not end
+    /// cleanly): the loop runs with the arm disabled and the machine idle,
+    /// and neither `start_at_once` nor the console starts them.
+    bool held = false;
     /// --record DIR: the frames the perception task grabbed, as a recorded
     /// sequence ("": none).
     std::string record_dir;
@@ -54,6 +58,7 @@ struct TrialOutcome {
     bool ran = false;            ///< the trial ran (false: set-up failed; `cause` says why)
     bool success = false;        ///< the machine finished and the true tail is within 1 cm of 3 cm
     bool over_pulled = false;    ///< the true tail went below 2 cm at some point
+    bool held = false;           ///< the run was held (TrialSetup::held): no start was taken
     std::string final_state;
     std::string cause;           ///< failures: why (the machine's abort reason, or the miss)
     double true_tail_start_mm = 0.0;
@@ -68,6 +73,7 @@ struct TrialOutcome {
     int re_pulls = 0;
     double true_needle_side_mm = 0.0; ///< at the start: the thread's length less the tail
     std::string safety_fault;    ///< the supervisor's latched fault ("none")
+    std::string arm_state;       ///< the arm controller's own state at the end (DISABLED, ENABLED, ...)
     std::uint64_t frames = 0, models = 0, lost = 0, reinit = 0;
     std::uint64_t commands_sent = 0, commands_refused = 0, overruns = 0;
     std::vector<std::string> transitions; ///< "t_s from -> to: reason"

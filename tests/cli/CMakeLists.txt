@@ -471,6 +471,16 @@ add_test(NAME cli:installed_run_from_share
                  -- ${SB_OUT}/install/bin/suturebox run --start --seed 4 --seconds 3
          WORKING_DIRECTORY ${SB_OUT}/install/share/suturebox)
 set_tests_properties(cli:installed_run_from_share PROPERTIES FIXTURES_REQUIRED installed)
+# Everything the rig needs is in place under the prefix: the binary, the
+# model, the example configs, the systemd unit (naming the installed binary
+# and share folder), its user, its udev rule and its environment file; and
+# systemd-analyze accepts the unit (skipped where systemd is not installed).
+add_test(NAME cli:installed_files
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/installed-files.sh files ${SB_OUT}/install)
+add_test(NAME cli:installed_unit_verifies
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/installed-files.sh verify ${SB_OUT}/install)
+set_tests_properties(cli:installed_files cli:installed_unit_verifies PROPERTIES FIXTURES_REQUIRED installed)
+set_tests_properties(cli:installed_unit_verifies PROPERTIES SKIP_RETURN_CODE 77)
 # The model lost under the tool for a second: the machine holds, then goes on and succeeds.
 sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
@@ -580,6 +590,19 @@ sb_cli_test(run_replay_truncated_frame 2 "--replay: .*truncated-replay/sequence\
             ${SB_BIN} run --replay ${SB_OUT}/truncated-replay --start ${SB_RUN_CONFIG})
 set_tests_properties(cli:run_replay_truncated_frame PROPERTIES FIXTURES_REQUIRED truncated_replay)
 
+# run --run-marker (the systemd unit's; firmware_like/systemd): a clean end
+# removes the marker, a run killed mid-task leaves it, and the restart that
+# finds it is held (the arm disabled, the task idle, nothing commanded, exit
+# 4) until a person removes it, whatever --start or the operator's stdin
+# says; a replay is held the same way.
+foreach(case held_by_stale_marker held_whatever_the_operator_says clean_end_removes_marker killed_run_holds_the_restart
+        marker_not_a_file replay_held_by_stale_marker)
+  add_test(NAME cli:run_marker_${case}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run-marker.sh ${case} ${SB_BIN} ${SB_OUT}/run-marker ${SB_RUN_CONFIG})
+  set_tests_properties(cli:run_marker_${case} PROPERTIES FIXTURES_REQUIRED run_out_dir)
+endforeach()
+sb_cli_test(run_marker_missing_dir 2 "--run-marker .*/no-such-dir/run-active: create: No such file or directory" ${SB_BIN} run --start --seconds 1 --run-marker ${SB_OUT}/no-such-dir/run-active ${SB_RUN_CONFIG})
+sb_cli_test(run_marker_with_trials 2 "--run-marker guards one run on the rig: use it without --trials" ${SB_BIN} run --start --trials 2 --run-marker ${SB_OUT}/run-active ${SB_RUN_CONFIG})
 
 # Outputs never destroy what suturebox did not write, never write onto their
 # inputs, and a write error is an error (issue 23; no-data-loss.sh says how).
