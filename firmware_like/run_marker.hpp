@@ -4,8 +4,9 @@
 // removes it when it ends through its own code, whatever the trial's
 // outcome. A crash, a kill, the hardware watchdog's reset or a power loss
 // leave it in place, and the next run that finds it comes up safe: the arm
-// stays disabled and the task idle, and no operator start is given, so a
-// restart after a crash never resumes a pull. The marker stays until a
+// stays disabled and the task idle, and no operator start is taken, not
+// even a --start on the command line (the systemd unit's restart has one),
+// so a restart after a crash never resumes a pull. The marker stays until a
 // person removes it, after checking the arm and the suture.
 //
 // Start-up and shut-down only (it allocates and does file I/O).

@@ -1,6 +1,7 @@
 # Tests of the suturebox binary as a user runs it: exit codes, messages that
 # name the file and the key, and bit-for-bit determinism of the main job.
 set(SB_EXPECT ${CMAKE_CURRENT_SOURCE_DIR}/expect.sh)
+set(SB_IN_ORDER ${CMAKE_CURRENT_SOURCE_DIR}/in-order.sh)
 set(SB_BIN $<TARGET_FILE:suturebox>)
 set(SB_DATA ${PROJECT_SOURCE_DIR}/tests/data)
 set(SB_RIG ${PROJECT_SOURCE_DIR}/firmware_like/config/rig.yml)
@@ -412,10 +413,18 @@ sb_cli_test(jitter_bad_interval 2 "--interval-us in \\[100, 10000\\]" ${SB_BIN} 
 # give the same report bit for bit; the injected faults end in their
 # documented states, the tail never pulled below 2 cm.
 set(SB_RUN_CONFIG --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DETECTOR})
+# The loop's ticks touch no heap (OpenCV's forwards are served by the
+# allocation pool); a sanitizer build has no pool, so there only the line
+# itself is checked.
+if(SUTUREBOX_SANITIZE)
+  set(SB_CYCLE_HEAP "heap allocations in the loop's cycles: [0-9]+")
+else()
+  set(SB_CYCLE_HEAP "heap allocations in the loop's cycles: 0$")
+endif()
 sb_cli_test(run_bad_seconds 2 "--seconds must be a whole number in \\[1, 3600\\]" ${SB_BIN} run --seconds 0 ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_period 2 "--period-ms must be a whole number in \\[10, 1000\\]" ${SB_BIN} run --period-ms 5 ${SB_RUN_CONFIG})
 sb_cli_test(run_bad_fault 2 "--fault must be heartbeat, camera-drop" ${SB_BIN} run --fault meteor ${SB_RUN_CONFIG})
-sb_cli_test(run_log_with_trials 2 "--log writes one trial's run log" ${SB_BIN} run --trials 2 --log x.csv ${SB_RUN_CONFIG})
+sb_cli_test(run_log_with_trials 2 "--log writes one trial's run log" ${SB_BIN} run --start --trials 2 --log x.csv ${SB_RUN_CONFIG})
 sb_cli_test(run_missing_detector_file 2 "no-such-detector\\.yml" ${SB_BIN} run --config ${SB_RIG} --tracer ${SB_TRACER} --tracking ${SB_TRACKING} --detector ${SB_DATA}/config/no-such-detector.yml)
 add_test(NAME cli:run_out_dir COMMAND ${CMAKE_COMMAND} -E make_directory ${SB_OUT})
 set_tests_properties(cli:run_out_dir PROPERTIES FIXTURES_SETUP run_out_dir)
@@ -424,7 +433,8 @@ foreach(r a b)
                 MATCH "^trial seed 4: SUCCESS\\. final state done; true tail [0-9]+\\.[0-9] mm at the end \\(52\\.5 at the start, lowest [0-9]+\\.[0-9]\\)"
                       "confirm -> done: the tail is confirmed"
                       "safety: none; commands sent [0-9]+, refused 0"
-                COMMAND ${SB_BIN} run --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
+                      "${SB_CYCLE_HEAP}"
+                COMMAND ${SB_BIN} run --start --seed 4 --report ${SB_OUT}/trial_${r}.json ${SB_RUN_CONFIG})
   set_tests_properties(cli:run_trial_${r} PROPERTIES FIXTURES_SETUP run_${r} FIXTURES_REQUIRED run_out_dir)
 endforeach()
 add_test(NAME cli:run_trial_is_bit_identical
@@ -435,18 +445,18 @@ set_tests_properties(cli:run_trial_is_bit_identical PROPERTIES FIXTURES_REQUIRED
 sb_cli_expect(run_fault_heartbeat RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(arm heartbeat lost\\)"
                     "lowest [2-9][0-9]\\.[0-9]\\)"
-              COMMAND ${SB_BIN} run --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
 # A perception stall of a second: the supervisor's perception timeout.
 sb_cli_expect(run_fault_perception_stall RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(perception timeout\\)"
                     "lowest [2-9][0-9]\\.[0-9]\\)"
-              COMMAND ${SB_BIN} run --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
 # Two trials on two worker processes: the progress lines, the table and the report.
 sb_cli_expect(run_two_trials RC 0
               MATCH "^\\[  [12]/2 +[0-9]+ s\\] seed 4: success, true tail [0-9]+\\.[0-9] mm"
                     "^\\[  [12]/2 +[0-9]+ s\\] seed 5: success"
                     "^ +2 +2 +100\\.0% +[0-9.]+ cm +[0-9.]+ s +0 "
-              COMMAND ${SB_BIN} run --trials 2 --seed 4 --jobs 2 --report ${SB_OUT}/two-trials.json ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --trials 2 --seed 4 --jobs 2 --report ${SB_OUT}/two-trials.json ${SB_RUN_CONFIG})
 set_tests_properties(cli:run_two_trials PROPERTIES FIXTURES_SETUP two_trials FIXTURES_REQUIRED run_out_dir)
 add_test(NAME cli:run_two_trials_report
          COMMAND ${SB_EXPECT} 0 "\"trials\": 2," "\"successes\": 2," "\"success_rate\": 1\\.0000," "\"over_pulled\": 0,"
@@ -458,7 +468,7 @@ add_test(NAME cli:install_to_prefix COMMAND ${CMAKE_COMMAND} --install ${CMAKE_B
 set_tests_properties(cli:install_to_prefix PROPERTIES FIXTURES_SETUP installed FIXTURES_REQUIRED run_out_dir)
 add_test(NAME cli:installed_run_from_share
          COMMAND ${SB_EXPECT} 1 "^trial seed 4: FAILURE\\. final state lift" "cause: not finished within the time limit, in lift"
-                 -- ${SB_OUT}/install/bin/suturebox run --seed 4 --seconds 3
+                 -- ${SB_OUT}/install/bin/suturebox run --start --seed 4 --seconds 3
          WORKING_DIRECTORY ${SB_OUT}/install/share/suturebox)
 set_tests_properties(cli:installed_run_from_share PROPERTIES FIXTURES_REQUIRED installed)
 # Everything the rig needs is in place under the prefix: the binary, the
@@ -474,23 +484,125 @@ set_tests_properties(cli:installed_unit_verifies PROPERTIES SKIP_RETURN_CODE 77)
 # The model lost under the tool for a second: the machine holds, then goes on and succeeds.
 sb_cli_expect(run_fault_occlusion RC 0
               MATCH "pull -> hold: no fresh model" "hold -> localize: the cause of the hold cleared" "^trial seed 4: SUCCESS"
-              COMMAND ${SB_BIN} run --seed 4 --fault occlusion ${SB_RUN_CONFIG})
+              COMMAND ${SB_BIN} run --start --seed 4 --fault occlusion ${SB_RUN_CONFIG})
+
+# The operator: the arm never moves before an explicit start.
+# --trials runs on worker processes with nobody at a terminal: it needs
+# --start. Without --start and with nothing on stdin, the trial ends
+# without a start and without one command to the arm. A script on stdin
+# (timed: the same run every time) starts, pauses, resumes, stops and
+# resets the task; its transitions show in that order with their reasons,
+# and the reset returns the machine to idle.
+sb_cli_test(run_trials_need_start 2 "--trials runs on worker processes.*add --start" ${SB_BIN} run --trials 2 ${SB_RUN_CONFIG})
+add_test(NAME cli:run_without_start_moves_nothing
+         COMMAND ${SB_IN_ORDER} 1 "# nobody at the console\\n"
+                 "the operator's start from stdin"
+                 "waiting for operator start"
+                 "^trial seed 4: FAILURE\\. final state idle"
+                 "cause: the operator never started the task: the operator's input ended without a start"
+                 "safety: none; commands sent 0, refused 0"
+                 -- ${SB_BIN} run --seed 4 ${SB_RUN_CONFIG})
+add_test(NAME cli:run_operator_script
+         COMMAND ${SB_IN_ORDER} 1 "# a scripted operator\\n@0.5 start\\n@4 pause\\n@5 resume\\n@7 stop\\n@8 reset\\n"
+                 "operator: waiting for 'start' on stdin"
+                 "^ +0\\.00 s  waiting for operator start"
+                 "^ +0\\.50 s  operator: start"
+                 "^ +4\\.00 s  operator: pause"
+                 "^ +5\\.00 s  operator: resume"
+                 "^ +7\\.00 s  operator: stop"
+                 "^ +8\\.00 s  operator: reset"
+                 "^trial seed 4: FAILURE\\. final state idle"
+                 "cause: ended in idle: the operator's reset, and no start after it"
+                 "^  0\\.50 s idle -> wait_arm: the operator's start"
+                 "^  4\\.00 s [a-z_]+ -> paused: the operator's pause"
+                 "^  5\\.00 s paused -> [a-z_]+: the operator's resume"
+                 "^  7\\.00 s [a-z_]+ -> aborted: the operator's stop"
+                 "^  8\\.00 s aborted -> idle: the operator's reset"
+                 -- ${SB_BIN} run --seed 4 --seconds 20 ${SB_RUN_CONFIG})
+
+# --record DIR: the frames the perception task grabbed (2 simulated
+# seconds at 10 Hz: 20), written between cycles as a recorded sequence that
+# check-seq reads back, as many frames as were grabbed. A folder holding a
+# file suturebox did not write is refused before the trial, and kept.
+sb_cli_expect(run_record RC 1
+              MATCH "^recorded 20 frames -> .*recorded-trial \\(the perception task grabbed 20 good frames\\)"
+                    "${SB_CYCLE_HEAP}"
+              COMMAND ${SB_BIN} run --start --seed 4 --seconds 2 --record ${SB_OUT}/recorded-trial ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_record PROPERTIES FIXTURES_SETUP recorded_trial FIXTURES_REQUIRED run_out_dir)
+sb_cli_test(run_record_check_seq 0 "^frames: 20 over 1\\.900 s" ${SB_BIN} check-seq ${SB_OUT}/recorded-trial)
+set_tests_properties(cli:run_record_check_seq PROPERTIES FIXTURES_REQUIRED recorded_trial)
+add_test(NAME cli:run_record_foreign_folder_setup
+         COMMAND sh -c "mkdir -p ${SB_OUT}/foreign-record && echo mine > ${SB_OUT}/foreign-record/lab-notes.txt")
+set_tests_properties(cli:run_record_foreign_folder_setup PROPERTIES FIXTURES_SETUP foreign_record)
+sb_cli_test(run_record_refuses_a_foreign_folder 2 "cause: --record: .*lab-notes\\.txt"
+            ${SB_BIN} run --start --seed 4 --seconds 1 --record ${SB_OUT}/foreign-record ${SB_RUN_CONFIG})
+sb_cli_test(run_record_keeps_the_foreign_file 0 "^mine$" ${CMAKE_COMMAND} -E cat ${SB_OUT}/foreign-record/lab-notes.txt)
+set_tests_properties(cli:run_record_refuses_a_foreign_folder PROPERTIES FIXTURES_SETUP foreign_record_refused
+                     FIXTURES_REQUIRED foreign_record)
+set_tests_properties(cli:run_record_keeps_the_foreign_file PROPERTIES FIXTURES_REQUIRED "foreign_record;foreign_record_refused")
+sb_cli_test(run_record_with_trials 2 "--record records one trial" ${SB_BIN} run --start --trials 2 --record x ${SB_RUN_CONFIG})
+
+# --replay SEQ: perception and the machine over a recording, the arm a dry
+# run. The trial recorded above replays to its end; the dry-run arm was
+# given commands (logged, one row each, and in the run log's command
+# columns) and sent nothing to any arm. A simulated recording replays under
+# a scripted operator as the simulated rig does. A missing recording and a
+# truncated frame are refused at start-up, naming the file, exit 2.
+add_test(NAME cli:run_replay_logs_removed
+         COMMAND ${CMAKE_COMMAND} -E rm -f ${SB_OUT}/replay-log.csv ${SB_OUT}/replay-commands.csv)
+set_tests_properties(cli:run_replay_logs_removed PROPERTIES FIXTURES_SETUP replay_logs_removed FIXTURES_REQUIRED run_out_dir)
+sb_cli_expect(run_replay_recorded RC 0
+              MATCH "^replay .*recorded-trial: 20 frames at 100 ms behind the camera; the arm a DRY RUN from \\(0\\.0, 40\\.0, 100\\.0\\) mm"
+                    "^replay: the recording ended after 20 of 20 frames at 100 ms"
+                    "arm \\(dry run\\): [1-9][0-9]* servo commands computed \\([1-9][0-9]* goals, 0 holds; the supervisor refused 0\\), [0-9]+ heartbeats; sent to an arm: 0$"
+                    "commands logged: [1-9][0-9]* -> .*replay-commands\\.csv$"
+                    "perception: 20 models"
+                    "${SB_CYCLE_HEAP}"
+                    "idle -> wait_arm: the operator's start"
+              COMMAND ${SB_BIN} run --replay ${SB_OUT}/recorded-trial --start --log ${SB_OUT}/replay-log.csv
+                      --commands ${SB_OUT}/replay-commands.csv ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_replay_recorded PROPERTIES FIXTURES_SETUP replayed
+                     FIXTURES_REQUIRED "recorded_trial;replay_logs_removed")
+sb_cli_test(run_replay_commands_logged 0 "^0\\.001,servo_cp,0\\.0000,40\\.0000,100\\.0000,1\\.000000,"
+            ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-commands.csv)
+sb_cli_test(run_replay_run_log 0 ",cmd_x,cmd_y,cmd_z,commands_sent,holds_sent$" ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-log.csv)
+set_tests_properties(cli:run_replay_commands_logged cli:run_replay_run_log PROPERTIES FIXTURES_REQUIRED replayed)
+sb_cli_test(run_replay_missing 2 "--replay: .*does-not-exist: no such directory" ${SB_BIN} run --replay ${SB_OUT}/does-not-exist --start ${SB_RUN_CONFIG})
+sb_cli_test(run_replay_not_with_trials 2 "--replay runs one recording: --trials is for the simulated rig" ${SB_BIN} run --replay x --start --trials 2 ${SB_RUN_CONFIG})
+sb_cli_test(run_arm_start_without_replay 2 "--arm-start is for the dry-run arm of --replay" ${SB_BIN} run --start --arm-start 0,40,100 ${SB_RUN_CONFIG})
+sb_cli_test(run_replay_sim_generate 0 "digest " ${SB_BIN} sim generate --scenario trial --seed 5 --frames 6 --no-uv --out ${SB_OUT}/sim-trial-replay)
+set_tests_properties(cli:run_replay_sim_generate PROPERTIES FIXTURES_SETUP sim_trial_replay FIXTURES_REQUIRED run_out_dir)
+add_test(NAME cli:run_replay_sim_operator
+         COMMAND ${SB_IN_ORDER} 0 "@0.2 start\\n@0.6 pause\\n@0.8 resume\\n"
+                 "^replay .*sim-trial-replay: 6 frames at 200 ms"
+                 "true tail [0-9]+\\.[0-9] mm"
+                 "^replay: the recording ended after 6 of 6 frames at 200 ms"
+                 "sent to an arm: 0$"
+                 "^  0\\.20 s idle -> wait_arm: the operator's start"
+                 "^  0\\.60 s [a-z_]+ -> paused: the operator's pause"
+                 "^  0\\.80 s paused -> [a-z_]+: the operator's resume"
+                 -- ${SB_BIN} run --replay ${SB_OUT}/sim-trial-replay ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_replay_sim_operator PROPERTIES FIXTURES_REQUIRED sim_trial_replay)
+add_test(NAME cli:run_replay_truncated_frame_setup
+         COMMAND sh -c "rm -rf ${SB_OUT}/truncated-replay && cp -r ${SB_OUT}/sim-trial-replay ${SB_OUT}/truncated-replay && truncate -s 1000 ${SB_OUT}/truncated-replay/000002_L.ppm")
+set_tests_properties(cli:run_replay_truncated_frame_setup PROPERTIES FIXTURES_SETUP truncated_replay FIXTURES_REQUIRED sim_trial_replay)
+sb_cli_test(run_replay_truncated_frame 2 "--replay: .*truncated-replay/sequence\\.yml: frames\\[2\\]\\.left: .*000002_L\\.ppm: raster: truncated"
+            ${SB_BIN} run --replay ${SB_OUT}/truncated-replay --start ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_replay_truncated_frame PROPERTIES FIXTURES_REQUIRED truncated_replay)
 
 # run --run-marker (the systemd unit's; firmware_like/systemd): a clean end
 # removes the marker, a run killed mid-task leaves it, and the restart that
 # finds it is held (the arm disabled, the task idle, nothing commanded, exit
-# 4) until a person removes it.
-foreach(case held_by_stale_marker clean_end_removes_marker killed_run_holds_the_restart marker_not_a_file)
+# 4) until a person removes it, whatever --start or the operator's stdin
+# says; a replay is held the same way.
+foreach(case held_by_stale_marker held_whatever_the_operator_says clean_end_removes_marker killed_run_holds_the_restart
+        marker_not_a_file replay_held_by_stale_marker)
   add_test(NAME cli:run_marker_${case}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run-marker.sh ${case} ${SB_BIN} ${SB_OUT}/run-marker ${SB_RUN_CONFIG})
   set_tests_properties(cli:run_marker_${case} PROPERTIES FIXTURES_REQUIRED run_out_dir)
 endforeach()
-sb_cli_test(run_marker_missing_dir 2 "--run-marker .*/no-such-dir/run-active: create: No such file or directory" ${SB_BIN} run --seconds 1 --run-marker ${SB_OUT}/no-such-dir/run-active ${SB_RUN_CONFIG})
-sb_cli_test(run_marker_with_trials 2 "--run-marker guards one run on the rig: use it without --trials" ${SB_BIN} run --trials 2 --run-marker ${SB_OUT}/run-active ${SB_RUN_CONFIG})
-
-# Every CLI test has the suite's time limit (tests/CMakeLists.txt).
-get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
-set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})
+sb_cli_test(run_marker_missing_dir 2 "--run-marker .*/no-such-dir/run-active: create: No such file or directory" ${SB_BIN} run --start --seconds 1 --run-marker ${SB_OUT}/no-such-dir/run-active ${SB_RUN_CONFIG})
+sb_cli_test(run_marker_with_trials 2 "--run-marker guards one run on the rig: use it without --trials" ${SB_BIN} run --start --trials 2 --run-marker ${SB_OUT}/run-active ${SB_RUN_CONFIG})
 
 # Outputs never destroy what suturebox did not write, never write onto their
 # inputs, and a write error is an error (issue 23; no-data-loss.sh says how).
@@ -504,3 +616,8 @@ foreach(case sim_out_foreign_folder sim_out_existing_file sim_out_rerun_replaces
 endforeach()
 sb_cli_test(sim_generate_help 0 "usage: suturebox sim generate" ${SB_BIN} sim generate --help)
 sb_cli_test(sim_generate_tiny_fps 2 "--fps must be a number in \\[0\\.1, 60\\]" ${SB_BIN} sim generate --scenario tiers --seed 1 --fps 1e-300 --out ${SB_OUT}/bad_fps)
+
+# Every CLI test has the suite's time limit (tests/CMakeLists.txt): last,
+# so that it covers every test above.
+get_property(sb_cli_tests DIRECTORY PROPERTY TESTS)
+set_tests_properties(${sb_cli_tests} PROPERTIES TIMEOUT ${SB_TEST_TIMEOUT_S})

@@ -23,8 +23,12 @@ files)
            share/suturebox/systemd/suturebox.default; do
     [ -f "$prefix/$f" ] || fail "missing $prefix/$f"
   done
-  grep -qx "ExecStart=$prefix/bin/suturebox run --run-marker %S/suturebox/run-active \$SUTUREBOX_RUN_ARGS" "$unit" \
-    || fail "the unit's ExecStart does not run $prefix/bin/suturebox run with its marker: $(grep '^ExecStart' "$unit")"
+  grep -qx "ExecStart=$prefix/bin/suturebox run --start --run-marker %S/suturebox/run-active \$SUTUREBOX_RUN_ARGS" "$unit" \
+    || fail "the unit's ExecStart does not run $prefix/bin/suturebox run with the start and its marker: $(grep '^ExecStart' "$unit")"
+  # The example environment file leaves --start and --run-marker to the unit.
+  if grep -E '^SUTUREBOX_RUN_ARGS=.*--(start|run-marker)' "$prefix/share/suturebox/systemd/suturebox.default"; then
+    fail "the example /etc/default/suturebox repeats the unit's own --start or --run-marker"
+  fi
   grep -qx "WorkingDirectory=$prefix/share/suturebox" "$unit" || fail "the unit's WorkingDirectory is not $prefix/share/suturebox"
   if grep -n '@[A-Z_]*@' "$unit"; then fail "the unit has an unreplaced @VARIABLE@"; fi
   ;;
