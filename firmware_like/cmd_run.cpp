@@ -124,17 +124,6 @@ bool loaded(const Loaded& file) {
     return false;
 }
 
-bool write_all(int fd, const std::string& s) {
-    std::size_t off = 0;
-    while (off < s.size()) {
-        const ssize_t n = ::write(fd, s.data() + off, s.size() - off);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) return false;
-        off += static_cast<std::size_t>(n);
-    }
-    return true;
-}
-
 /// A number out of one trial's JSON line (written by trial_json).
 double number_of(const std::string& json, const char* key) {
     const std::string k = std::string("\"") + key + "\": ";

@@ -1,5 +1,7 @@
 #include "run_marker.hpp"
 
+#include "suturebox/io/file_access.hpp"
+
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -29,17 +31,6 @@ bool fsync_directory(const std::string& path) {
     const bool ok = ::fsync(dir) == 0;
     ::close(dir);
     return ok;
-}
-
-bool write_all(int fd, const std::string& s) {
-    std::size_t off = 0;
-    while (off < s.size()) {
-        const ssize_t n = ::write(fd, s.data() + off, s.size() - off);
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) return false;
-        off += static_cast<std::size_t>(n);
-    }
-    return true;
 }
 
 /// A marker's lines joined with ", " (what the log shows of it).

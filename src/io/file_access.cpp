@@ -38,19 +38,6 @@ const char* file_type_name(mode_t mode) {
 
 using Descriptor = io_detail::UniqueFd;
 
-bool write_all(int fd, const char* p, std::size_t n) {
-    while (n > 0) {
-        const ssize_t w = ::write(fd, p, n);
-        if (w < 0) {
-            if (errno == EINTR) continue;
-            return false;
-        }
-        p += w;
-        n -= static_cast<std::size_t>(w);
-    }
-    return true;
-}
-
 /// Flushes the folder holding `path`, so a rename into it survives a power
 /// cut. Best effort: some file systems refuse fsync on a directory.
 void sync_parent(const fs::path& path) {
@@ -70,6 +57,22 @@ std::string sibling_template(const fs::path& path, const char* what) {
 }
 
 } // namespace
+
+bool write_all(int fd, std::string_view bytes) noexcept {
+    const char* p = bytes.data();
+    std::size_t n = bytes.size();
+    while (n > 0) {
+        const ssize_t w = ::write(fd, p, n);
+        if (w < 0) {
+            if (errno == EINTR) continue;
+            return false;
+        }
+        if (w == 0) return false; // nothing written where something should be: no progress to wait for
+        p += w;
+        n -= static_cast<std::size_t>(w);
+    }
+    return true;
+}
 
 // ---------------------------------------------------------------------------
 // Inputs
@@ -266,7 +269,7 @@ Result<void, LoadError> write_output_file(const std::string& path, std::string_v
     const mode_t mask = ::umask(0);
     ::umask(mask);
     if (::fchmod(fd.get(), 0666 & ~mask) != 0) return fail("cannot set its mode", errno);
-    if (!write_all(fd.get(), bytes.data(), bytes.size())) return fail("write error", errno);
+    if (!write_all(fd.get(), bytes)) return fail("write error", errno);
     if (::fsync(fd.get()) != 0) return fail("write error (fsync)", errno);
     if (!fd.close_now()) return fail("write error (close)", errno);
     if (::rename(tmp.c_str(), path.c_str()) != 0) return fail("cannot rename into place", errno);

@@ -62,6 +62,10 @@ LoadResult<std::string> read_structured_text(const std::string& path);
 Result<void, LoadError> check_output_file(const std::string& path, std::string_view kind_signature,
                                           const std::vector<std::string>& inputs = {});
 
+/// Writes all of `bytes` to `fd`, on through short writes and EINTR; false
+/// on an error (errno says which) or a write that makes no progress.
+bool write_all(int fd, std::string_view bytes) noexcept;
+
 /// check_output_file(), then `bytes` to a temporary beside `path`, fsync,
 /// rename. The error names `path` and the errno text.
 Result<void, LoadError> write_output_file(const std::string& path, std::string_view bytes,
