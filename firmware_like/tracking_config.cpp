@@ -20,7 +20,6 @@ LoadResult<track::TrackingParams> load_tracking_params(const std::string& path) 
     SB_READ(p.retry_min_trace_agreement, cfg.real("retry.min_trace_agreement", 0.0, 1.0));
     SB_READ(p.retry_max_length_change, cfg.real("retry.max_length_change", 0.001, 1.0));
     SB_READ(p.correction_points, cfg.integer("correction.points", 33, 1024));
-    SB_READ(p.trace_window_px, cfg.real("correction.trace_window_px", 0.0, 1000.0));
     SB_READ(p.iterations, cfg.integer("correction.iterations", 1, 10));
     SB_READ(p.mask_gate_px, cfg.real("correction.mask_gate_px", 0.1, 1000.0));
     SB_READ(p.trace_gate_px, cfg.real("correction.trace_gate_px", 0.1, 1000.0));

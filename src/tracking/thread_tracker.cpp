@@ -96,8 +96,6 @@ Status validate(const TrackingParams& p) noexcept {
         return fail(Errc::invalid_argument, "probability_threshold must be 1..255");
     if (!positive(p.mask_gate_px)) return fail(Errc::invalid_argument, "mask_gate_px must be > 0");
     if (!positive(p.trace_gate_px)) return fail(Errc::invalid_argument, "trace_gate_px must be > 0");
-    if (!(p.trace_window_px >= 0.0) || !std::isfinite(p.trace_window_px))
-        return fail(Errc::invalid_argument, "trace_window_px must be >= 0");
     if (!(p.roi_margin_px >= 0.0) || !std::isfinite(p.roi_margin_px)) return fail(Errc::invalid_argument, "roi_margin_px must be >= 0");
     if (!positive(p.support_radius_px)) return fail(Errc::invalid_argument, "support_radius_px must be > 0");
     if (!positive(p.max_mean_mask_distance_px)) return fail(Errc::invalid_argument, "loss.max_mean_mask_distance_px must be > 0");
@@ -128,7 +126,6 @@ struct ThreadTracker::Workspace {
     bool trace_reversed[2] = {false, false};
 
     recon::ThreadCurve3d curve; ///< the tracked model (knots of `fit`)
-    double p_trace_window_px = 0.0; ///< the tracker's (scaled) trace_window_px
     recon::ThreadCurve3d curve_before; ///< the model before this frame's update (the mask term's retry starts there)
     double length = 0.0;        ///< its length through the correction points, after the last update or fresh start
     bool tracking = false;
@@ -202,34 +199,6 @@ struct ThreadTracker::Workspace {
         return trace_table[c].at_fraction(trace_reversed[c] ? 1.0 - s : s);
     }
 
-    /// The point of trace c nearest to `p` among those within `window_px`
-    /// of arc length of the trace's point at fraction s (s as the model
-    /// runs). The window keeps the trace's order: at a crossing the other
-    /// strand is a loop's length away along the trace.
-    Eigen::Vector2d trace_near(int c, double s, const Eigen::Vector2d& p, double window_px) const noexcept {
-        const MeasuredPolyline<kTraceTableSamples>& t = trace_table[c];
-        const double at = std::clamp(trace_reversed[c] ? 1.0 - s : s, 0.0, 1.0) * t.length();
-        const auto first = t.cumulative.begin();
-        const auto last = t.cumulative.begin() + t.count;
-        const int lo = std::clamp(static_cast<int>(std::lower_bound(first, last, at - window_px) - first) - 1, 0, t.count - 2);
-        const int hi = std::clamp(static_cast<int>(std::upper_bound(first, last, at + window_px) - first), lo + 1, t.count - 1);
-        Eigen::Vector2d best = t.points[static_cast<std::size_t>(lo)];
-        double best_d2 = (best - p).squaredNorm();
-        for (int i = lo; i < hi; ++i) {
-            const Eigen::Vector2d& a = t.points[static_cast<std::size_t>(i)];
-            const Eigen::Vector2d ab = t.points[static_cast<std::size_t>(i + 1)] - a;
-            const double len2 = ab.squaredNorm();
-            const double u = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
-            const Eigen::Vector2d q = a + u * ab;
-            const double d2 = (q - p).squaredNorm();
-            if (d2 < best_d2) {
-                best_d2 = d2;
-                best = q;
-            }
-        }
-        return best;
-    }
-
     /// The component of `v` across the projected model at point i of image c.
     Eigen::Vector2d across(int c, int i, const Eigen::Vector2d& v) const noexcept {
         const auto& pts = projection[c].points;
@@ -297,25 +266,15 @@ struct ThreadTracker::Workspace {
                 const double sr = projection[1].length() > 0.0 ? projection[1].cumulative[ui] / projection[1].length() : 0.0;
                 const Eigen::Vector2d tl = trace_at(0, sl);
                 const Eigen::Vector2d tr = trace_at(1, sr);
-                // Along the thread, the two images' offsets to the trace's
-                // points at the model's fractions are one shift along the 3D
-                // thread (so the model grows and shrinks with the trace, and
-                // traces that end at slightly different places in the two
-                // images do not turn into a false disparity). Across it, each
-                // image's offset to the nearest trace point within
-                // trace_window_px of that one is triangulated, as the mask
-                // term's: where a trace runs further than the model at one
-                // end, the point at the same fraction lies further along a
-                // curved thread, and its across offset would differ between
-                // the images, a false disparity that folds the model.
-                if ((tl - pl).norm() <= trace_gate && (tr - pr).norm() <= trace_gate) {
-                    const double w = p_trace_window_px;
-                    const Eigen::Vector2d nl = w > 0.0 ? trace_near(0, sl, pl, w) : tl;
-                    const Eigen::Vector2d nr = w > 0.0 ? trace_near(1, sr, pr, w) : tr;
-                    if (triangulate(pl + across(0, i, nl - pl), pr + across(1, i, nr - pr), X)) {
-                        sum += X - P + along(i, tl - pl, tr - pr);
-                        ++terms;
-                    }
+                // Across the thread, each image's offset is triangulated (as
+                // the mask term's); along it, the two images' offsets are one
+                // shift along the 3D thread, so that traces that end at
+                // slightly different places in the two images do not turn
+                // into a false disparity.
+                if ((tl - pl).norm() <= trace_gate && (tr - pr).norm() <= trace_gate &&
+                    triangulate(pl + across(0, i, tl - pl), pr + across(1, i, tr - pr), X)) {
+                    sum += X - P + along(i, tl - pl, tr - pr);
+                    ++terms;
                 }
             }
             if (terms == 0) continue;
@@ -395,13 +354,12 @@ Result<std::unique_ptr<ThreadTracker>> ThreadTracker::create(const RectifiedSter
     t->params_ = tracking;
     // Pixel quantities follow the image, as the tracer's do.
     const double scale = width / tracking.reference_width_px;
-    for (double* px : {&t->params_.mask_gate_px, &t->params_.trace_gate_px, &t->params_.trace_window_px, &t->params_.roi_margin_px,
+    for (double* px : {&t->params_.mask_gate_px, &t->params_.trace_gate_px, &t->params_.roi_margin_px,
                        &t->params_.support_radius_px, &t->params_.max_mean_mask_distance_px, &t->params_.trace_agreement_px})
         *px *= scale;
     t->params_.reference_width_px = width;
     t->ws_ = std::make_unique<Workspace>(stereo, reconstruction);
     Workspace& ws = *t->ws_;
-    ws.p_trace_window_px = t->params_.trace_window_px;
     ws.tracing = std::move(*tracing);
     ws.fit = std::move(*fit);
     for (auto& m : ws.mask) {

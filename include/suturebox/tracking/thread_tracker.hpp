@@ -68,10 +68,6 @@ struct TrackingParams {
     int probability_threshold = 77;  ///< mask = probability >= this (the tracer's threshold)
     double mask_gate_px = 15.0;      ///< longer c_mask are ignored (another strand, a false positive)
     double trace_gate_px = 40.0;     ///< longer c_trace are ignored
-    /// c_trace's across component goes to the nearest trace point within
-    /// this arc length of the one at the model's fraction (0: that point,
-    /// the paper's c_trace).
-    double trace_window_px = 0.0;
     double roi_margin_px = 40.0;     ///< the distance transform covers the projection's box plus this
     double support_radius_px = 3.0;  ///< a model point is "on the mask" within this in both images
     // -- loss ---------------------------------------------------------------

@@ -21,14 +21,6 @@ correction:
   # or a false positive); likewise a trace correction.
   mask_gate_px: 15
   trace_gate_px: 40
-  # c_trace along the thread is the offset to the trace's point at the
-  # model's arc fraction (the model grows and shrinks with the trace);
-  # across it, the offset to the nearest trace point within this arc length
-  # of that one (0: that point itself, the paper's c_trace). Where a trace
-  # runs further than the model at one end, the point at the same fraction
-  # lies further along a curved thread and its across offset differs
-  # between the images: a false disparity that folds the model.
-  trace_window_px: 0
   # Probability x 255 at or above which a pixel is thread (the tracer's 0.3).
   probability_threshold: 77
   # The distance transform covers the projected model's box plus this.
