@@ -767,16 +767,14 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     }
 }
 
-bool TailShorteningMachine::disagreed(const char* reason, hal::Timestamp now) noexcept {
+void TailShorteningMachine::disagreed(const char* reason, hal::Timestamp now) noexcept {
     // The arm stands on this model. One model that misses the wound, or
     // whose tail the arm's motion contradicts, is the tracker's noise (a
     // fresh tracing that ran another route through a tangle): skipped, as
     // the outliers are. Several in a row say the wound or the tail is not
     // where the machine has it: re-localize.
-    if (++disagreements_in_row_ <= config_.max_outliers_in_row) return false;
-    disagreements_in_row_ = 0;
-    enter(State::localize, reason, now);
-    return true;
+    if (++disagreements_in_row_ <= config_.max_outliers_in_row) return;
+    enter(State::localize, reason, now); // which counts afresh
 }
 
 void TailShorteningMachine::step_settle(const StepInputs& in) noexcept {

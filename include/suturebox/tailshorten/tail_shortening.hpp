@@ -231,9 +231,9 @@ private:
     double median_of_lengths(int n) const noexcept;
     void push_tail(double tail) noexcept;
     void start_pull(const StepInputs& in, double speed_cap) noexcept;
-    /// A model off the wound or against the arm's motion: skipped; true
-    /// when too many in a row sent the machine to localize.
-    bool disagreed(const char* reason, hal::Timestamp now) noexcept;
+    /// A model off the wound or against the arm's motion: skipped, the arm
+    /// standing; too many in a row send the machine to localize.
+    void disagreed(const char* reason, hal::Timestamp now) noexcept;
     /// The wound and the tail are agreed on: to confirm, or to pull (a direction with room).
     void found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail, int wound_index) noexcept;
 
