@@ -13,6 +13,7 @@ const char* to_string(State s) noexcept {
         case State::acquire: return "acquire";
         case State::lift: return "lift";
         case State::localize: return "localize";
+        case State::shift: return "shift";
         case State::pull: return "pull";
         case State::settle: return "settle";
         case State::confirm: return "confirm";
@@ -273,6 +274,7 @@ const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
                 length_count_ = 0;
                 taut_count_ = 0;
                 ever_taut_ = false;
+                shifts_ = 0;
                 abort_reason_ = "";
                 enter(State::idle, "the operator's reset", now);
             }
@@ -290,6 +292,7 @@ const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
         case State::acquire: step_acquire(in); break;
         case State::lift: step_lift(in); break;
         case State::localize: step_localize(in); break;
+        case State::shift: step_shift(in); break;
         case State::pull: step_pull(in); break;
         case State::settle: step_settle(in); break;
         case State::confirm: step_confirm(in); break;
@@ -373,6 +376,7 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     }
     on_surface_count_ = 0;
     taut_count_ = 0;
+    lift_after_taut_mm_ = config_.max_lift_after_taut_mm;
     enter(State::lift, "the thread's model is steady", in.now);
 }
 
@@ -397,7 +401,7 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
     // then it is drawn straight; the trials' fixes there lay 3 mm from the
     // true wound, but the window of the taut test had no room left; the
     // localization's own timeout bounds the look).
-    if (ever_taut_ && in.arm.pose.position.z() >= taut_lift_z_ + config_.max_lift_after_taut_mm) {
+    if (ever_taut_ && in.arm.pose.position.z() >= taut_lift_z_ + lift_after_taut_mm_) {
         target_.mode = TargetMode::stand;
         enter(State::localize, "the needle side was taut and the lift is at its bound: stand and look", in.now);
         return;
@@ -525,6 +529,7 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
     target_.mode = TargetMode::stand;
     if (!alive(in)) return;
     if (state_age_s(in.now) > config_.localize_timeout_s) {
+        if (begin_shift(in)) return;
         abort("the wound could not be located steadily in time", in.now);
         return;
     }
@@ -605,9 +610,124 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
     found_wound(in, wound, median_of(ts, n), fix.index);
 }
 
+bool TailShorteningMachine::begin_shift(const StepInputs& in) noexcept {
+    if (shifts_ >= config_.max_shifts || !samples_.finite) return false;
+    const Eigen::Vector3d tip = in.arm.pose.position;
+    const Eigen::Vector3d needle = samples_.point[0];
+    // Room for the move: the tip in the arm's reach, the needle end (the
+    // model's) where the camera sees it well.
+    const auto room = [&](const Eigen::Vector3d& to) {
+        const Eigen::Vector3d way = to - tip;
+        const double len = way.norm();
+        if (len < 1e-9) return false;
+        const Eigen::Vector3d d = way / len;
+        return room_along(tip, d) >= len &&
+               room_in_box(needle, d, config_.needle_region.min(), config_.needle_region.max()) >= len;
+    };
+    // With the wound located the needle swings about the vertical through
+    // it, keeping its distance from the wound and its height, so that the
+    // needle side draws no tail; before, it moves straight (the lift after
+    // it takes up what the move slackened).
+    const Eigen::Vector3d radius = horizontal(needle - estimate_.wound);
+    if (shifts_ == 0) shift_swing_ = have_wound_ && radius.norm() >= 10.0;
+    const bool swing = shift_swing_;
+    const auto place = [&](double sign) -> Eigen::Vector3d {
+        if (!swing) {
+            Eigen::Vector3d to = shift_origin_ + sign * config_.shift_mm * shift_direction_;
+            to.z() = tip.z(); // never down: the lift after the last shift stays
+            return to;
+        }
+        const double angle = sign * std::min(0.5, config_.shift_mm / shift_radius_.norm());
+        const Eigen::Vector3d turned = rotate_z(shift_radius_, angle);
+        Eigen::Vector3d to = shift_origin_ + (turned - shift_radius_);
+        to.z() = shift_origin_.z();
+        return to;
+    };
+    Eigen::Vector3d to;
+    if (shifts_ == 0) {
+        shift_origin_ = tip;
+        shift_radius_ = radius;
+        // Across the camera's view: its x axis made horizontal, or for a
+        // swing the circle's tangent.
+        Eigen::Vector3d across = horizontal(config_.T_world_camera.linear().col(0));
+        if (across.norm() < 1e-6) across = Eigen::Vector3d::UnitX();
+        across.normalize();
+        shift_direction_ = swing ? Eigen::Vector3d(rotate_z(radius, 0.5 * M_PI).normalized()) : across;
+        // Away from the tail's end (the model's far end lies on the skin,
+        // where the strands' mix matters least); where the end is about
+        // straight below in the image, the first side with room.
+        const double side = (needle - samples_.point[kModelSamples - 1]).dot(across);
+        double sign = (shift_direction_.dot(across) >= 0.0) == (side >= 0.0) ? 1.0 : -1.0;
+        if (!room(place(sign))) sign = -sign;
+        if (!room(place(sign))) return false;
+        shift_sign_ = sign;
+        to = place(sign);
+    } else {
+        // The other side of where the needle stood first.
+        shift_sign_ = -shift_sign_;
+        to = place(shift_sign_);
+        if (!room(to)) return false;
+    }
+    ++shifts_;
+    shift_target_ = clamp_to_reach(to);
+    target_.mode = TargetMode::move;
+    target_.position = shift_target_;
+    target_.speed_mm_s = config_.shift_speed_mm_s;
+    enter(State::shift,
+          swing ? "the wound is lost on the models: swing the needle about it, across the camera's view"
+                : "no wound found on the lifted thread: move the needle sideways, across the camera's view",
+          in.now);
+    return true;
+}
+
+void TailShorteningMachine::step_shift(const StepInputs& in) noexcept {
+    if (!alive(in)) return;
+    if (state_age_s(in.now) > config_.shift_timeout_s) {
+        target_.mode = TargetMode::stand;
+        abort("the sideways move did not reach its place in time", in.now);
+        return;
+    }
+    target_.mode = TargetMode::move;
+    target_.position = shift_target_;
+    target_.speed_mm_s = config_.shift_speed_mm_s;
+    const char* why = "";
+    if (!take_model(in, why) && *why) {
+        go_hold(why, in.now);
+        return;
+    }
+    if ((in.arm.pose.position - shift_target_).norm() <= 0.5 && have_wound_) {
+        target_.mode = TargetMode::stand;
+        enter(State::localize, "the needle swung about the wound: look for it again", in.now);
+        return;
+    }
+    if ((in.arm.pose.position - shift_target_).norm() <= 0.5) {
+        // A move across a needle side that leans towards the wound slackens
+        // it: lift again until it is taut (within max_lift_after_taut_mm of
+        // the first lift's stop once it was taut), on a fresh taut window and
+        // fresh guards (the models before the move were the mixed ones).
+        target_.mode = TargetMode::stand;
+        taut_count_ = 0;
+        on_surface_count_ = 0;
+        tail_end_count_ = 0;
+        if (samples_.finite) tail_end_start_ = samples_.point[kModelSamples - 1];
+        // The bound of the lift after the needle side was seen taut counts
+        // from here, smaller: the move may have slackened the needle side,
+        // or drawn it tighter, and a lift on a taut one draws the tail
+        // through unmeasured until the models of the parted strands show
+        // the lift's guards (the still angle, the tail's end, the thread
+        // left on the skin) what happens.
+        if (ever_taut_) {
+            taut_lift_z_ = in.arm.pose.position.z();
+            lift_after_taut_mm_ = config_.max_lift_after_shift_mm;
+        }
+        enter(State::lift, "the needle is at its new place: lift until the needle side is taut and look again", in.now);
+    }
+}
+
 void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail,
                                         int wound_index) noexcept {
     if (spread_of_lengths(config_.localize_models) > config_.max_length_spread_mm) return; // the model is not steady
+    if (!have_wound_) shifts_ = 0; // the swings about the wound have a budget of their own
     estimate_.wound = wound;
     have_wound_ = true;
     recent_count_ = 0;

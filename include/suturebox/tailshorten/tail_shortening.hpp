@@ -9,6 +9,10 @@
 //        needle rises--> localize
 //   localize (arm still) --the wound and the tail agreed on over several
 //        models; a pull direction with room--> pull | confirm
+//        --no wound found in time, never located yet--> shift
+//   shift (the needle sideways, across the camera's view, so that a tail
+//        running along the needle side in the images parts from it)
+//        --at its place--> lift (at most max_shifts times)
 //   pull (horizontally away from the wound, slower as the target nears)
 //        --the tail's running median reaches the target plus the lead-->
 //        settle --the arm still for settle time--> confirm
@@ -41,9 +45,9 @@
 
 namespace sb::tail {
 
-enum class State : std::uint8_t { idle, wait_arm, acquire, lift, localize, pull, settle, confirm, hold, paused, done, aborted };
+enum class State : std::uint8_t { idle, wait_arm, acquire, lift, localize, shift, pull, settle, confirm, hold, paused, done, aborted };
 const char* to_string(State s) noexcept;
-inline constexpr int kStateCount = 12;
+inline constexpr int kStateCount = 13;
 
 enum class OperatorCommand : std::uint8_t { none, start, pause, resume, stop, reset };
 const char* to_string(OperatorCommand c) noexcept;
@@ -96,6 +100,18 @@ struct TailShorteningConfig {
     double surface_band_mm = 3.0;        ///< thread this close above the skin lies on it (the lift's guard)
     double lift_stop_margin_mm = 6.0;    ///< the lift stops when the median tail past the angle is within this of the target
     double max_lift_after_taut_mm = 14.0; ///< lifting on after the needle side was seen taut pulls the tail
+    /// Interactive perception when the lifted thread shows no wound: seen
+    /// from the camera the tail may run back from the wound along the
+    /// needle side, and the strands' images mix (the model then lies on
+    /// both masks at the wrong depth, and has no sharp angle). The needle
+    /// moves sideways across the camera's view, away from the tail's end,
+    /// and the wound is looked for again; the second time to the other
+    /// side of where it stood. A horizontal move of s at a height h over the
+    /// wound draws at most sqrt(h^2 + s^2) - h of tail (3 mm for 20 mm at 60 mm).
+    double shift_mm = 20.0;
+    double shift_speed_mm_s = 10.0;
+    int max_shifts = 2; ///< straight shifts before the wound is located, and swings about it after
+    double max_lift_after_shift_mm = 8.0; ///< the lift after a shift, once the needle side was seen taut
     double settle_s = 0.8;
     double max_arm_pose_age_s = 0.05;
     /// State timeouts (s).
@@ -103,6 +119,7 @@ struct TailShorteningConfig {
     double acquire_timeout_s = 8.0;
     double lift_timeout_s = 15.0;
     double localize_timeout_s = 5.0;
+    double shift_timeout_s = 10.0;
     double pull_timeout_s = 40.0;
     double confirm_timeout_s = 5.0;
     double hold_timeout_s = 6.0;
@@ -236,11 +253,15 @@ private:
     void disagreed(const char* reason, hal::Timestamp now) noexcept;
     /// The wound and the tail are agreed on: to confirm, or to pull (a direction with room).
     void found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail, int wound_index) noexcept;
+    /// Localize found no wound in time: moves the needle sideways (shift);
+    /// false when the shifts are used up or there is no room for one.
+    bool begin_shift(const StepInputs& in) noexcept;
 
     void step_wait_arm(const StepInputs& in) noexcept;
     void step_acquire(const StepInputs& in) noexcept;
     void step_lift(const StepInputs& in) noexcept;
     void step_localize(const StepInputs& in) noexcept;
+    void step_shift(const StepInputs& in) noexcept;
     void step_pull(const StepInputs& in) noexcept;
     void step_settle(const StepInputs& in) noexcept;
     void step_confirm(const StepInputs& in) noexcept;
@@ -282,11 +303,20 @@ private:
     std::array<double, 3> on_surface_{};           ///< the thread's length on it, newest first
     int on_surface_count_ = 0;
     int localize_misses_ = 0;
+    // shift
+    int shifts_ = 0;
+    Eigen::Vector3d shift_origin_ = Eigen::Vector3d::Zero(); ///< the arm tip before the first shift
+    Eigen::Vector3d shift_direction_ = Eigen::Vector3d::Zero(); ///< of the first shift (horizontal, unit)
+    Eigen::Vector3d shift_radius_ = Eigen::Vector3d::Zero(); ///< a swing's: the needle end from the wound, horizontal
+    double shift_sign_ = 1.0; ///< the side of the last shift along shift_direction_
+    bool shift_swing_ = false; ///< the shifts swing about the located wound (else they move straight)
+    Eigen::Vector3d shift_target_ = Eigen::Vector3d::Zero();
     bool ever_taut_ = false;
     Eigen::Vector3d tail_end_start_ = Eigen::Vector3d::Zero();
     std::array<double, 3> tail_end_moved_{};
     int tail_end_count_ = 0;
     double taut_lift_z_ = 0.0;
+    double lift_after_taut_mm_ = 0.0; ///< the lift's bound past taut_lift_z_ (max_lift_after_taut_mm, or after a shift max_lift_after_shift_mm)
     // localize / confirm: the decision window
     std::array<double, 16> window_tail_{};
     std::array<Eigen::Vector3d, 16> window_wound_{};

@@ -456,6 +456,117 @@ TEST_CASE("tail-shortening machine: in the pull one model off the wound is skipp
 
 namespace {
 
+/// ready_inputs with the arm's tip at `tip`.
+StepInputs inputs_at(std::int64_t now_ns, const recon::ThreadCurve3d* model, std::uint64_t count, const Eigen::Vector3d& tip) {
+    StepInputs in = ready_inputs(now_ns, model, count, tip.z());
+    in.arm.pose.position = tip;
+    return in;
+}
+
+/// Steps with the arm following the machine's targets at their speed (a
+/// perfect arm), the model fixed, until the state is no longer `in_state`
+/// or `max_steps` passed; returns the tip.
+Eigen::Vector3d follow(TailShorteningMachine& m, State in_state, const recon::ThreadCurve3d& model, std::int64_t& t,
+                       std::uint64_t& count, Eigen::Vector3d tip, int max_steps) {
+    for (int i = 0; i < max_steps && m.state() == in_state; ++i) {
+        const ArmTarget a = m.step(inputs_at(t += 100'000'000, &model, ++count, tip));
+        if (a.mode == TargetMode::move) {
+            const Eigen::Vector3d d = a.position - tip;
+            const double step = std::min(d.norm(), a.speed_mm_s * 0.1);
+            if (d.norm() > 1e-12) tip += d * (step / d.norm());
+        }
+    }
+    return tip;
+}
+
+} // namespace
+
+TEST_CASE("tail-shortening machine: no wound seen on the lifted thread: the needle moves sideways across the camera's view, lifts a little and looks again, twice") {
+    // The lift stops on the surface's guard (the needle side sagging, no
+    // angle on any model, as on a model whose strands are mixed in the
+    // images); the localisation finds no wound in time.
+    TailShorteningConfig cfg;
+    cfg.max_lift_after_taut_mm = 200.0; // the surface's guard stops the lift (as in the test above)
+    TailShorteningMachine m(cfg);
+    double rise_at_stop = 0.0;
+    const auto states = lift_with(m, 60, [&](double rise) {
+        rise_at_stop = rise;
+        return thread_points(Eigen::Vector3d(10.0, 20.0, 80.0 + rise), 60.0 - rise, false);
+    });
+    REQUIRE(states.back() == State::localize);
+    const recon::ThreadCurve3d sag = fit_curve(thread_points(Eigen::Vector3d(10.0, 20.0, 80.0 + rise_at_stop), 60.0 - rise_at_stop, false));
+    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    std::uint64_t count = 1'000'000;
+    const Eigen::Vector3d origin(10.0, 30.0, 90.0 + rise_at_stop);
+    Eigen::Vector3d tip = follow(m, State::localize, sag, t, count, origin, 80);
+    REQUIRE(m.state() == State::shift);
+    // Across the camera's view (its x axis: world x here), away from the
+    // tail's end (the tail runs along -x): +x, by shift_mm, at the same height.
+    const ArmTarget first = m.target();
+    CHECK(first.mode == TargetMode::move);
+    CHECK(first.position.x() == Approx(origin.x() + cfg.shift_mm));
+    CHECK(first.position.y() == Approx(origin.y()));
+    CHECK(first.position.z() == Approx(origin.z()));
+    CHECK(first.speed_mm_s == Approx(cfg.shift_speed_mm_s));
+    tip = follow(m, State::shift, sag, t, count, tip, 40);
+    REQUIRE(m.state() == State::lift);
+    CHECK((tip - first.position).norm() <= 0.5);
+    // The lift after it is bounded (max_lift_after_shift_mm above where the move ended).
+    const double z_before_lift = tip.z();
+    tip = follow(m, State::lift, sag, t, count, tip, 40);
+    REQUIRE(m.state() == State::localize);
+    CHECK(tip.z() <= z_before_lift + cfg.max_lift_after_shift_mm + 1.0);
+    // Nothing again: the other side of where the needle stood first, at the present height.
+    tip = follow(m, State::localize, sag, t, count, tip, 80);
+    REQUIRE(m.state() == State::shift);
+    CHECK(m.target().position.x() == Approx(origin.x() - cfg.shift_mm));
+    CHECK(m.target().position.z() == Approx(tip.z()));
+    tip = follow(m, State::shift, sag, t, count, tip, 80);
+    REQUIRE(m.state() == State::lift);
+    tip = follow(m, State::lift, sag, t, count, tip, 40);
+    tip = follow(m, State::localize, sag, t, count, tip, 80);
+    // The shifts are used up: aborted with the arm standing.
+    CHECK(m.state() == State::aborted);
+    CHECK(std::string(m.abort_reason()) == "the wound could not be located steadily in time");
+    CHECK(m.target().mode == TargetMode::stand);
+}
+
+TEST_CASE("tail-shortening machine: the wound lost after a pull: the needle swings about it, keeping its distance from it, and looks again") {
+    TailShorteningMachine m(TailShorteningConfig{});
+    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
+    const auto states = lift_with(m, 30, shape);
+    REQUIRE(states.back() == State::localize);
+    const double rise = static_cast<double>(states.size());
+    const recon::ThreadCurve3d on = fit_curve(shape(rise));
+    // Off the wound and no angle: a sagging thread 20 mm aside.
+    std::vector<Eigen::Vector3d> aside = thread_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 60.0, false);
+    for (Eigen::Vector3d& p : aside) p.y() += 20.0;
+    const recon::ThreadCurve3d lost = fit_curve(aside);
+    std::uint64_t count = 1'000'000;
+    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    Eigen::Vector3d tip(10.0, 30.0, 90.0 + rise);
+    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(inputs_at(t += 100'000'000, &on, ++count, tip));
+    REQUIRE(m.state() == State::pull);
+    const Eigen::Vector3d wound = m.estimate().wound;
+    tip = follow(m, State::pull, lost, t, count, tip, 20);
+    REQUIRE(m.state() == State::localize);
+    tip = follow(m, State::localize, lost, t, count, tip, 80);
+    REQUIRE(m.state() == State::shift);
+    // About the vertical through the wound: the model's needle end keeps its
+    // horizontal distance from it (so the needle side draws no tail), the tip its height.
+    const Eigen::Vector3d needle_end = Eigen::Vector3d(25.0, 40.0, 60.0 + rise);
+    const Eigen::Vector3d to = m.target().position;
+    const auto horizontal_distance = [&](const Eigen::Vector3d& p) { return std::hypot(p.x() - wound.x(), p.y() - wound.y()); };
+    CHECK(to.z() == Approx(tip.z()));
+    CHECK(horizontal_distance(needle_end + (to - tip)) == Approx(horizontal_distance(needle_end)).margin(0.5));
+    CHECK((to - tip).norm() > 10.0);
+    tip = follow(m, State::shift, lost, t, count, tip, 40);
+    CHECK(m.state() == State::localize);
+    CHECK(std::string(m.transition(m.transition_count() - 1).reason) == "the needle swung about the wound: look for it again");
+}
+
+namespace {
+
 /// The model a perception task would deliver: the same curve, a new model
 /// every perception activation.
 struct SteadyFeed final : ModelFeed {
