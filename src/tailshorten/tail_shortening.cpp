@@ -271,6 +271,7 @@ const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
                 pull_along_line_ = false;
                 recent_count_ = 0;
                 re_pulls_ = 0;
+                motion_bounded_ = 0;
                 length_count_ = 0;
                 taut_count_ = 0;
                 ever_taut_ = false;
@@ -737,6 +738,11 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
     have_last_tail_ = true;
     needle_offset_ = samples_.point[0] - in.arm.pose.position;
     have_needle_offset_ = true;
+    // The arm's motion is counted from here (also when the tail is already
+    // at the target and confirm comes next).
+    pull_origin_ = in.arm.pose.position;
+    pull_start_tail_ = tail;
+    estimate_.kinematic_mm = tail;
     // The length the pull is checked against: the taut model's, the median
     // of the models the wound was located on (the slack thread's model at
     // acquire may differ from the taut one's).
@@ -810,6 +816,17 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
     start_pull(in, re_pulls_ > 0 ? config_.re_pull_speed_mm_s : config_.max_pull_speed_mm_s);
 }
 
+double TailShorteningMachine::kinematic_tail(const Eigen::Vector3d& tip) const noexcept {
+    // The needle side is taut from the wound to the needle end: it grew by
+    // as much as the needle's distance from the wound did, and so the tail
+    // shrank by that. A needle side slacker than it looked at the start
+    // draws less: the true tail is at least this (given the start's).
+    const Eigen::Vector3d needle_now = tip + needle_offset_;
+    const Eigen::Vector3d needle_then = pull_origin_ + needle_offset_;
+    const double grown = (needle_now - estimate_.wound).norm() - (needle_then - estimate_.wound).norm();
+    return pull_start_tail_ - grown;
+}
+
 void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     if (!alive(in)) return;
     if (state_age_s(in.now) > config_.pull_timeout_s) {
@@ -819,12 +836,9 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     }
     const Eigen::Vector3d tip = in.arm.pose.position;
     estimate_.pulled_mm = (tip - pull_origin_).dot(pull_direction_);
-    // The tail the arm's motion alone predicts: the needle side grew by as
-    // much as the needle's distance from the wound did (it is taut).
-    const Eigen::Vector3d needle_now = tip + needle_offset_;
-    const Eigen::Vector3d needle_then = pull_origin_ + needle_offset_;
-    const double grown = (needle_now - estimate_.wound).norm() - (needle_then - estimate_.wound).norm();
-    const double kinematic_tail = pull_start_tail_ - grown;
+    // The tail the arm's motion alone predicts.
+    const double kinematic = kinematic_tail(tip);
+    estimate_.kinematic_mm = kinematic;
     const double room = pull_room(tip, pull_direction_);
     target_.mode = TargetMode::move;
     target_.position = clamp_to_reach(tip + pull_direction_ * std::max(room, 0.0));
@@ -834,7 +848,7 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         return;
     }
     // Never pull on where the arm's own motion says the tail is gone.
-    if (kinematic_tail <= config_.target_tail_mm - 5.0) {
+    if (kinematic <= config_.target_tail_mm - 5.0) {
         target_.mode = TargetMode::stand;
         enter(State::settle, "the arm's travel alone says the tail is at the target: stop and look", in.now);
         return;
@@ -868,9 +882,15 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         return;
     }
     outliers_in_row_ = 0;
-    if (std::abs(kinematic_tail - t.tail_mm) > config_.max_motion_disagreement_mm) {
+    if (t.tail_mm - kinematic > config_.max_motion_disagreement_mm) {
         target_.mode = TargetMode::stand;
         disagreed("the model and the arm's motion disagree: re-localize", in.now);
+        return;
+    }
+    if (t.tail_mm < kinematic - config_.max_short_of_motion_mm) {
+        target_.mode = TargetMode::stand;
+        ++motion_bounded_;
+        disagreed("the model measures less tail than the arm's motion can have drawn: re-localize", in.now);
         return;
     }
     disagreements_in_row_ = 0;
@@ -921,11 +941,20 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
         return;
     }
     disagreements_in_row_ = 0;
+    const double kinematic = kinematic_tail(in.arm.pose.position);
+    estimate_.kinematic_mm = kinematic;
+    if (t.tail_mm < kinematic - config_.max_short_of_motion_mm) {
+        ++motion_bounded_;
+        disagreed("the model measures less tail than the arm's motion can have drawn: re-localize", in.now);
+        return;
+    }
+    disagreements_in_row_ = 0;
+    const double tail = t.tail_mm;
     // The arm stands: a tail far from the pull's last estimate is measured
     // from the wrong point (another strand near the wound), not confirmed.
-    if (std::abs(t.tail_mm - estimate_.tail_mm) > config_.max_tail_jump_mm) return;
+    if (std::abs(tail - estimate_.tail_mm) > config_.max_tail_jump_mm) return;
     const auto cap = static_cast<int>(window_tail_.size());
-    window_tail_[static_cast<std::size_t>(window_count_ % cap)] = t.tail_mm;
+    window_tail_[static_cast<std::size_t>(window_count_ % cap)] = tail;
     ++window_count_;
     if (window_count_ < config_.confirm_models) return;
     const int n = config_.confirm_models;

@@ -36,6 +36,7 @@
 // step() is bounded (a fixed number of model samples).
 #include <array>
 #include <cstdint>
+#include <limits>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -74,7 +75,13 @@ struct TailShorteningConfig {
     double max_tail_jump_mm = 12.0;      ///< between consecutive models (plus twice the pull's travel)
     double max_wound_distance_mm = 6.0;  ///< the model must pass this close to the located wound
     double max_needle_offset_change_mm = 12.0; ///< the needle end follows the arm tip
-    double max_motion_disagreement_mm = 15.0;  ///< tail shortened vs the arm's pull: re-localize beyond
+    double max_motion_disagreement_mm = 15.0;  ///< a model's tail longer than the arm's motion says by this: re-localize
+    /// A model's tail shorter than the arm's motion allows by more than
+    /// this (the motion's tail is a lower bound while the needle side is
+    /// taut, given the located tail) is measured from the wrong place, or
+    /// the located tail was: skipped as a disagreement (several in a row
+    /// re-localize), never taken.
+    double max_short_of_motion_mm = 6.0;
     /// Implausible models (length or tail jumped) skipped in a row, the arm
     /// standing, before the machine holds.
     int max_outliers_in_row = 6;
@@ -187,6 +194,9 @@ struct TailEstimate {
     double tail_mm = 0.0;     ///< the running median
     double last_mm = 0.0;     ///< of the last model
     double pulled_mm = 0.0;   ///< the arm's travel along the pull direction
+    /// The tail the arm's motion says since the wound was located (the
+    /// located tail less what the needle side grew); NaN before.
+    double kinematic_mm = std::numeric_limits<double>::quiet_NaN();
     Eigen::Vector3d wound = Eigen::Vector3d::Zero();
 };
 
@@ -205,6 +215,8 @@ public:
     /// The confirmed tail at done.
     double final_tail_mm() const noexcept { return final_tail_mm_; }
     int re_pulls() const noexcept { return re_pulls_; }
+    /// Models skipped for measuring less tail than the arm's motion allows.
+    int motion_bounded() const noexcept { return motion_bounded_; }
     /// Why the last localisation found no wound ("" when it did), for the run log.
     const char* localize_note() const noexcept { return last_fix_.found ? "" : last_fix_.why; }
     /// The last localisation (found or not), for the run log.
@@ -248,6 +260,8 @@ private:
     double median_of_lengths(int n) const noexcept;
     void push_tail(double tail) noexcept;
     void start_pull(const StepInputs& in, double speed_cap) noexcept;
+    /// The tail the arm's motion says, the needle's tip at `tip` (see kinematic_mm).
+    double kinematic_tail(const Eigen::Vector3d& tip) const noexcept;
     /// A model off the wound or against the arm's motion: skipped, the arm
     /// standing; too many in a row send the machine to localize.
     void disagreed(const char* reason, hal::Timestamp now) noexcept;
@@ -333,6 +347,7 @@ private:
     std::array<double, 8> recent_tail_{};
     int recent_count_ = 0;
     int re_pulls_ = 0;
+    int motion_bounded_ = 0;
     hal::Timestamp all_well_since_{};
     bool all_well_ = false;
 

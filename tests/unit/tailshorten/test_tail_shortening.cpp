@@ -481,6 +481,37 @@ Eigen::Vector3d follow(TailShorteningMachine& m, State in_state, const recon::Th
 
 } // namespace
 
+TEST_CASE("tail-shortening machine: a model measuring less tail than the arm's motion can have drawn is never taken") {
+    // A fresh tracing that cuts across a loop at the wound measures the
+    // tail short, the same on every model (a wrong "done" in the trials):
+    // the arm has not moved, so the tail cannot have shortened.
+    TailShorteningMachine m(TailShorteningConfig{});
+    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
+    const auto states = lift_with(m, 30, shape);
+    REQUIRE(states.back() == State::localize);
+    const double rise = static_cast<double>(states.size());
+    const recon::ThreadCurve3d on = fit_curve(shape(rise));
+    const recon::ThreadCurve3d cut = fit_curve(touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 45.0));
+    std::uint64_t count = 1'000'000;
+    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    const Eigen::Vector3d tip(10.0, 30.0, 90.0 + rise);
+    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(inputs_at(t += 100'000'000, &on, ++count, tip));
+    REQUIRE(m.state() == State::pull);
+    CHECK(m.estimate().kinematic_mm == Approx(m.estimate().tail_mm).margin(3.0));
+    const double before = m.estimate().tail_mm;
+    const int skipped = TailShorteningConfig{}.max_outliers_in_row;
+    for (int i = 0; i < skipped; ++i) {
+        CHECK(m.step(inputs_at(t += 100'000'000, &cut, ++count, tip)).mode == TargetMode::stand);
+        REQUIRE(m.state() == State::pull);
+        CHECK(m.estimate().tail_mm == Approx(before)); // not taken
+    }
+    m.step(inputs_at(t += 100'000'000, &cut, ++count, tip));
+    CHECK(m.state() == State::localize);
+    CHECK(std::string(m.transition(m.transition_count() - 1).reason) ==
+          "the model measures less tail than the arm's motion can have drawn: re-localize");
+    CHECK(m.motion_bounded() == skipped + 1);
+}
+
 TEST_CASE("tail-shortening machine: no wound seen on the lifted thread: the needle moves sideways across the camera's view, lifts a little and looks again, twice") {
     // The lift stops on the surface's guard (the needle side sagging, no
     // angle on any model, as on a model whose strands are mixed in the
