@@ -60,6 +60,7 @@ Result<std::unique_ptr<SimRig>> SimRig::create(const SimRigConfig& config) {
     if (!arm) return Unexpected(arm.error());
     rig->arm_ = std::move(*arm);
     if (config.with_renderer) {
+        rig->scratch_ = std::make_unique<FrameSnapshot>();
         rig->renderer_ = std::make_unique<StereoRenderer>(config.camera);
         if (auto p = rig->renderer_->prepare(config.scene); !p) return Unexpected(p.error());
     }
@@ -127,28 +128,48 @@ Eigen::Vector3d SimRig::to_left_camera(const Eigen::Vector3d& world) const noexc
     return config_.camera.to_left(world);
 }
 
-Status SimRig::render(std::uint64_t frame_number, const RenderTargets& targets) noexcept {
+Status SimRig::capture_frame(std::uint64_t frame_number, FrameSnapshot& out) const noexcept {
     if (!thread_->ready()) return fail(Errc::not_ready, "SimRig: reset_thread() first");
+    const auto nodes = thread_->nodes();
+    if (nodes.size() > out.thread_nodes.size())
+        return fail(Errc::capacity_exceeded, "SimRig: more thread nodes than kMaxThreadNodes");
+    out.time = now_;
+    out.frame_number = frame_number;
+    out.node_count = static_cast<int>(nodes.size());
+    std::copy(nodes.begin(), nodes.end(), out.thread_nodes.begin());
+    out.needle = needle();
+    out.gripper = gripper();
+    return {};
+}
+
+Status SimRig::render(const FrameSnapshot& frame, const RenderTargets& targets) noexcept {
     if (!renderer_) return fail(Errc::not_ready, "SimRig: built without a renderer");
     // Auto-exposure drifts slowly with time and flickers a little per frame;
     // the lamp wobbles. Drawn from (seed, frame) alone, so a frame looks the
     // same however the rig got there.
+    const std::uint64_t frame_number = frame.frame_number;
     Rng rng(config_.seed ^ hash64(frame_number + 0x51D));
-    const double t = static_cast<double>(now_.ns) * 1e-9;
+    const double t = static_cast<double>(frame.time.ns) * 1e-9;
     const double phase = static_cast<double>(hash64(config_.seed) % 6283) * 1e-3;
     const double drift = 0.7 * std::sin(2.0 * M_PI * t / 5.3 + phase) + 0.3 * std::clamp(rng.normal(), -3.0, 3.0);
     FrameState f;
-    const auto nodes = thread_->nodes();
-    f.thread_nodes = nodes.data();
-    f.node_count = static_cast<int>(nodes.size());
+    f.thread_nodes = frame.thread_nodes.data();
+    f.node_count = frame.node_count;
     f.thread_radius_mm = 0.5 * config_.thread.diameter_mm;
     f.paint_seed = hash64(config_.seed ^ 0xC0A7);
     f.frame_seed = hash64(config_.seed) ^ frame_number;
     f.exposure_gain = 1.0 + config_.exposure_sigma * drift;
     f.light_jitter = config_.light_jitter * Eigen::Vector3d(rng.normal(), rng.normal(), rng.normal());
-    f.needle = needle();
-    f.gripper = gripper();
+    f.needle = frame.needle;
+    f.gripper = frame.gripper;
     return renderer_->render(f, targets);
+}
+
+Status SimRig::render(std::uint64_t frame_number, const RenderTargets& targets) noexcept {
+    if (!thread_->ready()) return fail(Errc::not_ready, "SimRig: reset_thread() first");
+    if (!renderer_) return fail(Errc::not_ready, "SimRig: built without a renderer");
+    if (auto c = capture_frame(frame_number, *scratch_); !c) return c;
+    return render(*scratch_, targets);
 }
 
 hal::CameraInfo SimStereoCamera::info() const noexcept {

@@ -16,6 +16,7 @@
 //
 // Allocation happens in create() only; advance_to() and render() are
 // allocation-free and deterministic (same config -> same bytes).
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -55,6 +56,19 @@ Eigen::Isometry3d tip_for_swage(const Eigen::Vector3d& swage, const Eigen::Quate
 /// towards the robot (+y) by `lean_rad`.
 Eigen::Quaterniond jaws_down_orientation(double lean_rad = 0.35) noexcept;
 
+/// One instant of the world as the camera sees it, by value: what render()
+/// needs of the moving parts, so that a frame can be captured under a lock
+/// in a few microseconds and rendered (tens of ms) after the lock is let go,
+/// while the world moves on.
+struct FrameSnapshot {
+    hal::Timestamp time{};          ///< the rig's time of the instant
+    std::uint64_t frame_number = 0; ///< seeds the sensor noise and the exposure
+    int node_count = 0;             ///< of thread_nodes in use
+    std::array<Eigen::Vector3d, kMaxThreadNodes> thread_nodes; ///< world mm, node 0 at the needle
+    NeedlePose needle;
+    GripperPose gripper;
+};
+
 struct SimRigConfig {
     StereoCameraRig camera = default_camera_rig();
     RenderScene scene;        ///< includes the phantom
@@ -88,8 +102,20 @@ public:
     hal::Timestamp now() const noexcept { return now_; }
 
     /// Renders the current instant into the non-empty targets, as frame
-    /// number `frame_number` (it seeds the sensor noise and the exposure).
+    /// number `frame_number` (it seeds the sensor noise and the exposure):
+    /// capture_frame() then render(snapshot).
     Status render(std::uint64_t frame_number, const RenderTargets& targets) noexcept;
+
+    /// The current instant as frame `frame_number`, copied into `out`
+    /// (bounded: at most kMaxThreadNodes nodes; no allocation). Reads the
+    /// arm and the thread: hold whatever guards them against the world's
+    /// stepping.
+    Status capture_frame(std::uint64_t frame_number, FrameSnapshot& out) const noexcept;
+    /// Renders a captured instant. Reads only the snapshot, the fixed
+    /// configuration and the renderer, never the moving world, so it needs
+    /// no lock against advance_to(); the renderer itself is single-threaded
+    /// (one caller at a time).
+    Status render(const FrameSnapshot& frame, const RenderTargets& targets) noexcept;
 
     SimPsm& arm() noexcept { return *arm_; }
     const SimPsm& arm() const noexcept { return *arm_; }
@@ -120,6 +146,7 @@ private:
     std::unique_ptr<SimPsm> arm_;
     std::unique_ptr<StereoRenderer> renderer_;
     hal::Timestamp now_{};
+    std::unique_ptr<FrameSnapshot> scratch_; ///< render(frame_number, ...)'s capture
     bool needle_slipped_ = false;
     NeedlePose slipped_needle_{};
     Eigen::Vector3d slipped_swage_ = Eigen::Vector3d::Zero();
