@@ -31,4 +31,18 @@ Status MonotonicClock::sleep_until(Timestamp deadline) noexcept {
     return {};
 }
 
+OffsetMonotonicClock::OffsetMonotonicClock(Timestamp origin) noexcept
+    : origin_(origin), monotonic_at_origin_(MonotonicClock{}.now()) {}
+
+void OffsetMonotonicClock::rebase(Timestamp origin) noexcept {
+    origin_ = origin;
+    monotonic_at_origin_ = monotonic_.now();
+}
+
+Timestamp OffsetMonotonicClock::now() const noexcept { return origin_ + (monotonic_.now() - monotonic_at_origin_); }
+
+Status OffsetMonotonicClock::sleep_until(Timestamp deadline) noexcept {
+    return monotonic_.sleep_until(monotonic_at_origin_ + (deadline - origin_));
+}
+
 } // namespace sb::hal

@@ -40,6 +40,27 @@ public:
     Status sleep_until(Timestamp deadline) noexcept override;
 };
 
+/// CLOCK_MONOTONIC moved onto another time line: now() = `origin` + the
+/// time elapsed on CLOCK_MONOTONIC since construction. A simulator stepped
+/// by wall time keeps its own epoch (its scene's start) and the loop still
+/// sleeps with clock_nanosleep(TIMER_ABSTIME) on the mapped deadline. Const
+/// after start-up, so any number of threads may use it.
+class OffsetMonotonicClock final : public Clock {
+public:
+    explicit OffsetMonotonicClock(Timestamp origin) noexcept;
+    /// Start-up only, before any other thread reads the clock: now() is
+    /// `origin` again from this instant (the tasks hold the clock from
+    /// their construction; the time line starts when the threads do).
+    void rebase(Timestamp origin) noexcept;
+    Timestamp now() const noexcept override;
+    Status sleep_until(Timestamp deadline) noexcept override;
+
+private:
+    Timestamp origin_;
+    Timestamp monotonic_at_origin_; ///< CLOCK_MONOTONIC when now() was `origin_`
+    MonotonicClock monotonic_;
+};
+
 /// Simulated time for lockstep runs and tests: time moves only when the owner
 /// (the simulator, or a test) advances it, or when the loop sleeps.
 class LockstepClock final : public Clock {
