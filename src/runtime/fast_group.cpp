@@ -13,7 +13,7 @@ Status LinkTask::run(const CycleContext& cycle) noexcept {
     return {};
 }
 
-Status CommandTask::run(const CycleContext&) noexcept {
+Status CommandTask::run(const CycleContext& cycle) noexcept {
     SafetySupervisor& s = *c_.supervisor;
     const hal::Timestamp now = c_.clock->now();
     Status sent{};
@@ -29,7 +29,13 @@ Status CommandTask::run(const CycleContext&) noexcept {
     } else {
         hal::Pose goal;
         if (c_.commands && c_.commands->goal(now, goal)) {
-            if (s.check_command(goal, now)) {
+            // The speed is checked over the grid instants the commands are
+            // for (the follower steps once per tick), not over when they
+            // happened to run: in real time a late wake-up followed by an
+            // on-time one would otherwise read as a burst of speed. The
+            // deadlines rise strictly, one per activation; the delivery's
+            // timing is the checkpoint window's to judge.
+            if (s.check_command(goal, cycle.deadline)) {
                 sent = c_.link->servo_cp(goal);
                 if (sent) ++c_.sent;
             } else {
