@@ -35,6 +35,22 @@ struct TimingStats {
         ++histogram[static_cast<std::size_t>(bucket_of(ns))];
     }
     double mean_ns() const noexcept { return count ? static_cast<double>(sum_ns) / static_cast<double>(count) : 0.0; }
+    /// An upper bound of the `q`-quantile (0 < q <= 1) from the histogram:
+    /// the upper edge of the bucket that holds it, at most max_ns (so a
+    /// factor of two at worst; 0 when empty).
+    std::int64_t quantile_upper_ns(double q) const noexcept {
+        if (count == 0) return 0;
+        const auto rank = static_cast<std::uint64_t>(q * static_cast<double>(count) + 0.999999);
+        std::uint64_t seen = 0;
+        for (int b = 0; b < kHistogramBuckets; ++b) {
+            seen += histogram[static_cast<std::size_t>(b)];
+            if (seen >= rank && b < kHistogramBuckets - 1) {
+                const std::int64_t upper = (std::int64_t{1} << b) * 1000;
+                return upper < max_ns ? upper : max_ns;
+            }
+        }
+        return max_ns;
+    }
 };
 
 } // namespace sb::rt
