@@ -31,8 +31,6 @@ tail::OperatorCommand command_of(op::Request r) noexcept {
     return tail::OperatorCommand::none;
 }
 
-bool terminal(tail::State s) noexcept { return s == tail::State::done || s == tail::State::aborted; }
-
 /// Sleeps until `wall_start` + `offset_ns` on CLOCK_MONOTONIC: an
 /// interactive lockstep run keeps to the operator's time.
 void pace(const timespec& wall_start, std::int64_t offset_ns) noexcept {
@@ -59,6 +57,10 @@ const recon::ThreadCurve3d* PerceptionFeed::latest(hal::Timestamp& capture, std:
 }
 
 std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const ControlBoxSettings& settings, std::string& why) {
+    if (!board.clock) {
+        why = "the board has no clock";
+        return nullptr;
+    }
     std::unique_ptr<ControlBox> b(new ControlBox());
     b->board_ = board;
     b->period_ms_ = settings.period_ms;
@@ -84,6 +86,7 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     const std::int64_t period_ns = static_cast<std::int64_t>(settings.period_ms) * kTickNs;
     rt::SafetyLimits limits;
     limits.checkpoints = rt::kFastCheckpoints;
+    limits.checkpoint_window_ns = settings.checkpoint_window_ns;
     limits.workspace = board.workspace;
     b->supervisor_ = std::make_unique<rt::SafetySupervisor>(limits);
     b->fast_ = rt::FastGroupContext{board.clock, board.link, b->supervisor_.get(), board.watchdog, nullptr};
@@ -110,6 +113,7 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     tc.needle_region = board.needle_region;
     b->machine_ = std::make_unique<tail::TailShorteningMachine>(tc);
     b->task_ = std::make_unique<tail::TailShorteningTask>(*b->machine_, *b->feed_, *board.clock, *b->supervisor_, b->slots_);
+    b->status_task_ = std::make_unique<StatusPublishingTask>(*b->task_, *b);
     if (auto s = board.watchdog->arm(100'000'000); !s) {
         why = s.error().reason;
         return nullptr;
@@ -119,7 +123,11 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
         return nullptr;
     }
 
-    b->groups_[0] = {"fast", 1, 0, -1};
+    // Priorities count in real time only. The fast group is SCHED_FIFO where
+    // permitted; perception keeps the default policy: it is the group whose
+    // slips are tolerated and counted, and at SCHED_FIFO its forwards would
+    // take a whole core from everything else on a two-core computer.
+    b->groups_[0] = {"fast", 1, kFastGroupPriority, -1};
     b->groups_[1] = {"perception", settings.period_ms, 0, -1};
     b->tasks_[0] = {"link", 0, 300'000};
     b->tasks_[1] = {"command", 0, 200'000};
@@ -127,7 +135,7 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     b->tasks_[3] = {"perception", 1, period_ns - 2 * kTickNs};
     b->tasks_[4] = {"tailshorten", 1, kTickNs};
     rt::Task* task_ptrs[] = {b->link_task_.get(), b->command_task_.get(), b->supervise_task_.get(),
-                             b->perception_slot_.get(), b->task_.get()};
+                             b->perception_slot_.get(), b->status_task_.get()};
     rt::ScheduleSpec spec;
     spec.tick_ns = kTickNs;
     spec.groups = b->groups_;
@@ -142,6 +150,29 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     return b;
 }
 
+MachineStatus ControlBox::status_now() const noexcept {
+    MachineStatus m;
+    const tail::TailShorteningMachine& machine = *machine_;
+    m.state = machine.state();
+    const tail::TailEstimate& e = machine.estimate();
+    m.estimate_valid = e.valid;
+    m.tail_mm = e.tail_mm;
+    m.pulled_mm = e.pulled_mm;
+    m.finished_at_ns = machine.finished_at().ns;
+    m.activations = perception_->counters().activations;
+    m.models_delivered = perception_->counters().models_delivered;
+    m.perception_slips = loop_ ? loop_->group_stats(1).slips : 0;
+    return m;
+}
+
+Status StatusPublishingTask::run(const rt::CycleContext& c) noexcept {
+    const Status s = inner_.run(c);
+    MachineStatus m = box_.status_now();
+    m.published = ++published_;
+    status_.publish(m);
+    return s;
+}
+
 const char* run_log_header() {
     return "t_s,state,tail_estimate_mm,pulled_mm,arm_x,arm_y,arm_z,models,model_length_mm,tracking,true_tail_mm,"
            "true_length_mm,fix_taut_mm,fix_tail_mm,fix_angle_deg,localize_note,model_err_mean_mm,model_err_max_mm,"
@@ -149,105 +180,222 @@ const char* run_log_header() {
            "true_needle_side_taut,cmd_x,cmd_y,cmd_z,commands_sent,holds_sent";
 }
 
+namespace {
+
+bool terminal(tail::State s) noexcept { return s == tail::State::done || s == tail::State::aborted; }
+
+/// The operator's side of a session and its end, the same for both drivers:
+/// the start, the console's commands, the progress lines and the decision
+/// to stop. It sees the machine only through a MachineStatus (read directly
+/// between lockstep ticks, published by the perception group in real time).
+class SessionOperator {
+public:
+    SessionOperator(ControlBox& box, SessionHooks& hooks, const SessionSetup& setup, SessionEnd& end, bool realtime)
+        : box_(box), hooks_(hooks), setup_(setup), end_(end), console_(setup.console),
+          interactive_(console_ && console_->interactive()), progress_(setup.progress), realtime_(realtime) {}
+
+    bool interactive() const noexcept { return interactive_; }
+
+    /// Before the first tick: the held run's, --start's or the console's first words.
+    void begin() {
+        if (setup_.held) {
+            // Nothing below hands a start over: the arm stays disabled, the machine idle.
+            if (interactive_)
+                say("held: the run marker is in place, so no start is taken (q quits)");
+            else if (console_)
+                say("held: the run marker is in place, so no start is taken; commands on stdin are refused");
+        } else if (setup_.start_at_once) {
+            give_start(0);
+            box_.task().command(tail::OperatorCommand::start);
+            handed();
+            if (interactive_) say("started on the command line (--start); p pause, r resume, x stop, R reset, q quit");
+        } else if (interactive_) {
+            say("press s to start the task (p pause, r resume, x stop, R reset, q quit)");
+        } else if (console_) {
+            say("waiting for 'start' on stdin (a command a line: start, pause, resume, stop, reset, quit; "
+                "'@SECONDS command' applies at that simulated time)");
+        }
+    }
+
+    /// The limit runs from the operator's start. Before it, a scripted run
+    /// waits at most as long; an operator at a terminal as long as they
+    /// like, unless the run is held: then no start can come.
+    bool limit_reached(std::int64_t since) {
+        const auto max_ns = static_cast<std::int64_t>(setup_.max_seconds * 1e9);
+        if (start_given_ns_ >= 0 ? since - start_given_ns_ >= max_ns : (!interactive_ || setup_.held) && since >= max_ns) {
+            end_.ended_because = start_given_ns_ >= 0 ? "the time limit" : "no operator start within the time limit";
+            return true;
+        }
+        return false;
+    }
+
+    /// The console's due commands, handed to the task one at a time.
+    void take_commands(std::int64_t since, tail::State state) {
+        if (!console_) return;
+        console_->poll();
+        if (console_->interrupted() && !quitting_) {
+            quitting_ = end_.operator_quit = true;
+            if (!terminal(state) && state != tail::State::idle) {
+                box_.task().command(tail::OperatorCommand::stop);
+                handed();
+            }
+            say("interrupted: the task stops and the run ends");
+        }
+        op::Request r;
+        if (!quitting_ && setup_.held && console_->due(since, r) && r != op::Request::quit) {
+            // Held: only a quit is taken; the machine never leaves idle.
+            console_->pop();
+            if (progress_)
+                std::fprintf(progress_, "  %6.2f s  operator: %s refused: the run is held\n",
+                             static_cast<double>(since) * 1e-9, op::to_string(r));
+        } else if (!quitting_ && console_->due(since, r)) {
+            const tail::OperatorCommand c = command_of(r);
+            const bool idle_or_done = state == tail::State::idle || terminal(state);
+            if (r == op::Request::quit && idle_or_done) {
+                console_->pop();
+                quitting_ = end_.operator_quit = true;
+            } else if (box_.task().try_command(c)) {
+                console_->pop();
+                handed();
+                if (r == op::Request::start && state == tail::State::idle) give_start(since);
+                if (r == op::Request::quit) quitting_ = end_.operator_quit = true;
+                if (progress_)
+                    std::fprintf(progress_, "  %6.2f s  operator: %s\n", static_cast<double>(since) * 1e-9, op::to_string(r));
+            }
+            // else: the task has not taken the last command yet; this one waits.
+        }
+    }
+
+    /// The operator's quit, once the arm stands.
+    bool quit_done(hal::Timestamp t, const MachineStatus& m) {
+        if (quitting_ && (m.state == tail::State::idle || terminal(m.state)) &&
+            (m.state == tail::State::idle || m.finished_at_ns + 500'000'000 <= t.ns)) {
+            end_.ended_because = "the operator's quit";
+            return true;
+        }
+        return false;
+    }
+
+    /// A progress line when `due` (a simulated second) or at a state change.
+    void progress_line(std::int64_t since, bool due, const MachineStatus& m) {
+        if (!progress_ || !(due || m.state != last_logged_)) return;
+        const BoardTruth truth = hooks_.truth(nullptr);
+        const bool waiting = m.state == tail::State::idle;
+        std::fprintf(progress_, "  %6.2f s  %-9s  tail %s  pulled %5.1f mm  frames %llu  slips %llu%s\n",
+                     static_cast<double>(since) * 1e-9,
+                     waiting ? (setup_.held ? "held, no start taken" : "waiting for operator start") : tail::to_string(m.state),
+                     m.estimate_valid ? fmt("%5.1f mm", m.tail_mm).c_str() : "   --   ", m.pulled_mm,
+                     static_cast<unsigned long long>(m.activations), static_cast<unsigned long long>(m.perception_slips),
+                     std::isfinite(truth.true_tail_mm) ? fmt("  true tail %.1f mm", truth.true_tail_mm).c_str() : "");
+        if (interactive_ || realtime_) std::fflush(progress_);
+        last_logged_ = m.state;
+    }
+
+    /// The end of the task (and 0.5 s more so the arm stands still on its
+    /// last command), or an idle machine that no command can reach any more.
+    bool end_reached(hal::Timestamp t, const MachineStatus& m) {
+        // Whether the operator may still send something: a terminal that is
+        // open, or a script's commands not yet due.
+        const bool operator_may_act = console_ && ((interactive_ && !console_->closed()) || console_->pending());
+        if (terminal(m.state)) {
+            if (m.finished_at_ns + 500'000'000 <= t.ns && !operator_may_act) {
+                end_.ended_because = std::string("the task ") + tail::to_string(m.state);
+                return true;
+            }
+            if (interactive_ && !said_terminal_ && !quitting_) {
+                say("R resets the task (then s starts it again), q quits");
+                said_terminal_ = true;
+            }
+        } else {
+            said_terminal_ = false;
+        }
+        if (m.state == tail::State::idle) {
+            if (!idle_) idle_since_ = t;
+            idle_ = true;
+            // Idle, and nothing more can come: never started, or reset. In
+            // real time a command handed over may not have reached the
+            // published status yet: it is still under way.
+            if (!operator_may_act && (!console_ || console_->closed()) && t.ns - idle_since_.ns >= 500'000'000 &&
+                !in_flight(m)) {
+                end_.ended_because =
+                    end_.started ? "the operator's reset, and no start after it" : "the operator's input ended without a start";
+                return true;
+            }
+        } else {
+            idle_ = false;
+        }
+        return false;
+    }
+
+private:
+    void say(const char* text) {
+        if (progress_) std::fprintf(progress_, "operator: %s\n", text);
+        if (progress_) std::fflush(progress_);
+    }
+    void give_start(std::int64_t at_ns) {
+        // The arm is powered at the operator's start, never before.
+        const std::optional<bool> board_view = hooks_.arm_enabled();
+        const bool enabled =
+            board_view ? *board_view : box_.fast().last_state.operating_state == hal::OperatingState::enabled;
+        if (!enabled) (void)box_.board().link->enable();
+        if (start_given_ns_ < 0) start_given_ns_ = at_ns;
+        end_.started = true;
+    }
+    /// A command went to the task: in real time, its effect is certainly in
+    /// the published status two machine steps after the newest one now (the
+    /// step under way may have read the slot before the command was in it).
+    void handed() {
+        if (!realtime_) return;
+        MachineStatus now;
+        handed_at_ = box_.published_status(now) ? now.published : 0;
+        handed_any_ = true;
+    }
+    bool in_flight(const MachineStatus& m) const noexcept { return handed_any_ && m.published < handed_at_ + 2; }
+
+    ControlBox& box_;
+    SessionHooks& hooks_;
+    const SessionSetup& setup_;
+    SessionEnd& end_;
+    op::OperatorConsole* console_;
+    bool interactive_;
+    std::FILE* progress_;
+    bool realtime_;
+    std::int64_t start_given_ns_ = -1; // when the operator's start was handed to the task
+    bool quitting_ = false;            // the operator asked to quit: end once the arm stands
+    tail::State last_logged_ = tail::State::idle;
+    bool said_terminal_ = false;
+    bool idle_ = false;
+    hal::Timestamp idle_since_{};
+    bool handed_any_ = false;
+    std::uint64_t handed_at_ = 0;
+};
+
+} // namespace
+
 SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup& setup) {
     SessionEnd end;
-    hal::LockstepClock& clock = *box.board().clock;
+    hal::LockstepClock& clock = *box.board().lockstep;
     hal::RobotLink& link = *box.board().link;
     tail::TailShorteningMachine& machine = box.machine();
     perception::PerceptionTask& perception = box.perception();
-    op::OperatorConsole* console = setup.console;
-    const bool interactive = console && console->interactive();
-    std::FILE* const progress = setup.progress;
+    SessionOperator op(box, hooks, setup, end, false);
 
     const hal::Timestamp start = clock.now();
     end.loop_start = start;
-    const auto max_ns = static_cast<std::int64_t>(setup.max_seconds * 1e9);
-    std::int64_t start_given_ns = -1; // when the operator's start was handed to the task
-    bool quitting = false;            // the operator asked to quit: end once the arm stands
     bool recording = setup.recording != nullptr;
-    const auto say = [&](const char* text) {
-        if (progress) std::fprintf(progress, "operator: %s\n", text);
-        if (progress) std::fflush(progress);
-    };
-    const auto give_start = [&](std::int64_t at_ns) {
-        // The arm is powered at the operator's start, never before.
-        if (box.fast().last_state.operating_state != hal::OperatingState::enabled) (void)link.enable();
-        if (start_given_ns < 0) start_given_ns = at_ns;
-        end.started = true;
-    };
-    if (setup.held) {
-        // Nothing below hands a start over: the arm stays disabled, the machine idle.
-        if (interactive)
-            say("held: the run marker is in place, so no start is taken (q quits)");
-        else if (console)
-            say("held: the run marker is in place, so no start is taken; commands on stdin are refused");
-    } else if (setup.start_at_once) {
-        give_start(0);
-        box.task().command(tail::OperatorCommand::start);
-        if (interactive) say("started on the command line (--start); p pause, r resume, x stop, R reset, q quit");
-    } else if (interactive) {
-        say("press s to start the task (p pause, r resume, x stop, R reset, q quit)");
-    } else if (console) {
-        say("waiting for 'start' on stdin (a command a line: start, pause, resume, stop, reset, quit; "
-            "'@SECONDS command' applies at that simulated time)");
-    }
+    op.begin();
 
     if (setup.run_log) std::fprintf(setup.run_log, "%s\n", run_log_header());
     static tail::ModelSamples log_samples; // the run log's model length (off the loop's path)
     timespec wall_start{};
     ::clock_gettime(CLOCK_MONOTONIC, &wall_start);
-    tail::State last_logged = tail::State::idle;
-    bool said_terminal = false;
-    bool idle = false;
-    hal::Timestamp idle_since{};
     for (std::uint64_t k = 0;; ++k) {
         const hal::Timestamp t = start + static_cast<std::int64_t>(k) * kTickNs;
         const std::int64_t since = t.ns - start.ns;
-        // The limit runs from the operator's start. Before it, a scripted
-        // run waits at most as long; an operator at a terminal as long as
-        // they like, unless the run is held: then no start can come.
-        if (start_given_ns >= 0 ? since - start_given_ns >= max_ns : (!interactive || setup.held) && since >= max_ns) {
-            end.ended_because = start_given_ns >= 0 ? "the time limit" : "no operator start within the time limit";
-            break;
-        }
-        if (interactive) pace(wall_start, since);
-        if (console) {
-            console->poll();
-            if (console->interrupted() && !quitting) {
-                quitting = end.operator_quit = true;
-                if (!terminal(machine.state()) && machine.state() != tail::State::idle)
-                    box.task().command(tail::OperatorCommand::stop);
-                say("interrupted: the task stops and the run ends");
-            }
-            op::Request r;
-            if (!quitting && setup.held && console->due(since, r) && r != op::Request::quit) {
-                // Held: only a quit is taken; the machine never leaves idle.
-                console->pop();
-                if (progress)
-                    std::fprintf(progress, "  %6.2f s  operator: %s refused: the run is held\n",
-                                 static_cast<double>(since) * 1e-9, op::to_string(r));
-            } else if (!quitting && console->due(since, r)) {
-                const tail::OperatorCommand c = command_of(r);
-                const bool idle_or_done = machine.state() == tail::State::idle || terminal(machine.state());
-                if (r == op::Request::quit && idle_or_done) {
-                    console->pop();
-                    quitting = end.operator_quit = true;
-                } else if (box.task().try_command(c)) {
-                    console->pop();
-                    if (r == op::Request::start && machine.state() == tail::State::idle) give_start(since);
-                    if (r == op::Request::quit) quitting = end.operator_quit = true;
-                    if (progress)
-                        std::fprintf(progress, "  %6.2f s  operator: %s\n", static_cast<double>(since) * 1e-9,
-                                     op::to_string(r));
-                }
-                // else: the task has not taken the last command yet; this one waits.
-            }
-        }
-        if (quitting && (machine.state() == tail::State::idle || terminal(machine.state())) &&
-            (machine.state() == tail::State::idle || machine.finished_at().ns + 500'000'000 <= t.ns)) {
-            end.ended_because = "the operator's quit";
-            break;
-        }
+        if (op.limit_reached(since)) break;
+        if (op.interactive()) pace(wall_start, since);
+        op.take_commands(since, machine.state());
+        if (op.quit_done(t, box.status_now())) break;
 
         if (!hooks.before_tick(k, t, end.failure)) break;
         const diag::AllocCounterScope cycle_heap;
@@ -265,7 +413,7 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
             if (!setup.recording->drain(why)) {
                 end.record_error = why;
                 recording = false;
-                if (progress) std::fprintf(progress, "recording stopped: %s\n", why.c_str());
+                if (setup.progress) std::fprintf(setup.progress, "recording stopped: %s\n", why.c_str());
             }
         }
 
@@ -301,61 +449,110 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
                          static_cast<unsigned long long>(box.fast().sent),
                          static_cast<unsigned long long>(box.fast().held));
         }
-        if (progress && (k % 1000 == 0 || machine.state() != last_logged)) {
-            const tail::TailEstimate& e = machine.estimate();
-            const rt::GroupStats& pg = box.loop().group_stats(1);
-            const BoardTruth truth = hooks.truth(nullptr);
-            const bool waiting = machine.state() == tail::State::idle;
-            std::fprintf(progress, "  %6.2f s  %-9s  tail %s  pulled %5.1f mm  frames %llu  slips %llu%s\n",
-                         static_cast<double>(since) * 1e-9,
-                         waiting ? (setup.held ? "held, no start taken" : "waiting for operator start")
-                                 : tail::to_string(machine.state()),
-                         e.valid ? fmt("%5.1f mm", e.tail_mm).c_str() : "   --   ", e.pulled_mm,
-                         static_cast<unsigned long long>(perception.counters().activations),
-                         static_cast<unsigned long long>(pg.slips),
-                         std::isfinite(truth.true_tail_mm) ? fmt("  true tail %.1f mm", truth.true_tail_mm).c_str() : "");
-            if (interactive) std::fflush(progress);
-            last_logged = machine.state();
-        }
+        const MachineStatus m = box.status_now();
+        op.progress_line(since, k % 1000 == 0, m);
 
         std::string why;
         if (hooks.exhausted(why)) {
             end.ended_because = why;
             break;
         }
-        // Whether the operator may still send something: a terminal that is
-        // open, or a script's commands not yet due.
-        const bool operator_may_act = console && ((interactive && !console->closed()) || console->pending());
-        if (terminal(machine.state())) {
-            // A few more ticks so the arm stands still on the last command.
-            if (machine.finished_at().ns + 500'000'000 <= t.ns && !operator_may_act) {
-                end.ended_because = std::string("the task ") + tail::to_string(machine.state());
-                break;
-            }
-            if (interactive && !said_terminal && !quitting) {
-                say("R resets the task (then s starts it again), q quits");
-                said_terminal = true;
-            }
-        } else {
-            said_terminal = false;
-        }
-        if (machine.state() == tail::State::idle) {
-            if (!idle) idle_since = t;
-            idle = true;
-            // Idle, and nothing more can come: never started, or reset.
-            if (!operator_may_act && (!console || console->closed()) && t.ns - idle_since.ns >= 500'000'000) {
-                end.ended_because =
-                    end.started ? "the operator's reset, and no start after it" : "the operator's input ended without a start";
-                break;
-            }
-        } else {
-            idle = false;
-        }
+        if (op.end_reached(t, m)) break;
     }
     if (recording) {
         std::string why;
         if (!setup.recording->drain(why)) end.record_error = why;
     }
+    return end;
+}
+
+SessionEnd run_realtime_session(ControlBox& box, SessionHooks& hooks, const SessionSetup& setup,
+                                const RealtimeSetup& realtime, RealtimeFigures& figures) {
+    SessionEnd end;
+    if (setup.run_log || setup.recording) {
+        end.failure = "the run log and the recording are written between lockstep ticks: not in real time";
+        return end;
+    }
+    hal::Clock& clock = *box.board().clock;
+    SessionOperator op(box, hooks, setup, end, true);
+    const hal::Timestamp start = clock.now();
+    end.loop_start = start;
+    op.begin(); // --start's command waits in the task's slot for its first run
+
+    // Heap allocations of the loop's threads (and the board's, e.g. the
+    // simulated world's): the process's count while they run, less this
+    // thread's own (its progress lines and the operator's console).
+    if (Status s = box.start(); !s) {
+        end.failure = std::string("loop: ") + s.error().reason;
+        return end;
+    }
+    const std::uint64_t process0 = diag::process_allocation_count();
+    const std::uint64_t mine0 = diag::thread_allocation_count();
+    std::uint64_t allocations_seen = 0;
+
+    // The perception rate while tracking: from the first model to the end of the task.
+    std::int64_t first_model_ns = -1, last_model_ns = -1;
+    std::uint64_t first_models = 0, last_models = 0;
+    std::int64_t last_second = -1;
+    for (std::int64_t i = 1;; ++i) {
+        (void)clock.sleep_until(start + i * realtime.poll_ns);
+        const hal::Timestamp t = clock.now();
+        const std::int64_t since = t.ns - start.ns;
+        MachineStatus m;
+        if (!box.published_status(m)) m = MachineStatus{};
+        if (m.models_delivered > 0 && !(m.state == tail::State::done || m.state == tail::State::aborted)) {
+            if (first_model_ns < 0) {
+                first_model_ns = since;
+                first_models = m.models_delivered;
+            }
+            last_model_ns = since;
+            last_models = m.models_delivered;
+        }
+        const std::uint64_t allocations =
+            (diag::process_allocation_count() - process0) - (diag::thread_allocation_count() - mine0);
+        if (allocations > allocations_seen && end.first_allocating_tick_ns < 0) end.first_allocating_tick_ns = since;
+        allocations_seen = allocations;
+
+        if (op.limit_reached(since)) break;
+        op.take_commands(since, m.state);
+        if (op.quit_done(t, m)) break;
+        if (!hooks.before_tick(static_cast<std::uint64_t>(i), t, end.failure)) break;
+        const std::int64_t second = since / 1'000'000'000;
+        op.progress_line(since, second != last_second, m);
+        last_second = second;
+        std::string why;
+        if (hooks.exhausted(why)) {
+            end.ended_because = why;
+            break;
+        }
+        if (op.end_reached(t, m)) break;
+    }
+    end.cycle_heap_allocations =
+        (diag::process_allocation_count() - process0) - (diag::thread_allocation_count() - mine0);
+    const hal::Timestamp stopped = clock.now();
+    box.stop();
+
+    const rt::FixedRateLoop& loop = box.loop();
+    figures.wall_s = static_cast<double>(stopped - start) * 1e-9;
+    const rt::GroupStats& fast = loop.group_stats(0);
+    const rt::GroupStats& pg = loop.group_stats(1);
+    figures.fast_activations = fast.activations;
+    figures.fast_slips = fast.slips;
+    figures.fast_wake_latency = fast.wake_latency;
+    figures.fast_duration = fast.duration;
+    figures.perception_activations = pg.activations;
+    figures.perception_slips = pg.slips;
+    figures.perception_duration = pg.duration;
+    figures.models_delivered = box.perception().counters().models_delivered;
+    if (last_model_ns > first_model_ns && last_models > first_models)
+        figures.models_per_s_tracking =
+            static_cast<double>(last_models - first_models) / (static_cast<double>(last_model_ns - first_model_ns) * 1e-9);
+    figures.tasks.clear();
+    for (int k = 0; k < loop.task_count(); ++k) {
+        const rt::TaskStats& ts = loop.task_stats(k);
+        figures.tasks.push_back({loop.task_spec(k).name, ts.runs, ts.overruns, loop.task_spec(k).budget_ns, ts.duration.max_ns});
+    }
+    figures.warnings = loop.warnings();
     return end;
 }
 

@@ -4,25 +4,32 @@
 //   fast group (1 ms):        LinkTask -> CommandTask (ArmFollower) -> SuperviseTask
 //   perception group (P ms):  PerceptionTask -> TailShorteningTask
 //
-// with the SafetySupervisor, the schedule table and the fixed-rate loop in
-// lockstep. A board hands it what it has: a lockstep clock, a StereoCamera,
+// with the SafetySupervisor, the schedule table and the fixed-rate loop,
+// run either in lockstep (tick(): one thread, the board's LockstepClock) or
+// in real time (start()/stop(): a thread per rate group on a thread-safe
+// clock). A board hands it what it has: a clock, a StereoCamera,
 // a RobotLink, a SafetyWatchdog, the rectified stereo geometry of the
 // camera and its pose in the arm's frame, the arm's reach. The simulated
 // rig (trial_run.cpp) and a recorded sequence with the dry-run arm
 // (replay_run.cpp) are such boards; nothing here knows which one runs, and
 // nothing here includes the simulator.
 //
-// run_session() is the driver both share: one tick at a time, the
-// operator's commands between ticks (never before an explicit start: a
-// --start on the command line, or the operator's console; never at all in
-// a held run), the recorded frames written between ticks, the progress
-// lines and the run log.
+// run_session() is the lockstep driver every board shares: one tick at a
+// time, the operator's commands between ticks (never before an explicit
+// start: a --start on the command line, or the operator's console; never at
+// all in a held run), the recorded frames written between ticks, the
+// progress lines and the run log. run_realtime_session() drives the same
+// box in real time: the loop's threads run on their own and the calling
+// thread handles the operator, the progress lines and the end, with the
+// same code for each, reading the machine only through the status the
+// perception group publishes (MachineStatus).
 #include <cstdint>
 #include <cmath>
 #include <cstdio>
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <Eigen/Geometry>
 
@@ -49,10 +56,27 @@ class OperatorConsole;
 namespace sb::app {
 
 inline constexpr std::int64_t kTickNs = 1'000'000;
+/// The checkpoint window for real time on a stock (not PREEMPT_RT) kernel,
+/// such as a simulated-rig run on a workstation: there cyclictest at
+/// SCHED_FIFO 80 measures a worst wake-up latency of 1-2 ms under load
+/// (docs/runtime.md), beyond the default 800 us, so the supervisor would stop
+/// on the platform's noise rather than on a late loop. 5 ms is about three
+/// times that worst case plus the fast cycle's 0.1 ms, and a quarter of the
+/// arm's 20 ms heartbeat timeout, which still bounds how long the arm goes
+/// without the loop.
+inline constexpr std::int64_t kStockKernelCheckpointWindowNs = 5'000'000;
+/// The fast group's SCHED_FIFO priority in real time (the simulated
+/// world's thread runs just below it, the perception group at the default
+/// policy).
+inline constexpr int kFastGroupPriority = 80;
 
 /// What a board gives the control box. Everything must outlive it.
 struct Board {
-    hal::LockstepClock* clock = nullptr;
+    /// The loop's time: the LockstepClock below, or in real time a
+    /// thread-safe clock (OffsetMonotonicClock).
+    hal::Clock* clock = nullptr;
+    /// The same clock when the board runs in lockstep (tick()); null in real time.
+    hal::LockstepClock* lockstep = nullptr;
     hal::StereoCamera* camera = nullptr;
     hal::RobotLink* link = nullptr;
     hal::SafetyWatchdog* watchdog = nullptr;
@@ -67,6 +91,11 @@ struct Board {
 
 struct ControlBoxSettings {
     int period_ms = 100;       ///< perception period
+    /// The supervisor's window for the fast cycle's checkpoints after the
+    /// cycle's deadline (SafetyLimits::checkpoint_window_ns): the rig's
+    /// PREEMPT_RT computer keeps the default; a computer whose measured
+    /// worst wake-up latency is longer needs a longer one (kStockKernelCheckpointWindowNs).
+    std::int64_t checkpoint_window_ns = rt::SafetyLimits{}.checkpoint_window_ns;
     int full_batches = 0;      ///< forwards of a full pass per activation (0: whole)
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;
@@ -100,14 +129,57 @@ private:
     rt::Task& inner_;
 };
 
+/// What the session drivers know of the machine: read directly between
+/// lockstep ticks; in real time published by the perception group after
+/// each step of the machine (a LatestValue), so the driver's thread never
+/// reads the machine while the loop's threads run.
+struct MachineStatus {
+    tail::State state = tail::State::idle;
+    bool estimate_valid = false;
+    double tail_mm = 0.0;
+    double pulled_mm = 0.0;
+    std::int64_t finished_at_ns = 0;       ///< the machine's finished_at()
+    std::uint64_t activations = 0;         ///< of the perception task
+    std::uint64_t models_delivered = 0;
+    std::uint64_t perception_slips = 0;    ///< of the perception group
+    std::uint64_t published = 0;           ///< machine steps published so far (0: none yet)
+};
+
+/// The tail-shortening task, then the machine's status published: the
+/// table's "tailshorten" slot (the same in lockstep and in real time).
+class ControlBox;
+class StatusPublishingTask final : public rt::Task {
+public:
+    StatusPublishingTask(rt::Task& inner, const ControlBox& box) noexcept : inner_(inner), box_(box) {}
+    Status run(const rt::CycleContext& c) noexcept override;
+    /// The newest published status; false: none yet.
+    bool latest(MachineStatus& out) const noexcept { return status_.read(out); }
+
+private:
+    rt::Task& inner_;
+    const ControlBox& box_;
+    std::uint64_t published_ = 0;
+    rt::LatestValue<MachineStatus> status_;
+};
+
 /// The loop and its tasks, composed at start-up (allocates); tick() does not touch the heap.
 class ControlBox {
 public:
     /// Errors in `why`.
     static std::unique_ptr<ControlBox> create(const Board& board, const ControlBoxSettings& settings, std::string& why);
 
-    /// One 1 ms tick of the loop in lockstep.
-    Status tick() noexcept { return loop_->run_lockstep(*board_.clock, 1); }
+    /// One 1 ms tick of the loop in lockstep (the board's LockstepClock).
+    Status tick() noexcept { return loop_->run_lockstep(*board_.lockstep, 1); }
+    /// Real time: a thread per rate group on the board's clock (start-up
+    /// code); stop() joins them. Read machine(), the loop's and the
+    /// perception task's statistics only after stop().
+    Status start() { return loop_->start(*board_.clock); }
+    void stop() { loop_->stop(); }
+
+    /// The machine's status now (the loop's thread, or between lockstep ticks).
+    MachineStatus status_now() const noexcept;
+    /// The newest status the perception group published (any thread); false: none yet.
+    bool published_status(MachineStatus& out) const noexcept { return status_task_->latest(out); }
 
     const Board& board() const noexcept { return board_; }
     rt::SafetySupervisor& supervisor() noexcept { return *supervisor_; }
@@ -139,6 +211,7 @@ private:
     std::unique_ptr<PerceptionFeed> feed_;
     std::unique_ptr<tail::TailShorteningMachine> machine_;
     std::unique_ptr<tail::TailShorteningTask> task_;
+    std::unique_ptr<StatusPublishingTask> status_task_;
     rt::RateGroupSpec groups_[2]{};
     rt::TaskSpec tasks_[5]{};
     std::unique_ptr<rt::FixedRateLoop> loop_;
@@ -156,7 +229,9 @@ struct BoardTruth {
     double true_needle_side_taut = std::nan("");
 };
 
-/// A board's part of the session: called by run_session between ticks.
+/// A board's part of the session: called by run_session between ticks; by
+/// run_realtime_session once per poll of its thread, with the loop and the
+/// world running on theirs (so a real-time board's hooks take its locks).
 class SessionHooks {
 public:
     virtual ~SessionHooks() = default;
@@ -165,6 +240,10 @@ public:
     virtual bool before_tick(std::uint64_t k, hal::Timestamp t, std::string& why) = 0;
     /// After the tick (the outcome's bookkeeping).
     virtual void after_tick(hal::Timestamp t) = 0;
+    /// Whether the arm is enabled as far as the link last saw (before the
+    /// operator's start enables it). nullopt: the fast group's own view,
+    /// read between lockstep ticks.
+    virtual std::optional<bool> arm_enabled() { return std::nullopt; }
     /// The board's truth for a run log row (`model`: the newest model's
     /// samples, null when there is none).
     virtual BoardTruth truth(const tail::ModelSamples* model) = 0;
@@ -217,6 +296,40 @@ struct SessionEnd {
 /// the arm stands on its last command), the limit, the board's end, or the
 /// operator's quit. See docs/runtime.md for the operator's commands.
 SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup& setup);
+
+/// How a real-time session is driven, beyond SessionSetup.
+struct RealtimeSetup {
+    std::int64_t poll_ns = 20'000'000; ///< the driver's period: operator, progress, end
+};
+
+/// What a real-time session measured (read after the loop's threads stopped).
+struct RealtimeFigures {
+    double wall_s = 0.0;                     ///< the loop's threads ran this long
+    std::uint64_t perception_activations = 0, perception_slips = 0;
+    rt::TimingStats perception_duration;     ///< the perception group's activations
+    std::uint64_t models_delivered = 0;
+    /// Models delivered per second between the first model and the end of
+    /// the task (done/aborted, or the end of the run); NaN without two models.
+    double models_per_s_tracking = std::nan("");
+    std::uint64_t fast_activations = 0, fast_slips = 0;
+    rt::TimingStats fast_wake_latency;
+    rt::TimingStats fast_duration;
+    struct TaskFigures {
+        std::string name;
+        std::uint64_t runs = 0, overruns = 0;
+        std::int64_t budget_ns = 0, max_ns = 0;
+    };
+    std::vector<TaskFigures> tasks;
+    std::vector<std::string> warnings;       ///< the loop's (SCHED_FIFO, affinity)
+};
+
+/// The same control box in real time: starts the loop's threads, then
+/// every `realtime.poll_ns` takes the operator's commands, prints the
+/// progress lines and decides the end as run_session() does (the machine
+/// read through its published status only), then stops the threads.
+/// `setup.run_log` and `setup.recording` must be null (lockstep only).
+SessionEnd run_realtime_session(ControlBox& box, SessionHooks& hooks, const SessionSetup& setup,
+                                const RealtimeSetup& realtime, RealtimeFigures& figures);
 
 /// The run log's header (one line, no newline).
 const char* run_log_header();

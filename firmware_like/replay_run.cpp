@@ -132,6 +132,7 @@ ReplayOutcome run_replay(const ReplaySetup& setup) {
     hal::FakeWatchdog watchdog; // no watchdog to kick: the kicks are counted
     Board board;
     board.clock = &clock;
+    board.lockstep = &clock;
     board.camera = camera->get();
     board.link = &link;
     board.watchdog = &watchdog;
