@@ -84,7 +84,8 @@ constexpr const char* kWho = "suturebox run";
 
 int usage() {
     std::fprintf(stderr,
-                 "usage: suturebox run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]\n"
+                 "usage: suturebox run [--sim] [--start] [--realtime] [--seed S] [--trials N] [--jobs J] [--report FILE]\n"
+                 "                     [--log FILE]\n"
                  "                     [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]\n"
                  "                     [--run-marker PATH] [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml]\n"
                  "                     [--detector DETECTOR.yml]\n"
@@ -103,6 +104,12 @@ int usage() {
                  "  --run-marker PATH (one run): written before the start, removed at a clean end; a run that finds\n"
                  "  it in place (the last one did not end cleanly) is held: it takes no start (neither --start's\n"
                  "  nor the terminal's or stdin's), keeps the arm disabled and the task idle, and exits 4.\n"
+                 "  --realtime (one trial): the same control box in real time instead of lockstep: each rate group\n"
+                 "  on its own thread (the fast group SCHED_FIFO where permitted) on the wall clock, the simulated\n"
+                 "  world stepped by wall time on a thread of its own, the camera free-running at 30 FPS; the\n"
+                 "  outcome adds the loop's real-time figures (perception rate and slips, the fast group's wake-up\n"
+                 "  latency, overruns, what the OS refused). --seconds is then wall time. Not with --trials,\n"
+                 "  --log, --record, --fault or --replay (they act between lockstep ticks).\n"
                  "       suturebox run --replay SEQ [--start] [--arm-start X,Y,Z] [--log FILE] [--commands FILE]\n"
                  "                     [--seconds N] [--period-ms MS] [--full-batches K] [--run-marker PATH]\n"
                  "                     [--config ...] ...\n"
@@ -168,6 +175,45 @@ void print_outcome(const TrialOutcome& o) {
                 static_cast<unsigned long long>(o.overruns));
     print_cycle_heap(o.cycle_heap_allocations, o.first_allocating_tick_s);
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
+}
+
+std::string ms(std::int64_t ns) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3f ms", static_cast<double>(ns) * 1e-6);
+    return b;
+}
+
+/// A real-time trial's own figures, after its outcome.
+void print_realtime(const TrialOutcome& o) {
+    if (!o.realtime) return;
+    const RealtimeFigures& f = *o.realtime;
+    std::printf("  real time: the loop's threads ran %.1f s of wall time\n", f.wall_s);
+    std::printf("  perception: %llu activations, %llu slips; duration median <= %s, p99 <= %s, max %s; %llu models, "
+                "%.2f models/s sustained while tracking\n",
+                static_cast<unsigned long long>(f.perception_activations),
+                static_cast<unsigned long long>(f.perception_slips), ms(f.perception_duration.quantile_upper_ns(0.5)).c_str(),
+                ms(f.perception_duration.quantile_upper_ns(0.99)).c_str(), ms(f.perception_duration.max_ns).c_str(),
+                static_cast<unsigned long long>(f.models_delivered), f.models_per_s_tracking);
+    std::printf("  fast group: %llu activations, %llu slips; wake-up latency median <= %s, p99 <= %s, max %s; "
+                "duration max %s\n",
+                static_cast<unsigned long long>(f.fast_activations), static_cast<unsigned long long>(f.fast_slips),
+                ms(f.fast_wake_latency.quantile_upper_ns(0.5)).c_str(),
+                ms(f.fast_wake_latency.quantile_upper_ns(0.99)).c_str(), ms(f.fast_wake_latency.max_ns).c_str(),
+                ms(f.fast_duration.max_ns).c_str());
+    for (const RealtimeFigures::TaskFigures& t : f.tasks)
+        std::printf("    task %-12s %8llu runs, %llu overruns (budget %s, longest %s)\n", t.name.c_str(),
+                    static_cast<unsigned long long>(t.runs), static_cast<unsigned long long>(t.overruns),
+                    ms(t.budget_ns).c_str(), ms(t.max_ns).c_str());
+    if (o.world)
+        std::printf("  simulated world: %llu frames exposed at %.1f ms; %llu wake-ups, %llu more than 5 ms behind the "
+                    "clock, the worst %s behind\n",
+                    static_cast<unsigned long long>(o.world->frames_exposed), o.world->frame_period_ms,
+                    static_cast<unsigned long long>(o.world->wakeups), static_cast<unsigned long long>(o.world->late_wakeups),
+                    ms(o.world->max_lag_ns).c_str());
+    std::vector<std::string> warnings = f.warnings;
+    if (o.world) warnings.insert(warnings.end(), o.world->warnings.begin(), o.world->warnings.end());
+    if (warnings.empty()) std::printf("  real-time warnings: none (SCHED_FIFO and the memory lock granted)\n");
+    for (const std::string& w : warnings) std::printf("  real-time warning: %s\n", w.c_str());
 }
 
 /// "X,Y,Z" (finite numbers).
@@ -313,6 +359,7 @@ int run_one_trial(TrialSetup setup, const std::optional<std::string>& log_path,
         return kExitFailed;
     }
     print_outcome(o);
+    print_realtime(o);
     if (setup.held) std::printf("  held: the arm %s, the task %s\n", o.arm_state.c_str(), o.final_state.c_str());
     bool record_failed = false;
     if (record_dir && o.ran) {
@@ -351,6 +398,7 @@ int run_run(const Args& args_in) {
     bool bad = false;
     take_flag(args, "--sim"); // the default backend
     const bool start_flag = take_flag(args, "--start");
+    const bool realtime = take_flag(args, "--realtime");
     const auto seed_opt = take_option(args, "--seed", bad);
     const auto trials_opt = take_option(args, "--trials", bad);
     const auto jobs_opt = take_option(args, "--jobs", bad);
@@ -407,6 +455,18 @@ int run_run(const Args& args_in) {
         std::fprintf(stderr, "%s: %s is for the dry-run arm of --replay\n", kWho, arm_start_opt ? "--arm-start" : "--commands");
         return kExitBadInput;
     }
+    if (realtime) {
+        const char* not_with = replay_seq ? "--replay" : trials_opt ? "--trials" : log_path ? "--log" : record_dir ? "--record"
+                               : fault != "none" ? "--fault" : nullptr;
+        if (not_with) {
+            std::fprintf(stderr,
+                         "%s: --realtime runs one trial on the simulated rig in real time; %s is lockstep only (the run "
+                         "log, the recording and the faults act between lockstep ticks, and worker processes would "
+                         "share this computer's cores)\n",
+                         kWho, not_with);
+            return kExitBadInput;
+        }
+    }
     if (marker_path && *trials != 1) {
         std::fprintf(stderr, "%s: --run-marker guards one run on the rig: use it without --trials\n", kWho);
         return kExitBadInput;
@@ -448,6 +508,7 @@ int run_run(const Args& args_in) {
     setup.detector = &*detector_settings;
     setup.fault = fault;
     setup.start_at_once = start_flag;
+    setup.realtime = realtime;
 
     // One run: a trial, or a replay (which refuses --trials).
     if (*trials == 1) {

@@ -13,8 +13,10 @@
 #include "sim_calibration.hpp"
 #include "suturebox/camera/recording_camera.hpp"
 #include "suturebox/hal/fakes.hpp"
+#include "suturebox/runtime/realtime.hpp"
 #include "suturebox/sim/rectified_stereo_rig.hpp"
 #include "suturebox/sim/scenarios.hpp"
+#include "suturebox/sim/wall_time_rig.hpp"
 
 namespace sb::app {
 
@@ -144,6 +146,36 @@ private:
     std::int64_t pull_seen_ns_ = -1; // when the machine first pulled
 };
 
+/// The simulated rig's part of a real-time session: the world runs on its
+/// own thread, so everything read of it here is read under its lock, and
+/// the machine's own fields (the wound fix) are left to the outcome, after
+/// the loop stopped.
+class RealtimeRigHooks final : public SessionHooks {
+public:
+    explicit RealtimeRigHooks(sim::WallTimeRig& world) noexcept : world_(world) {}
+    bool before_tick(std::uint64_t, hal::Timestamp, std::string& why) override {
+        if (*world_.failure() == '\0') return true;
+        why = std::string("the simulated world: ") + world_.failure();
+        return false;
+    }
+    void after_tick(hal::Timestamp) override {} // the world thread keeps the lowest tail
+    std::optional<bool> arm_enabled() override {
+        return world_.last_link_state().operating_state == hal::OperatingState::enabled;
+    }
+    BoardTruth truth(const tail::ModelSamples*) override {
+        BoardTruth b;
+        world_.inspect([&](const sim::SimRig& rig) {
+            b.true_tail_mm = rig.thread().tail_length();
+            b.true_length_mm = rig.thread().total_length();
+        });
+        return b;
+    }
+    bool exhausted(std::string&) override { return false; }
+
+private:
+    sim::WallTimeRig& world_;
+};
+
 } // namespace
 
 TrialOutcome run_trial(const TrialSetup& setup) {
@@ -175,6 +207,18 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     const std::int64_t period_ns = static_cast<std::int64_t>(setup.period_ms) * kTickNs;
     hal::LockstepClock clock(rig->now());
     sim::SimStereoCamera sim_camera(*rig, period_ns);
+    // Real time: the wall clock on the rig's time line, the world on its
+    // thread just below the fast group, the camera free-running at its own
+    // frame rate (the camera rig's) as a real one does.
+    hal::OffsetMonotonicClock wall_clock(rig->now());
+    std::unique_ptr<sim::WallTimeRig> world;
+    if (setup.realtime) {
+        if (!setup.record_dir.empty() || setup.fault != "none" || setup.run_log)
+            return failed("real time runs without --record, --fault and --log (they act between lockstep ticks)");
+        sim::WallTimeRigConfig wc;
+        wc.priority = kFastGroupPriority - 10;
+        world = std::make_unique<sim::WallTimeRig>(*rig, wall_clock, wc);
+    }
     hal::FakeWatchdog watchdog; // the simulated rig's watchdog: it records its kicks
     std::unique_ptr<camera::RecordingStereoCamera> recorder;
     std::unique_ptr<SequenceRecording> recording;
@@ -189,9 +233,16 @@ TrialOutcome run_trial(const TrialSetup& setup) {
         if (!recording) return failed("--record: " + why);
     }
     Board board;
-    board.clock = &clock;
-    board.camera = recorder ? static_cast<hal::StereoCamera*>(recorder.get()) : &sim_camera;
-    board.link = &rig->arm();
+    if (world) {
+        board.clock = &wall_clock;
+        board.camera = &world->camera();
+        board.link = &world->link();
+    } else {
+        board.clock = &clock;
+        board.lockstep = &clock;
+        board.camera = recorder ? static_cast<hal::StereoCamera*>(recorder.get()) : &sim_camera;
+        board.link = &rig->arm();
+    }
     board.watchdog = &watchdog;
     board.stereo = *stereo;
     board.width = cam.width;
@@ -203,6 +254,9 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     ControlBoxSettings cs;
     cs.period_ms = setup.period_ms;
     cs.full_batches = setup.full_batches;
+    // Real time here runs on whatever kernel this computer has; in lockstep
+    // every task takes no time and the window never matters.
+    if (setup.realtime) cs.checkpoint_window_ns = kStockKernelCheckpointWindowNs;
     cs.rig = setup.rig;
     cs.tracer = setup.tracer;
     cs.tracking = setup.tracking;
@@ -215,7 +269,6 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.true_tail_start_mm = rig->thread().tail_length();
     o.true_tail_min_mm = o.true_tail_start_mm;
     o.true_needle_side_mm = rig->thread().total_length() - o.true_tail_start_mm;
-    SimulatedRigHooks hooks(setup, *box, *rig, sim_camera, o);
     SessionSetup ss;
     ss.max_seconds = setup.max_seconds;
     ss.start_at_once = setup.start_at_once;
@@ -224,7 +277,33 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     ss.recording = recording.get();
     ss.progress = setup.progress;
     ss.run_log = setup.run_log;
-    const SessionEnd end = run_session(*box, hooks, ss);
+    SessionEnd end;
+    if (world) {
+        // After all allocation: memory locked where permitted; the time line
+        // starts with the world's and the loop's threads.
+        const rt::ProcessRealtime process = rt::ProcessRealtime::acquire(true, -1);
+        RealtimeRigHooks hooks(*world);
+        wall_clock.rebase(rig->now());
+        if (auto s = world->start(); !s) return failed(std::string("the simulated world: ") + s.error().reason);
+        RealtimeFigures figures;
+        end = run_realtime_session(*box, hooks, ss, RealtimeSetup{}, figures);
+        world->stop();
+        const sim::WallTimeRigStats world_stats = world->stats();
+        WorldFigures wf;
+        wf.frames_exposed = world_stats.frames_exposed;
+        wf.frame_period_ms = static_cast<double>(world->camera().info().nominal_period_ns) * 1e-6;
+        wf.max_lag_ns = world_stats.max_lag_ns;
+        wf.late_wakeups = world_stats.late_wakeups;
+        wf.wakeups = world_stats.wakeups;
+        wf.warnings = world->warnings();
+        for (const std::string& w : process.warnings()) wf.warnings.push_back("process: " + w);
+        o.true_tail_min_mm = std::min(o.true_tail_min_mm, world_stats.min_true_tail_mm);
+        o.realtime = std::move(figures);
+        o.world = std::move(wf);
+    } else {
+        SimulatedRigHooks hooks(setup, *box, *rig, sim_camera, o);
+        end = run_session(*box, hooks, ss);
+    }
     o.started = end.started;
     o.cycle_heap_allocations = end.cycle_heap_allocations;
     o.first_allocating_tick_s = static_cast<double>(end.first_allocating_tick_ns) * 1e-9;
@@ -238,7 +317,7 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.true_tail_final_mm = rig->thread().tail_length();
     o.estimated_tail_mm = machine.state() == tail::State::done ? machine.final_tail_mm() : machine.estimate().tail_mm;
     const hal::Timestamp from = machine.started_at().ns > 0 ? machine.started_at() : end.loop_start;
-    const hal::Timestamp to = machine.finished_at().ns > 0 ? machine.finished_at() : clock.now();
+    const hal::Timestamp to = machine.finished_at().ns > 0 ? machine.finished_at() : board.clock->now();
     o.time_s = static_cast<double>(to.ns - from.ns) * 1e-9;
     o.re_pulls = machine.re_pulls();
     o.over_pulled = o.true_tail_min_mm < 20.0;

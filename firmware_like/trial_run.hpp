@@ -8,9 +8,11 @@
 // after each tick, for the outcome only.
 #include <cstdint>
 #include <cstdio>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "control_box.hpp"
 #include "detection_config.hpp"
 #include "rig_config.hpp"
 #include "suturebox/reconstruction/thread_reconstructor.hpp"
@@ -51,6 +53,21 @@ struct TrialSetup {
     /// the tool), needle-slip (the needle leaves the jaws mid-pull),
     /// perception-stall (the perception task stops running mid-pull).
     std::string fault = "none";
+    /// Real time (--realtime): the loop's rate groups on their own threads
+    /// on a wall clock, the simulated rig stepped by wall time on a world
+    /// thread (WallTimeRig); the operator, the progress lines and the end
+    /// on the calling thread. No run log, no recording, no fault injection.
+    bool realtime = false;
+};
+
+/// The simulated world's part of a real-time run.
+struct WorldFigures {
+    std::uint64_t frames_exposed = 0;  ///< by the free-running camera
+    double frame_period_ms = 0.0;
+    std::int64_t max_lag_ns = 0;       ///< the world behind the clock, at its worst wake-up
+    std::uint64_t late_wakeups = 0;    ///< more than 5 ms behind
+    std::uint64_t wakeups = 0;
+    std::vector<std::string> warnings; ///< the world thread's and the process's (mlockall)
 };
 
 struct TrialOutcome {
@@ -86,6 +103,9 @@ struct TrialOutcome {
     /// depend on the build; a sanitizer's has no allocation pool).
     std::uint64_t cycle_heap_allocations = 0;
     double first_allocating_tick_s = -1.0;
+    /// Real time only (not in the JSON): what the loop and the world measured.
+    std::optional<RealtimeFigures> realtime;
+    std::optional<WorldFigures> world;
 };
 
 /// Runs one trial. Never throws; a set-up failure is reported in the outcome.
