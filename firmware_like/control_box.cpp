@@ -123,12 +123,13 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
         return nullptr;
     }
 
-    // Priorities count in real time only. The fast group is SCHED_FIFO where
-    // permitted; perception keeps the default policy: it is the group whose
-    // slips are tolerated and counted, and at SCHED_FIFO its forwards would
-    // take a whole core from everything else on a two-core computer.
+    // Priorities count in real time only: SCHED_FIFO where permitted, the
+    // fast group above the simulated world's thread, perception below both
+    // (its slips are tolerated and counted) but above every ordinary
+    // process, so that another user's load cannot stretch a full pass past
+    // the supervisor's perception timeout.
     b->groups_[0] = {"fast", 1, kFastGroupPriority, -1};
-    b->groups_[1] = {"perception", settings.period_ms, 0, -1};
+    b->groups_[1] = {"perception", settings.period_ms, kPerceptionGroupPriority, -1};
     b->tasks_[0] = {"link", 0, 300'000};
     b->tasks_[1] = {"command", 0, 200'000};
     b->tasks_[2] = {"supervise", 0, 200'000};

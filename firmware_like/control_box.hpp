@@ -65,10 +65,10 @@ inline constexpr std::int64_t kTickNs = 1'000'000;
 /// arm's 20 ms heartbeat timeout, which still bounds how long the arm goes
 /// without the loop.
 inline constexpr std::int64_t kStockKernelCheckpointWindowNs = 5'000'000;
-/// The fast group's SCHED_FIFO priority in real time (the simulated
-/// world's thread runs just below it, the perception group at the default
-/// policy).
+/// The rate groups' SCHED_FIFO priorities in real time (the simulated
+/// world's thread runs between them, at kFastGroupPriority - 10).
 inline constexpr int kFastGroupPriority = 80;
+inline constexpr int kPerceptionGroupPriority = 20;
 
 /// What a board gives the control box. Everything must outlive it.
 struct Board {
