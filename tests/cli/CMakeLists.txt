@@ -462,6 +462,25 @@ add_test(NAME cli:run_two_trials_report
          COMMAND ${SB_EXPECT} 0 "\"trials\": 2," "\"successes\": 2," "\"success_rate\": 1\\.0000," "\"over_pulled\": 0,"
                  "\"failures\": \\[\\]," -- ${CMAKE_COMMAND} -E cat ${SB_OUT}/two-trials.json)
 set_tests_properties(cli:run_two_trials_report PROPERTIES FIXTURES_REQUIRED two_trials)
+# run --realtime: the same control box on threads against the wall-time
+# rig, 4 s of wall time (the arm powers up, the task is still under way):
+# behaviour, not timing: the arm commanded without a refusal, no safe stop,
+# no heap in the cycles of any thread, the real-time figures printed. The
+# lockstep-only options are refused.
+sb_cli_expect(run_realtime_smoke RC 1
+              MATCH "^trial seed 4: FAILURE\\. final state [a-z_]+;"
+                    "cause: not finished within the time limit"
+                    "safety: none; commands sent [1-9][0-9]*, refused 0"
+                    "${SB_CYCLE_HEAP}"
+                    "real time: the loop's threads ran [4-9]\\.[0-9] s of wall time"
+                    "perception: [1-9][0-9]* activations"
+                    "fast group: [1-9][0-9]+ activations"
+                    "simulated world: [1-9][0-9]* frames exposed at 33\\.3 ms"
+              COMMAND ${SB_BIN} run --realtime --start --seed 4 --seconds 4 ${SB_RUN_CONFIG})
+set_tests_properties(cli:run_realtime_smoke PROPERTIES RUN_SERIAL TRUE)
+sb_cli_test(run_realtime_not_with_log 2 "--realtime runs one trial on the simulated rig in real time; --log is lockstep only" ${SB_BIN} run --realtime --start --log x.csv ${SB_RUN_CONFIG})
+sb_cli_test(run_realtime_not_with_trials 2 "--realtime .*--trials is lockstep only" ${SB_BIN} run --realtime --start --trials 2 ${SB_RUN_CONFIG})
+sb_cli_test(run_realtime_not_with_fault 2 "--realtime .*--fault is lockstep only" ${SB_BIN} run --realtime --start --fault heartbeat ${SB_RUN_CONFIG})
 # cmake --install: the installed binary runs from its share folder with the
 # installed configs and model (3 simulated seconds: still lifting).
 add_test(NAME cli:install_to_prefix COMMAND ${CMAKE_COMMAND} --install ${CMAKE_BINARY_DIR} --prefix ${SB_OUT}/install)

@@ -1,1 +1,1 @@
-sb_add_test(test_sim_rig SOURCES test_sim_rig.cpp LIBS sb::sim_rig sb::sim_scenario sb::alloc_counter)
+sb_add_test(test_sim_rig SOURCES test_sim_rig.cpp LIBS sb::sim_rig sb::sim_scenario sb::runtime sb::alloc_counter)
