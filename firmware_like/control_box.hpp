@@ -57,12 +57,16 @@ namespace sb::app {
 
 inline constexpr std::int64_t kTickNs = 1'000'000;
 /// The checkpoint window for real time on a stock (not PREEMPT_RT) kernel,
-/// such as a simulated-rig run on a workstation: there cyclictest at
-/// SCHED_FIFO 80 measures a worst wake-up latency of 1-2 ms under load
-/// (docs/runtime.md), beyond the default 800 us, so the supervisor would stop
-/// on the platform's noise rather than on a late loop. 5 ms is about three
-/// times that worst case plus the fast cycle's 0.1 ms, and a quarter of the
-/// arm's 20 ms heartbeat timeout, which still bounds how long the arm goes
+/// such as a simulated-rig run on a workstation. After a late wake-up the
+/// loop skips the stale ticks and runs the current one, so the window judges
+/// where in its tick the cycle woke plus how long it took. On the 2-core
+/// development VM the fast group at SCHED_FIFO 80 wakes 1-14 ms late now and
+/// then (`suturebox jitter`, docs/runtime.md), landing anywhere in a tick,
+/// so any window shorter than the 1 ms tick trips at random: the first
+/// real-time trial with the default 800 us stopped itself 0.85 s in. 5 ms is
+/// more than a tick, so only a cycle that stalls part-way through (preempted,
+/// or held on a lock for more than about 4 ms) is late. It is a quarter of the
+/// arm's 20 ms heartbeat timeout, which still limits how long the arm can go
 /// without the loop.
 inline constexpr std::int64_t kStockKernelCheckpointWindowNs = 5'000'000;
 /// The rate groups' SCHED_FIFO priorities in real time (the simulated

@@ -15,7 +15,14 @@ Status LinkTask::run(const CycleContext& cycle) noexcept {
 
 Status CommandTask::run(const CycleContext& cycle) noexcept {
     SafetySupervisor& s = *c_.supervisor;
-    const hal::Timestamp now = c_.clock->now();
+    // A command is for its grid instant, the activation's deadline: the
+    // source is asked for that instant and its speed is checked over the
+    // grid instants, not over when the cycles happened to run. In real time
+    // a late wake-up followed by an on-time one would otherwise read as a
+    // burst of speed from a follower that steps once per tick. The deadlines
+    // rise strictly, one per activation; the delivery's timing is the
+    // checkpoint window's to judge. In lockstep the two times are the same.
+    const hal::Timestamp instant = cycle.deadline;
     Status sent{};
     // The safe stop: the arm is told to hold where it was last measured.
     // Before any measurement there is no such place, and nothing is sent.
@@ -28,14 +35,8 @@ Status CommandTask::run(const CycleContext& cycle) noexcept {
         hold();
     } else {
         hal::Pose goal;
-        if (c_.commands && c_.commands->goal(now, goal)) {
-            // The speed is checked over the grid instants the commands are
-            // for (the follower steps once per tick), not over when they
-            // happened to run: in real time a late wake-up followed by an
-            // on-time one would otherwise read as a burst of speed. The
-            // deadlines rise strictly, one per activation; the delivery's
-            // timing is the checkpoint window's to judge.
-            if (s.check_command(goal, cycle.deadline)) {
+        if (c_.commands && c_.commands->goal(instant, goal)) {
+            if (s.check_command(goal, instant)) {
                 sent = c_.link->servo_cp(goal);
                 if (sent) ++c_.sent;
             } else {
