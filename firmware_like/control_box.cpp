@@ -87,6 +87,7 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     rt::SafetyLimits limits;
     limits.checkpoints = rt::kFastCheckpoints;
     limits.checkpoint_window_ns = settings.checkpoint_window_ns;
+    limits.perception_timeout_ns = settings.perception_timeout_ns;
     limits.workspace = board.workspace;
     b->supervisor_ = std::make_unique<rt::SafetySupervisor>(limits);
     b->fast_ = rt::FastGroupContext{board.clock, board.link, b->supervisor_.get(), board.watchdog, nullptr};

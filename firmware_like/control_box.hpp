@@ -69,6 +69,15 @@ inline constexpr std::int64_t kTickNs = 1'000'000;
 /// arm's 20 ms heartbeat timeout, which still limits how long the arm can go
 /// without the loop.
 inline constexpr std::int64_t kStockKernelCheckpointWindowNs = 5'000'000;
+/// The perception timeout for real time on the 2-core development VM: a
+/// full-frame pass with its 3D tracing (the first activation, and any
+/// re-initialisation) takes 360-560 ms of wall time there (every real-time
+/// trial's first activation), so the default 500 ms trips on the first
+/// re-initialisation (seed 12002 stopped 1.1 s in: the pass right after the
+/// first one took 550 ms). 1 s is the longest pass measured with a period and
+/// some load to spare. The machine's own hold on a model older than 0.6 s
+/// (TailShorteningConfig::max_model_age_s) still stops the pull before it.
+inline constexpr std::int64_t kSlowComputerPerceptionTimeoutNs = 1'000'000'000;
 /// The rate groups' SCHED_FIFO priorities in real time (the simulated
 /// world's thread runs between them, at kFastGroupPriority - 10).
 inline constexpr int kFastGroupPriority = 80;
@@ -100,6 +109,10 @@ struct ControlBoxSettings {
     /// PREEMPT_RT computer keeps the default; a computer whose measured
     /// worst wake-up latency is longer needs a longer one (kStockKernelCheckpointWindowNs).
     std::int64_t checkpoint_window_ns = rt::SafetyLimits{}.checkpoint_window_ns;
+    /// The supervisor's perception timeout (SafetyLimits::perception_timeout_ns):
+    /// longer than the longest activation that delivers a model on this
+    /// computer (kSlowComputerPerceptionTimeoutNs).
+    std::int64_t perception_timeout_ns = rt::SafetyLimits{}.perception_timeout_ns;
     int full_batches = 0;      ///< forwards of a full pass per activation (0: whole)
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;

@@ -256,7 +256,10 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     cs.full_batches = setup.full_batches;
     // Real time here runs on whatever kernel this computer has; in lockstep
     // every task takes no time and the window never matters.
-    if (setup.realtime) cs.checkpoint_window_ns = kStockKernelCheckpointWindowNs;
+    if (setup.realtime) {
+        cs.checkpoint_window_ns = kStockKernelCheckpointWindowNs;
+        cs.perception_timeout_ns = kSlowComputerPerceptionTimeoutNs;
+    }
     cs.rig = setup.rig;
     cs.tracer = setup.tracer;
     cs.tracking = setup.tracking;
