@@ -1,7 +1,7 @@
 // `suturebox run`: the control box's main job, the tail-shortening task
 // (module 5), in lockstep against the simulated rig:
 //
-//   run [--sim] [--start] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
+//   run [--sim] [--start] [--realtime] [--seed S] [--trials N] [--jobs J] [--report FILE] [--log FILE]
 //       [--record DIR] [--seconds N] [--period-ms MS] [--full-batches K] [--fault KIND]
 //       [--run-marker PATH]
 //       [--config RIG.yml] [--tracer TRACER.yml] [--tracking TRACKING.yml] [--detector DETECTOR.yml]
@@ -22,6 +22,10 @@
 // with the true final tail and the time, and the machine's transitions.
 // --log FILE writes the run log (CSV, a row per perception cycle); --record
 // DIR the frames the perception task grabbed, as a recorded sequence.
+// --realtime: the same trial with the loop's rate groups on their own
+// threads on the wall clock and the simulated world stepped by wall time
+// (control_box.hpp, trial_run.hpp), the real-time figures after the
+// outcome; not with --trials, --log, --record, --fault or --replay.
 //
 // N trials (--trials N, seeds S .. S+N-1, with --start: nobody is at a
 // terminal of a worker process): in J worker processes (default 2, the
