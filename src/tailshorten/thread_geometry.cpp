@@ -93,6 +93,36 @@ WoundFix localize_wound(const ModelSamples& m, const LocalizeParams& p) noexcept
     fix.tail_mm = m.length - m.arc[ku];
     fix.taut_direction = (m.point[0] - m.point[ku]).normalized();
     fix.angle_rad = best_angle;
+    // The model rounds the corner at the wound (the spline is smooth), and
+    // the sharpest turn seen this way lies past it, on the tail: on an
+    // exact 60 mm tail the sample was 1.5 mm along it and the tail measured
+    // 58.5 mm (the trials' tails ended 1.5 mm longer than measured). The
+    // corner is where the needle side's line and the slack side's meet:
+    // the point of the needle side's line nearest the slack side's, and the
+    // tail gains the stretch of the slack side's line from there to the
+    // sample. Bounded: nearly parallel lines say little about where they meet.
+    {
+        // The needle side's line: from the needle end through the stretch's
+        // sample an angle window before the turn (the chord to the turn's
+        // own sample passes through it, and its lines would meet there).
+        int j = best;
+        while (j > 1 && m.arc[ku] - m.arc[static_cast<std::size_t>(j)] < p.angle_window_mm) --j;
+        const Eigen::Vector3d d1 = (m.point[static_cast<std::size_t>(j)] - m.point[0]).normalized(); // down the needle side
+        const Eigen::Vector3d d2 = best_slack;                                                     // along the tail
+        const Eigen::Vector3d w = m.point[0] - m.point[ku];
+        const double b = d1.dot(d2), dw1 = d1.dot(w), dw2 = d2.dot(w);
+        const double den = 1.0 - b * b;
+        if (den > 0.25) { // the lines at least 30 degrees apart
+            const double s1 = (b * dw2 - dw1) / den; // along d1 from the needle end
+            const double t2 = (dw2 - b * dw1) / den; // along d2 from the sample
+            const Eigen::Vector3d corner = m.point[0] + s1 * d1;
+            if (t2 < 0.0 && -t2 <= p.max_corner_mm && (corner - m.point[ku]).norm() <= p.max_corner_mm) {
+                fix.wound = corner;
+                fix.taut_mm = s1;
+                fix.tail_mm += -t2;
+            }
+        }
+    }
     if (best_angle < p.min_angle_rad) {
         fix.why = "no sharp angle where the straight stretch ends";
         return fix;

@@ -58,7 +58,7 @@ struct TailShorteningConfig {
     /// Success as the machine sees it: the confirmed tail within this of the target.
     double done_tolerance_mm = 2.0;
     /// The pull stops this far above the target plus speed x latency (the model lags the arm).
-    double stop_lead_mm = 0.5;
+    double stop_lead_mm = 0.0;
     double latency_s = 0.3;
     double lift_speed_mm_s = 10.0;
     double max_lift_mm = 110.0;

@@ -45,6 +45,9 @@ struct LocalizeParams {
     /// height of the thread over surface_window_mm past the angle window.
     double max_wound_height_mm = 3.0;
     double surface_window_mm = 15.0;
+    /// The wound is put where the needle side's and the slack side's lines
+    /// meet when that is at most this far from the sharpest turn's sample.
+    double max_corner_mm = 4.0;
 };
 
 struct WoundFix {

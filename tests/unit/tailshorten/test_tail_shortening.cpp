@@ -57,8 +57,10 @@ TEST_CASE("tail geometry: a taut needle side gives the wound at the sharp angle 
     const WoundFix fix = localize_wound(m, LocalizeParams{});
     INFO(fix.why);
     REQUIRE(fix.found);
-    CHECK(fix.wound.norm() < 2.5);
-    CHECK(fix.tail_mm == Approx(60.0).margin(2.5));
+    // At the corner, not past it on the tail where the spline's rounding
+    // puts the sharpest turn (that sample lay 1.5 mm along the tail).
+    CHECK(fix.wound.norm() < 0.5);
+    CHECK(fix.tail_mm == Approx(60.0).margin(0.5));
     CHECK(fix.angle_rad > 1.2); // ~84 deg between the needle side and the tail
     const TailFromWound t = tail_from_wound(m, Eigen::Vector3d::Zero());
     CHECK(t.distance_mm < 1.0);
