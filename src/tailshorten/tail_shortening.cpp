@@ -350,6 +350,7 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     // is not one to pull on.
     if (spread_of_lengths(3) > config_.max_length_spread_mm) return;
     reference_length_ = median_of_lengths(3);
+    acquire_length_ = reference_length_;
     have_reference_ = true;
     lift_start_ = in.arm.pose.position;
     // Where the tail's far end lies: while the needle side is slack,
@@ -728,6 +729,22 @@ void TailShorteningMachine::step_shift(const StepInputs& in) noexcept {
 void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail,
                                         int wound_index) noexcept {
     if (spread_of_lengths(config_.localize_models) > config_.max_length_spread_mm) return; // the model is not steady
+    // The thread's length is the needle side's (taut: the straight distance
+    // from the needle end to the wound) and the tail's. A tail far shorter
+    // than the thread's length at acquire less the needle side is measured
+    // from a wrong angle point (a loop at the wound: seed 13022 was declared
+    // done at 22.6 mm on its first look, with 85 mm of tail). The models of
+    // the slack thread at acquire ran about 10 mm long in the trials, and a
+    // needle side not quite taut is longer than its chord: only a gross
+    // deficit is refused.
+    {
+        const double implied = acquire_length_ - (samples_.point[0] - wound).norm();
+        if (implied - tail > config_.max_tail_deficit_mm) {
+            last_fix_.found = false;
+            last_fix_.why = "the tail past the angle is far shorter than the thread's length less the needle side";
+            return;
+        }
+    }
     if (!have_wound_) shifts_ = 0; // the swings about the wound have a budget of their own
     estimate_.wound = wound;
     have_wound_ = true;

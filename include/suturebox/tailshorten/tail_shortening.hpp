@@ -82,6 +82,9 @@ struct TailShorteningConfig {
     /// the located tail was: skipped as a disagreement (several in a row
     /// re-localize), never taken.
     double max_short_of_motion_mm = 6.0;
+    /// A located tail shorter than the thread's length (its models' at
+    /// acquire) less the taut needle side by more than this is refused.
+    double max_tail_deficit_mm = 25.0;
     /// Implausible models (length or tail jumped) skipped in a row, the arm
     /// standing, before the machine holds.
     int max_outliers_in_row = 6;
@@ -297,6 +300,7 @@ private:
     ModelSamples samples_{};
     std::uint64_t last_model_count_ = 0;
     double reference_length_ = 0.0;
+    double acquire_length_ = 0.0; ///< the slack thread's model length at acquire
     bool have_reference_ = false;
     double last_tail_ = 0.0;
     bool have_last_tail_ = false;

@@ -514,6 +514,30 @@ TEST_CASE("tail-shortening machine: a model measuring less tail than the arm's m
     CHECK(m.motion_bounded() == skipped + 1);
 }
 
+TEST_CASE("tail-shortening machine: a located tail far shorter than the thread's length less the needle side is refused") {
+    // At acquire the thread's model is 40 mm longer than the lifted one's
+    // needle side and tail together: the angle point found is not the one
+    // the whole tail lies past (seen in the trials: a loop at the wound, a
+    // "done" at 22.6 mm on the first look with 85 mm of tail).
+    TailShorteningMachine m(TailShorteningConfig{});
+    const auto shape = [](double rise) {
+        return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, rise == 0.0 ? 100.0 : 60.0);
+    };
+    const auto states = lift_with(m, 30, shape);
+    REQUIRE(states.back() == State::localize);
+    const double rise = static_cast<double>(states.size());
+    const recon::ThreadCurve3d lifted = fit_curve(shape(rise));
+    std::uint64_t count = 1'000'000;
+    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    const Eigen::Vector3d tip(10.0, 30.0, 90.0 + rise);
+    for (int i = 0; i < 20; ++i) {
+        CHECK(m.step(inputs_at(t += 100'000'000, &lifted, ++count, tip)).mode == TargetMode::stand);
+        REQUIRE(m.state() == State::localize);
+    }
+    CHECK(std::string(m.localize_note()) == "the tail past the angle is far shorter than the thread's length less the needle side");
+    CHECK_FALSE(m.estimate().valid);
+}
+
 TEST_CASE("tail-shortening machine: no wound seen on the lifted thread: the needle moves sideways across the camera's view, lifts a little and looks again, twice") {
     // The lift stops on the surface's guard (the needle side sagging, no
     // angle on any model, as on a model whose strands are mixed in the
