@@ -421,41 +421,6 @@ TEST_CASE("arm follower: sends nothing without a target, starts from the measure
     CHECK(g.context.sent == sent);
 }
 
-TEST_CASE("tail-shortening machine: in the pull one model off the wound is skipped with the arm standing, several in a row re-localize") {
-    // A fresh tracing that runs another route through a tangle misses the
-    // wound for a frame: the pull must not stop and start over for it, nor
-    // pull on it.
-    TailShorteningMachine m(TailShorteningConfig{});
-    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
-    const auto states = lift_with(m, 30, shape);
-    REQUIRE(states.back() == State::localize);
-    const double rise = static_cast<double>(states.size());
-    const double arm_z = 90.0 + rise;
-    const recon::ThreadCurve3d on = fit_curve(shape(rise));
-    std::vector<Eigen::Vector3d> shifted = shape(rise);
-    for (Eigen::Vector3d& p : shifted) p.y() += 20.0;
-    const recon::ThreadCurve3d off = fit_curve(shifted);
-    std::uint64_t count = 1'000'000;
-    // On from the lift's clock (a step each 100 ms after at most 6 to start and acquire).
-    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
-    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z));
-    REQUIRE(m.state() == State::pull);
-    CHECK(m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z)).mode == TargetMode::move);
-    // One off the wound: skipped, the arm stands; the next good one pulls on.
-    CHECK(m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z)).mode == TargetMode::stand);
-    CHECK(m.state() == State::pull);
-    CHECK(m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z)).mode == TargetMode::move);
-    // max_outliers_in_row of them in a row are still skipped; one more and the machine re-localizes.
-    const int skipped = TailShorteningConfig{}.max_outliers_in_row;
-    for (int i = 0; i < skipped; ++i) {
-        CHECK(m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z)).mode == TargetMode::stand);
-        REQUIRE(m.state() == State::pull);
-    }
-    m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z));
-    CHECK(m.state() == State::localize);
-    CHECK(std::string(m.transition(m.transition_count() - 1).reason) == "the model no longer passes the wound: re-localize");
-}
-
 namespace {
 
 /// ready_inputs with the arm's tip at `tip`.
@@ -481,24 +446,73 @@ Eigen::Vector3d follow(TailShorteningMachine& m, State in_state, const recon::Th
     return tip;
 }
 
+/// The touchdown thread with its wound at the origin, lifted until taut
+/// (lift_with), the wound located on the lifted model and the pull begun.
+struct Pulling {
+    double rise = 0.0;               ///< the lift's
+    recon::ThreadCurve3d on;         ///< the lifted model
+    std::int64_t t = 0;              ///< the clock of the last step
+    std::uint64_t count = 1'000'000; ///< models delivered so far
+    Eigen::Vector3d tip;             ///< the arm's
+};
+
+Pulling start_pulling(TailShorteningMachine& m) {
+    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
+    const auto states = lift_with(m, 30, shape);
+    REQUIRE(states.back() == State::localize);
+    Pulling p;
+    p.rise = static_cast<double>(states.size());
+    p.on = fit_curve(shape(p.rise));
+    // On from the lift's clock (a step each 100 ms after at most 6 to start and acquire).
+    p.t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    p.tip = Eigen::Vector3d(10.0, 30.0, 90.0 + p.rise);
+    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(inputs_at(p.t += 100'000'000, &p.on, ++p.count, p.tip));
+    REQUIRE(m.state() == State::pull);
+    return p;
+}
+
 } // namespace
+
+TEST_CASE("tail-shortening machine: in the pull one model off the wound is skipped with the arm standing, several in a row re-localize") {
+    // A fresh tracing that runs another route through a tangle misses the
+    // wound for a frame: the pull must not stop and start over for it, nor
+    // pull on it.
+    TailShorteningMachine m(TailShorteningConfig{});
+    Pulling p = start_pulling(m);
+    const recon::ThreadCurve3d& on = p.on;
+    std::int64_t& t = p.t;
+    std::uint64_t& count = p.count;
+    const double arm_z = p.tip.z();
+    std::vector<Eigen::Vector3d> shifted = touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + p.rise), 0.0, 60.0);
+    for (Eigen::Vector3d& q : shifted) q.y() += 20.0;
+    const recon::ThreadCurve3d off = fit_curve(shifted);
+    CHECK(m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z)).mode == TargetMode::move);
+    // One off the wound: skipped, the arm stands; the next good one pulls on.
+    CHECK(m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z)).mode == TargetMode::stand);
+    CHECK(m.state() == State::pull);
+    CHECK(m.step(ready_inputs(t += 100'000'000, &on, ++count, arm_z)).mode == TargetMode::move);
+    // max_outliers_in_row of them in a row are still skipped; one more and the machine re-localizes.
+    const int skipped = TailShorteningConfig{}.max_outliers_in_row;
+    for (int i = 0; i < skipped; ++i) {
+        CHECK(m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z)).mode == TargetMode::stand);
+        REQUIRE(m.state() == State::pull);
+    }
+    m.step(ready_inputs(t += 100'000'000, &off, ++count, arm_z));
+    CHECK(m.state() == State::localize);
+    CHECK(std::string(m.transition(m.transition_count() - 1).reason) == "the model no longer passes the wound: re-localize");
+}
+
 
 TEST_CASE("tail-shortening machine: a model measuring less tail than the arm's motion can have drawn is never taken") {
     // A fresh tracing that cuts across a loop at the wound measures the
     // tail short, the same on every model (a wrong "done" in the trials):
     // the arm has not moved, so the tail cannot have shortened.
     TailShorteningMachine m(TailShorteningConfig{});
-    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
-    const auto states = lift_with(m, 30, shape);
-    REQUIRE(states.back() == State::localize);
-    const double rise = static_cast<double>(states.size());
-    const recon::ThreadCurve3d on = fit_curve(shape(rise));
-    const recon::ThreadCurve3d cut = fit_curve(touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 45.0));
-    std::uint64_t count = 1'000'000;
-    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
-    const Eigen::Vector3d tip(10.0, 30.0, 90.0 + rise);
-    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(inputs_at(t += 100'000'000, &on, ++count, tip));
-    REQUIRE(m.state() == State::pull);
+    Pulling p = start_pulling(m);
+    std::int64_t& t = p.t;
+    std::uint64_t& count = p.count;
+    const Eigen::Vector3d tip = p.tip;
+    const recon::ThreadCurve3d cut = fit_curve(touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + p.rise), 0.0, 45.0));
     CHECK(m.estimate().kinematic_mm == Approx(m.estimate().tail_mm).margin(3.0));
     const double before = m.estimate().tail_mm;
     const int skipped = TailShorteningConfig{}.max_outliers_in_row;
@@ -590,20 +604,15 @@ TEST_CASE("tail-shortening machine: no wound seen on the lifted thread: the need
 
 TEST_CASE("tail-shortening machine: the wound lost after a pull: the needle swings about it, keeping its distance from it, and looks again") {
     TailShorteningMachine m(TailShorteningConfig{});
-    const auto shape = [](double rise) { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, 60.0); };
-    const auto states = lift_with(m, 30, shape);
-    REQUIRE(states.back() == State::localize);
-    const double rise = static_cast<double>(states.size());
-    const recon::ThreadCurve3d on = fit_curve(shape(rise));
+    Pulling p = start_pulling(m);
+    const double rise = p.rise;
     // Off the wound and no angle: a sagging thread 20 mm aside.
     std::vector<Eigen::Vector3d> aside = thread_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 60.0, false);
-    for (Eigen::Vector3d& p : aside) p.y() += 20.0;
+    for (Eigen::Vector3d& q : aside) q.y() += 20.0;
     const recon::ThreadCurve3d lost = fit_curve(aside);
-    std::uint64_t count = 1'000'000;
-    std::int64_t t = (6 + static_cast<std::int64_t>(states.size())) * 100'000'000;
-    Eigen::Vector3d tip(10.0, 30.0, 90.0 + rise);
-    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(inputs_at(t += 100'000'000, &on, ++count, tip));
-    REQUIRE(m.state() == State::pull);
+    std::uint64_t& count = p.count;
+    std::int64_t& t = p.t;
+    Eigen::Vector3d tip = p.tip;
     const Eigen::Vector3d wound = m.estimate().wound;
     tip = follow(m, State::pull, lost, t, count, tip, 20);
     REQUIRE(m.state() == State::localize);
@@ -613,7 +622,7 @@ TEST_CASE("tail-shortening machine: the wound lost after a pull: the needle swin
     // horizontal distance from it (so the needle side draws no tail), the tip its height.
     const Eigen::Vector3d needle_end = Eigen::Vector3d(25.0, 40.0, 60.0 + rise);
     const Eigen::Vector3d to = m.target().position;
-    const auto horizontal_distance = [&](const Eigen::Vector3d& p) { return std::hypot(p.x() - wound.x(), p.y() - wound.y()); };
+    const auto horizontal_distance = [&](const Eigen::Vector3d& q) { return std::hypot(q.x() - wound.x(), q.y() - wound.y()); };
     CHECK(to.z() == Approx(tip.z()));
     CHECK(horizontal_distance(needle_end + (to - tip)) == Approx(horizontal_distance(needle_end)).margin(0.5));
     CHECK((to - tip).norm() > 10.0);

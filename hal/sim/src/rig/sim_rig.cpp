@@ -184,18 +184,20 @@ Status SimStereoCamera::start() {
     return {};
 }
 
+hal::FrameStatus grab_precondition(const hal::CameraInfo& ci, bool running, const ImageView& left,
+                                   const ImageView& right) noexcept {
+    if (!running) return hal::FrameStatus::device_fault;
+    for (const ImageView* v : {&left, &right})
+        if (v->empty() || v->width != ci.width || v->height != ci.height || v->format != ci.format)
+            return hal::FrameStatus::corrupt;
+    return hal::FrameStatus::ok;
+}
+
 hal::FrameMeta SimStereoCamera::grab(ImageView left, ImageView right, hal::Timestamp deadline) noexcept {
     hal::FrameMeta meta;
     const hal::CameraInfo ci = info();
-    if (!running_) {
-        meta.status = hal::FrameStatus::device_fault;
-        return meta;
-    }
-    for (const ImageView* v : {&left, &right})
-        if (v->empty() || v->width != ci.width || v->height != ci.height || v->format != ci.format) {
-            meta.status = hal::FrameStatus::corrupt;
-            return meta;
-        }
+    meta.status = grab_precondition(ci, running_, left, right);
+    if (meta.status != hal::FrameStatus::ok) return meta;
     if (drop_next_ > 0) {
         // The lost frames' exposure times pass; nothing is delivered now.
         next_frame_ = next_frame_ + static_cast<std::int64_t>(drop_next_) * ci.nominal_period_ns;

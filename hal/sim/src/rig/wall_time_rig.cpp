@@ -90,15 +90,8 @@ public:
     hal::FrameMeta grab(ImageView left, ImageView right, hal::Timestamp deadline) noexcept override {
         hal::FrameMeta meta;
         const hal::CameraInfo ci = info();
-        if (!running_) {
-            meta.status = hal::FrameStatus::device_fault;
-            return meta;
-        }
-        for (const ImageView* v : {&left, &right})
-            if (v->empty() || v->width != ci.width || v->height != ci.height || v->format != ci.format) {
-                meta.status = hal::FrameStatus::corrupt;
-                return meta;
-            }
+        meta.status = grab_precondition(ci, running_, left, right);
+        if (meta.status != hal::FrameStatus::ok) return meta;
         // Bounded: each pass sleeps until the next exposure (or the
         // deadline) and there are at most a few before the deadline.
         for (;;) {

@@ -152,6 +152,12 @@ private:
     Eigen::Vector3d slipped_swage_ = Eigen::Vector3d::Zero();
 };
 
+/// What a simulated camera's grab into `left` and `right` fails with
+/// before anything else (ok: go on): device_fault when it is not running,
+/// corrupt when a target is not of its size and format.
+hal::FrameStatus grab_precondition(const hal::CameraInfo& ci, bool running, const ImageView& left,
+                                   const ImageView& right) noexcept;
+
 /// The simulated rig's camera behind the StereoCamera HAL: every grab
 /// advances the rig to the next frame time (period from the camera rig)
 /// and renders the visible pair. A frame due after the deadline is a
