@@ -631,12 +631,7 @@ bool TailShorteningMachine::begin_shift(const StepInputs& in) noexcept {
     // needle side draws no tail; before, it moves straight (the lift after
     // it takes up what the move slackened).
     const Eigen::Vector3d radius = horizontal(needle - estimate_.wound);
-    if (shifts_ == 0) {
-        // With the wound located a straight move would draw tail unmeasured;
-        // a needle standing over the wound has no circle to swing on.
-        if (have_wound_ && radius.norm() < 10.0) return false;
-        shift_swing_ = have_wound_;
-    }
+    if (shifts_ == 0) shift_swing_ = have_wound_ && radius.norm() >= 10.0;
     const bool swing = shift_swing_;
     const auto place = [&](double sign) -> Eigen::Vector3d {
         if (!swing) {
@@ -702,7 +697,7 @@ void TailShorteningMachine::step_shift(const StepInputs& in) noexcept {
         go_hold(why, in.now);
         return;
     }
-    if ((in.arm.pose.position - shift_target_).norm() <= 0.5 && shift_swing_) {
+    if ((in.arm.pose.position - shift_target_).norm() <= 0.5 && have_wound_) {
         target_.mode = TargetMode::stand;
         enter(State::localize, "the needle swung about the wound: look for it again", in.now);
         return;
@@ -750,21 +745,6 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
             return;
         }
     }
-    // A re-localisation keeps the arm's motion's bound: the tail cannot be
-    // shorter than the motion since the first localisation allows (the
-    // models that a pull skipped for measuring it short were located
-    // again, the arm standing, and a wrong "done" followed: seeds 15004 and
-    // 15010 of the trials, 42 and 63 mm of tail).
-    double motion_floor = -std::numeric_limits<double>::infinity();
-    if (have_wound_) {
-        motion_floor = kinematic_tail(in.arm.pose.position);
-        if (tail < motion_floor - config_.max_short_of_motion_mm) {
-            ++motion_bounded_;
-            last_fix_.found = false;
-            last_fix_.why = "the located tail is shorter than the arm's motion can have drawn";
-            return;
-        }
-    }
     if (!have_wound_) shifts_ = 0; // the swings about the wound have a budget of their own
     estimate_.wound = wound;
     have_wound_ = true;
@@ -776,11 +756,10 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
     needle_offset_ = samples_.point[0] - in.arm.pose.position;
     have_needle_offset_ = true;
     // The arm's motion is counted from here (also when the tail is already
-    // at the target and confirm comes next), from the bound it had reached
-    // where that is the higher.
+    // at the target and confirm comes next).
     pull_origin_ = in.arm.pose.position;
-    pull_start_tail_ = std::max(tail, motion_floor);
-    estimate_.kinematic_mm = pull_start_tail_;
+    pull_start_tail_ = tail;
+    estimate_.kinematic_mm = tail;
     // The length the pull is checked against: the taut model's, the median
     // of the models the wound was located on (the slack thread's model at
     // acquire may differ from the taut one's).

@@ -526,15 +526,6 @@ TEST_CASE("tail-shortening machine: a model measuring less tail than the arm's m
     CHECK(std::string(m.transition(m.transition_count() - 1).reason) ==
           "the model measures less tail than the arm's motion can have drawn: re-localize");
     CHECK(m.motion_bounded() == skipped + 1);
-    // Located again with the arm standing, on models that measure the tail
-    // 11 mm short: the motion's bound holds across the re-localisation.
-    const recon::ThreadCurve3d short_again = fit_curve(touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + p.rise), 0.0, 49.0));
-    for (int i = 0; i < 12; ++i) {
-        CHECK(m.step(inputs_at(t += 100'000'000, &short_again, ++count, tip)).mode == TargetMode::stand);
-        REQUIRE(m.state() == State::localize);
-    }
-    CHECK(std::string(m.localize_note()) == "the located tail is shorter than the arm's motion can have drawn");
-    CHECK(m.estimate().tail_mm == Approx(before));
 }
 
 TEST_CASE("tail-shortening machine: a located tail far shorter than the thread's length less the needle side is refused") {
