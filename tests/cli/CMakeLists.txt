@@ -467,16 +467,30 @@ set_tests_properties(cli:run_two_trials_report PROPERTIES FIXTURES_REQUIRED two_
 # behaviour, not timing: the arm commanded without a refusal, no safe stop,
 # no heap in the cycles of any thread, the real-time figures printed. The
 # lockstep-only options are refused.
-sb_cli_expect(run_realtime_smoke RC 1
-              MATCH "^trial seed 4: FAILURE\\. final state [a-z_]+;"
-                    "cause: not finished within the time limit"
-                    "safety: none; commands sent [1-9][0-9]*, refused 0"
-                    "${SB_CYCLE_HEAP}"
-                    "real time: the loop's threads ran [4-9]\\.[0-9] s of wall time"
-                    "perception: [1-9][0-9]* activations"
-                    "fast group: [1-9][0-9]+ activations"
-                    "simulated world: [1-9][0-9]* frames exposed at 33\\.3 ms"
-              COMMAND ${SB_BIN} run --realtime --start --seed 4 --seconds 4 ${SB_RUN_CONFIG})
+if(SUTUREBOX_SANITIZE)
+  # The sanitized build runs several times slower than the budgets assume
+  # (a fast task 0.3-0.7 ms, a perception pass 1.6 s in the debug CI): the
+  # loop's overrun limit latches the safe stop, as it must. What is checked
+  # there: the run ends in a defined state, with its figures printed.
+  sb_cli_expect(run_realtime_smoke RC 1
+                MATCH "^trial seed 4: FAILURE\\. final state [a-z_]+;"
+                      "safety: [a-z]"
+                      "${SB_CYCLE_HEAP}"
+                      "real time: the loop's threads ran [0-9]+\\.[0-9] s of wall time"
+                      "fast group: [1-9][0-9]+ activations"
+                COMMAND ${SB_BIN} run --realtime --start --seed 4 --seconds 4 ${SB_RUN_CONFIG})
+else()
+  sb_cli_expect(run_realtime_smoke RC 1
+                MATCH "^trial seed 4: FAILURE\\. final state [a-z_]+;"
+                      "cause: not finished within the time limit"
+                      "safety: none; commands sent [1-9][0-9]*, refused 0"
+                      "${SB_CYCLE_HEAP}"
+                      "real time: the loop's threads ran [4-9]\\.[0-9] s of wall time"
+                      "perception: [1-9][0-9]* activations"
+                      "fast group: [1-9][0-9]+ activations"
+                      "simulated world: [1-9][0-9]* frames exposed at 33\\.3 ms"
+                COMMAND ${SB_BIN} run --realtime --start --seed 4 --seconds 4 ${SB_RUN_CONFIG})
+endif()
 set_tests_properties(cli:run_realtime_smoke PROPERTIES RUN_SERIAL TRUE)
 sb_cli_test(run_realtime_not_with_log 2 "--realtime runs one trial on the simulated rig in real time; --log is lockstep only" ${SB_BIN} run --realtime --start --log x.csv ${SB_RUN_CONFIG})
 sb_cli_test(run_realtime_not_with_trials 2 "--realtime .*--trials is lockstep only" ${SB_BIN} run --realtime --start --trials 2 ${SB_RUN_CONFIG})
