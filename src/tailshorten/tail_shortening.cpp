@@ -697,33 +697,32 @@ void TailShorteningMachine::step_shift(const StepInputs& in) noexcept {
         go_hold(why, in.now);
         return;
     }
-    if ((in.arm.pose.position - shift_target_).norm() <= 0.5 && have_wound_) {
+    if ((in.arm.pose.position - shift_target_).norm() > 0.5) return; // on the way
+    if (have_wound_) {
         target_.mode = TargetMode::stand;
         enter(State::localize, "the needle swung about the wound: look for it again", in.now);
         return;
     }
-    if ((in.arm.pose.position - shift_target_).norm() <= 0.5) {
-        // A move across a needle side that leans towards the wound slackens
-        // it: lift again until it is taut (within max_lift_after_taut_mm of
-        // the first lift's stop once it was taut), on a fresh taut window and
-        // fresh guards (the models before the move were the mixed ones).
-        target_.mode = TargetMode::stand;
-        taut_count_ = 0;
-        on_surface_count_ = 0;
-        tail_end_count_ = 0;
-        if (samples_.finite) tail_end_start_ = samples_.point[kModelSamples - 1];
-        // The bound of the lift after the needle side was seen taut counts
-        // from here, smaller: the move may have slackened the needle side,
-        // or drawn it tighter, and a lift on a taut one draws the tail
-        // through unmeasured until the models of the parted strands show
-        // the lift's guards (the still angle, the tail's end, the thread
-        // left on the skin) what happens.
-        if (ever_taut_) {
-            taut_lift_z_ = in.arm.pose.position.z();
-            lift_after_taut_mm_ = config_.max_lift_after_shift_mm;
-        }
-        enter(State::lift, "the needle is at its new place: lift until the needle side is taut and look again", in.now);
+    // A move across a needle side that leans towards the wound slackens
+    // it: lift again until it is taut (by at most max_lift_after_shift_mm
+    // once it was seen taut), on a fresh taut window and fresh guards
+    // (the models before the move were the mixed ones).
+    target_.mode = TargetMode::stand;
+    taut_count_ = 0;
+    on_surface_count_ = 0;
+    tail_end_count_ = 0;
+    if (samples_.finite) tail_end_start_ = samples_.point[kModelSamples - 1];
+    // The bound of the lift after the needle side was seen taut counts
+    // from here, smaller: the move may have slackened the needle side,
+    // or drawn it tighter, and a lift on a taut one draws the tail
+    // through unmeasured until the models of the parted strands show
+    // the lift's guards (the still angle, the tail's end, the thread
+    // left on the skin) what happens.
+    if (ever_taut_) {
+        taut_lift_z_ = in.arm.pose.position.z();
+        lift_after_taut_mm_ = config_.max_lift_after_shift_mm;
     }
+    enter(State::lift, "the needle is at its new place: lift until the needle side is taut and look again", in.now);
 }
 
 void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vector3d& wound, double tail,

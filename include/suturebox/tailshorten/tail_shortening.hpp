@@ -9,10 +9,12 @@
 //        needle rises--> localize
 //   localize (arm still) --the wound and the tail agreed on over several
 //        models; a pull direction with room--> pull | confirm
-//        --no wound found in time, never located yet--> shift
+//        --no wound found in time--> shift
 //   shift (the needle sideways, across the camera's view, so that a tail
-//        running along the needle side in the images parts from it)
-//        --at its place--> lift (at most max_shifts times)
+//        running along the needle side in the images parts from it; once
+//        the wound was located, a swing about it)
+//        --at its place--> lift (before the wound was located) | localize
+//        (at most max_shifts times each)
 //   pull (horizontally away from the wound, slower as the target nears)
 //        --the tail's running median reaches the target plus the lead-->
 //        settle --the arm still for settle time--> confirm
