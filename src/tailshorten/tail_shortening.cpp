@@ -546,6 +546,7 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
     // to it on several models is enough.
     if (have_wound_) {
         const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
+        estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
         // The arm stands: the tail is what it was (a model that passes the
         // wound's place on another strand, where the tail loops back near
         // it, measures it from the wrong point).
@@ -880,6 +881,7 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         return;
     }
     const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
+    estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
     if (t.distance_mm > config_.max_wound_distance_mm) {
         target_.mode = TargetMode::stand;
         disagreed("the model no longer passes the wound: re-localize", in.now);
@@ -952,6 +954,7 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
         return;
     }
     const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
+    estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
     if (t.distance_mm > config_.max_wound_distance_mm) {
         disagreed("the model no longer passes the wound: re-localize", in.now);
         return;

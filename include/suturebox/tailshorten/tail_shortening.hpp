@@ -202,6 +202,10 @@ struct TailEstimate {
     /// The tail the arm's motion says since the wound was located (the
     /// located tail less what the needle side grew); NaN before.
     double kinematic_mm = std::numeric_limits<double>::quiet_NaN();
+    /// The tail the newest model measures from the located wound, taken
+    /// or skipped (NaN: it misses the wound, or none was measured yet), for
+    /// the run log.
+    double model_mm = std::numeric_limits<double>::quiet_NaN();
     Eigen::Vector3d wound = Eigen::Vector3d::Zero();
 };
 
