@@ -179,7 +179,7 @@ const char* run_log_header() {
     return "t_s,state,tail_estimate_mm,pulled_mm,arm_x,arm_y,arm_z,models,model_length_mm,tracking,true_tail_mm,"
            "true_length_mm,fix_taut_mm,fix_tail_mm,fix_angle_deg,localize_note,model_err_mean_mm,model_err_max_mm,"
            "truth_covered,tracking_reason,mask_distance_px,mask_support,trace_agreement,traced,fix_to_true_wound_mm,"
-           "true_needle_side_taut,cmd_x,cmd_y,cmd_z,commands_sent,holds_sent,kinematic_tail_mm,model_tail_mm";
+           "true_needle_side_taut,cmd_x,cmd_y,cmd_z,commands_sent,holds_sent,kinematic_tail_mm,model_tail_mm,on_surface_mm";
 }
 
 namespace {
@@ -437,7 +437,7 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
             const Eigen::Vector3d cmd = box.follower().commanded();
             std::fprintf(setup.run_log,
                          "%.3f,%s,%.2f,%.2f,%.2f,%.2f,%.2f,%llu,%.2f,%s,%.2f,%.2f,%.1f,%.1f,%.1f,\"%s\",%.2f,%.2f,%.3f,\"%s\","
-                         "%.2f,%.3f,%.3f,%d,%.1f,%.3f,%.2f,%.2f,%.2f,%llu,%llu,%.2f,%.2f\n",
+                         "%.2f,%.3f,%.3f,%d,%.1f,%.3f,%.2f,%.2f,%.2f,%llu,%llu,%.2f,%.2f,%.2f\n",
                          static_cast<double>(since) * 1e-9, tail::to_string(machine.state()),
                          e.valid ? e.tail_mm : std::nan(""), e.pulled_mm, p.position.x(), p.position.y(), p.position.z(),
                          static_cast<unsigned long long>(perception.counters().models_delivered), model_length,
@@ -449,7 +449,7 @@ SessionEnd run_session(ControlBox& box, SessionHooks& hooks, const SessionSetup&
                          truth.true_needle_side_taut, commanding ? cmd.x() : std::nan(""),
                          commanding ? cmd.y() : std::nan(""), commanding ? cmd.z() : std::nan(""),
                          static_cast<unsigned long long>(box.fast().sent),
-                         static_cast<unsigned long long>(box.fast().held), e.kinematic_mm, e.model_mm);
+                         static_cast<unsigned long long>(box.fast().held), e.kinematic_mm, e.model_mm, e.on_surface_mm);
         }
         const MachineStatus m = box.status_now();
         op.progress_line(since, k % 1000 == 0, m);

@@ -13,6 +13,7 @@ LinkState DryRunRobotLink::poll(Timestamp now) noexcept {
     measured_at_ = now;
     fresh_ = true;
     state_.last_message_at = now;
+    state_.heard = true;
     return state_;
 }
 

@@ -96,6 +96,7 @@ void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::Measu
     if (!observing_) {
         observing_ = true;
         pose_since_ = now;
+        observing_since_ = now;
     }
     if (measured.is_fresh && measured.pose.position.allFinite() && measured.pose.orientation.coeffs().allFinite()) {
         last_measured_ = measured.pose;
@@ -103,8 +104,15 @@ void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::Measu
         have_measured_ = true;
     }
     // The heartbeat first: a silent arm is a lost heartbeat, not a stale pose.
-    if (now - state.last_message_at > limits_.arm_heartbeat_timeout_ns)
-        latch(Fault::arm_heartbeat_lost, "no message from the arm within its timeout", now);
+    // Before the arm's first message the timeout counts from the first look
+    // at it: last_message_at is then unset (0), and on a boot-based clock
+    // now - 0 is the time since boot, which latched the stop at the first
+    // tick, before any frame could have come (issue 25).
+    const hal::Timestamp heard_at = state.heard ? state.last_message_at : observing_since_;
+    if (now - heard_at > limits_.arm_heartbeat_timeout_ns)
+        latch(Fault::arm_heartbeat_lost,
+              state.heard ? "no message from the arm within its timeout" : "no message from the arm since it was first looked at",
+              now);
     if (now - pose_since_ > limits_.arm_pose_timeout_ns)
         latch(Fault::arm_pose_stale, "the arm's measured pose is older than its timeout", now);
     if (state.operating_state == hal::OperatingState::fault) latch(Fault::arm_fault_state, "the controller reports FAULT", now);

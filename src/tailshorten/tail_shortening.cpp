@@ -131,6 +131,7 @@ bool TailShorteningMachine::take_model(const StepInputs& in, const char*& why) n
         why = "the model is not finite, or too short to be the thread";
         return false;
     }
+    if (have_reference_) estimate_.on_surface_mm = length_on_surface(surface_z_);
     // The length is checked against the taut model's (set when the wound
     // was located) wherever the tail is measured along the model. Before,
     // the slack thread's model length is a poor guide (the tracker's

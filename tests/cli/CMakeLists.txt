@@ -598,7 +598,7 @@ set_tests_properties(cli:run_replay_recorded PROPERTIES FIXTURES_SETUP replayed
                      FIXTURES_REQUIRED "recorded_trial;replay_logs_removed")
 sb_cli_test(run_replay_commands_logged 0 "^0\\.001,servo_cp,0\\.0000,40\\.0000,100\\.0000,1\\.000000,"
             ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-commands.csv)
-sb_cli_test(run_replay_run_log 0 ",cmd_x,cmd_y,cmd_z,commands_sent,holds_sent,kinematic_tail_mm,model_tail_mm$" ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-log.csv)
+sb_cli_test(run_replay_run_log 0 ",cmd_x,cmd_y,cmd_z,commands_sent,holds_sent,kinematic_tail_mm,model_tail_mm,on_surface_mm$" ${CMAKE_COMMAND} -E cat ${SB_OUT}/replay-log.csv)
 set_tests_properties(cli:run_replay_commands_logged cli:run_replay_run_log PROPERTIES FIXTURES_REQUIRED replayed)
 sb_cli_test(run_replay_missing 2 "--replay: .*does-not-exist: no such directory" ${SB_BIN} run --replay ${SB_OUT}/does-not-exist --start ${SB_RUN_CONFIG})
 sb_cli_test(run_replay_not_with_trials 2 "--replay runs one recording: --trials is for the simulated rig" ${SB_BIN} run --replay x --start --trials 2 ${SB_RUN_CONFIG})

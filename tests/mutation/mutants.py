@@ -31,13 +31,13 @@ THRESHOLD = "src/detection/threshold_detector.cpp"
 MUTANTS = [
     # -- the supervisor's latches ------------------------------------------
     dict(name="the arm-heartbeat latch deleted", file=SUPERVISOR,
-         find="    if (now - state.last_message_at > limits_.arm_heartbeat_timeout_ns)\n"
+         find="    if (now - heard_at > limits_.arm_heartbeat_timeout_ns)\n"
               "        latch(Fault::arm_heartbeat_lost,",
          replace="    if (false)\n        latch(Fault::arm_heartbeat_lost,",
          targets=RUNTIME, tests=RUNTIME_TESTS),
     dict(name="the heartbeat timeout one tick early (>= for >)", file=SUPERVISOR,
-         find="now - state.last_message_at > limits_.arm_heartbeat_timeout_ns",
-         replace="now - state.last_message_at >= limits_.arm_heartbeat_timeout_ns",
+         find="now - heard_at > limits_.arm_heartbeat_timeout_ns",
+         replace="now - heard_at >= limits_.arm_heartbeat_timeout_ns",
          targets=RUNTIME, tests=RUNTIME_TESTS),
     dict(name="the stale-pose latch deleted", file=SUPERVISOR,
          find="> limits_.arm_pose_timeout_ns)\n        latch(",

@@ -29,6 +29,7 @@ LinkState DvrkCanLink::poll(Timestamp now) noexcept {
                 ++counters_.heartbeat_frames;
                 state_.operating_state = *s;
                 state_.last_message_at = now;
+                state_.heard = true;
             }
             break;
         case FrameKind::emergency:
@@ -37,6 +38,7 @@ LinkState DvrkCanLink::poll(Timestamp now) noexcept {
                 counters_.last_emergency = *e;
                 state_.operating_state = OperatingState::fault;
                 state_.last_message_at = now;
+                state_.heard = true;
             }
             break;
         default:
@@ -58,6 +60,7 @@ void DvrkCanLink::apply_status(const ArmStatus& s, Timestamp now) noexcept {
     state_.is_homed = s.homed;
     state_.is_busy = s.busy;
     state_.last_message_at = now;
+    state_.heard = true;
     measured_ = s.pose;
     measured_at_ = now;
     fresh_ = true;

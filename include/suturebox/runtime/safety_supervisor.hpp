@@ -141,6 +141,7 @@ private:
     /// before the first pose the first observe_arm.
     hal::Timestamp pose_since_{};
     bool observing_ = false; ///< observe_arm has been called
+    hal::Timestamp observing_since_{}; ///< its first call: the heartbeat's start before the arm's first message
     // The cycle's sequence:
     hal::Timestamp deadline_{};
     std::size_t next_checkpoint_ = 0;

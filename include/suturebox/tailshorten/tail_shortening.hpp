@@ -206,6 +206,10 @@ struct TailEstimate {
     /// or skipped (NaN: it misses the wound, or none was measured yet), for
     /// the run log.
     double model_mm = std::numeric_limits<double>::quiet_NaN();
+    /// The newest model's length lying on the skin (within
+    /// surface_band_mm above the surface found at acquire): the tail and
+    /// whatever of the needle side lies there; NaN before acquire.
+    double on_surface_mm = std::numeric_limits<double>::quiet_NaN();
     Eigen::Vector3d wound = Eigen::Vector3d::Zero();
 };
 

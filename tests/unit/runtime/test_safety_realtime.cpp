@@ -15,6 +15,7 @@
 #include <chrono>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <thread>
 
 #include "can_socketpair.hpp"
@@ -200,4 +201,67 @@ TEST_CASE("safety, real time, CAN link: an arm that goes silent latches a lost h
     CHECK(after_last_message > box.limits.arm_heartbeat_timeout_ns);
     CHECK(after_last_message < box.limits.arm_heartbeat_timeout_ns + 1000 * kMs);
     box.check_hold_streamed();
+}
+
+TEST_CASE("safety, CAN link: before the arm's first frame its heartbeat's timeout counts from the first look at it, not from the clock's zero") {
+    // A boot-based clock an hour after boot, the real link over its seam,
+    // the arm not heard from yet: the supervisor latched a lost heartbeat
+    // at its first look (now - an unset stamp of 0 is the time since boot),
+    // and a stop with no pose to hold before any frame could have come.
+    sb::rt::SafetyLimits limits;
+    limits.checkpoints = sb::rt::kFastCheckpoints;
+    const Timestamp boot_hour{3'600'000 * kMs};
+    {
+        sb::test::CanSocketPair bus;
+        DvrkCanLink link(*bus.transport, kNode, sb::LengthUnit::mm);
+        REQUIRE(link.open());
+        const auto observe = [&](sb::rt::SafetySupervisor& s, Timestamp now) {
+            const sb::hal::LinkState state = link.poll(now);
+            s.observe_arm(state, link.measured_cp(), now);
+            return state;
+        };
+        sb::rt::SafetySupervisor s(limits);
+        CHECK_FALSE(observe(s, boot_hour).heard);
+        CHECK_FALSE(s.stopped());
+        CHECK_FALSE(observe(s, Timestamp{boot_hour.ns + 15 * kMs}).heard);
+        CHECK_FALSE(s.stopped());
+        // The arm speaks: from here its own messages count.
+        ArmStatus status;
+        status.state = sb::hal::OperatingState::enabled;
+        status.homed = true;
+        status.pose.position = {4.0, -2.0, 120.0};
+        bus.put(encode_heartbeat(kNode, sb::hal::OperatingState::enabled));
+        bus.put(encode_status(kNode, status));
+        const Timestamp spoke{boot_hour.ns + 18 * kMs};
+        CHECK(observe(s, spoke).heard);
+        CHECK_FALSE(s.stopped());
+        CHECK(s.has_hold_pose());
+        CHECK(observe(s, Timestamp{spoke.ns + limits.arm_heartbeat_timeout_ns}).heard);
+        CHECK_FALSE(s.stopped());
+        observe(s, Timestamp{spoke.ns + limits.arm_heartbeat_timeout_ns + kMs});
+        REQUIRE(s.stopped());
+        CHECK(s.latched().fault == Fault::arm_heartbeat_lost);
+        CHECK(std::string(s.latched().detail) == "no message from the arm within its timeout");
+        CHECK((s.hold_pose().position - status.pose.position).norm() < 1e-3);
+    }
+    {
+        // An arm that never speaks: lost once the timeout has passed since
+        // the first look, and nothing to hold.
+        sb::test::CanSocketPair bus;
+        DvrkCanLink link(*bus.transport, kNode, sb::LengthUnit::mm);
+        REQUIRE(link.open());
+        const auto observe = [&](sb::rt::SafetySupervisor& s, Timestamp now) {
+            s.observe_arm(link.poll(now), link.measured_cp(), now);
+        };
+        sb::rt::SafetySupervisor s(limits);
+        const Timestamp first{boot_hour.ns + 100 * kMs};
+        observe(s, first);
+        observe(s, Timestamp{first.ns + limits.arm_heartbeat_timeout_ns});
+        CHECK_FALSE(s.stopped());
+        observe(s, Timestamp{first.ns + limits.arm_heartbeat_timeout_ns + kMs});
+        REQUIRE(s.stopped());
+        CHECK(s.latched().fault == Fault::arm_heartbeat_lost);
+        CHECK(std::string(s.latched().detail) == "no message from the arm since it was first looked at");
+        CHECK_FALSE(s.has_hold_pose());
+    }
 }

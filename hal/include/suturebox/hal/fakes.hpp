@@ -116,6 +116,7 @@ public:
             // holds the arrivals back (time never runs backwards).
             const Timestamp sent_at{now.ns - message_delay_ns};
             if (sent_at > state_.last_message_at) state_.last_message_at = sent_at;
+            state_.heard = true;
             if (!stale_pose && (!reported_any_ || sent_at > reported_.measured_at)) {
                 reported_.pose = measured;
                 reported_.measured_at = sent_at;

@@ -51,7 +51,8 @@ struct LinkState {
     OperatingState operating_state = OperatingState::disabled;
     bool is_homed = false;
     bool is_busy = false;                ///< a state transition is in progress
-    Timestamp last_message_at{};         ///< last message from the controller
+    Timestamp last_message_at{};         ///< last message from the controller (meaningful once `heard`)
+    bool heard = false;                  ///< a message came from the controller since the link opened
     std::uint32_t messages_dropped = 0;  ///< sequence gaps seen since start
     bool bus_off = false;                ///< the link itself is down (CAN bus-off); nothing can reach the arm
 };

@@ -94,6 +94,7 @@ hal::LinkState SimPsm::poll(Timestamp now) noexcept {
         link_.is_homed = m.is_homed;
         link_.is_busy = m.is_busy;
         link_.last_message_at = to_host_.head_arrival();
+        link_.heard = true;
         reported_command_gaps_ = m.command_gaps;
         if (!measured_seen_ || m.measured_at > measured_.measured_at) {
             measured_.pose = m.measured;
