@@ -33,7 +33,7 @@ MUTANTS = [
     dict(name="the arm-heartbeat latch deleted", file=SUPERVISOR,
          find="    if (now - heard_at > limits_.arm_heartbeat_timeout_ns)\n"
               "        latch(Fault::arm_heartbeat_lost,",
-         replace="    if (false)\n        latch(Fault::arm_heartbeat_lost,",
+         replace="    if (false && now - heard_at > limits_.arm_heartbeat_timeout_ns)\n        latch(Fault::arm_heartbeat_lost,",
          targets=RUNTIME, tests=RUNTIME_TESTS),
     dict(name="the heartbeat timeout one tick early (>= for >)", file=SUPERVISOR,
          find="now - heard_at > limits_.arm_heartbeat_timeout_ns",
