@@ -307,9 +307,12 @@ const ArmTarget& TailShorteningMachine::step(const StepInputs& in) noexcept {
 
 void TailShorteningMachine::step_wait_arm(const StepInputs& in) noexcept {
     target_.mode = TargetMode::none;
+    // The thread lies still while the arm comes up: its models' lengths are
+    // the thread's length, for acquire's median (one of three slack models
+    // may be 30 mm long).
+    if (const char* why = ""; take_model(in, why)) push_length(samples_.length);
     if (arm_ready(in)) {
         target_.mode = TargetMode::stand;
-        length_count_ = 0;
         enter(State::acquire, "the arm is enabled and homed, its pose fresh", in.now);
         return;
     }
@@ -351,7 +354,11 @@ void TailShorteningMachine::step_acquire(const StepInputs& in) noexcept {
     // is not one to pull on.
     if (spread_of_lengths(3) > config_.max_length_spread_mm) return;
     reference_length_ = median_of_lengths(3);
-    acquire_length_ = reference_length_;
+    // The thread's length for the located tail's check: the median of all
+    // the ring holds (eight, with those of wait_arm), not of the three
+    // newest: seed 17066's three were 143-158 mm for a 123 mm thread, and
+    // the check refused every correct fix for 15 s.
+    acquire_length_ = median_of_lengths(static_cast<int>(lengths_.size()));
     have_reference_ = true;
     lift_start_ = in.arm.pose.position;
     // Where the tail's far end lies: while the needle side is slack,

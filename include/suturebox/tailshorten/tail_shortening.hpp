@@ -310,7 +310,7 @@ private:
     ModelSamples samples_{};
     std::uint64_t last_model_count_ = 0;
     double reference_length_ = 0.0;
-    double acquire_length_ = 0.0; ///< the slack thread's model length at acquire
+    double acquire_length_ = 0.0; ///< the slack thread's model length at acquire (the median of the lengths' ring, wait_arm's models in it)
     bool have_reference_ = false;
     double last_tail_ = 0.0;
     bool have_last_tail_ = false;

@@ -224,15 +224,27 @@ std::vector<Eigen::Vector3d> touchdown_points(const Eigen::Vector3d& needle, dou
 }
 
 /// Lifts at the machine's speed for `steps` models, the thread given by
-/// `shape(rise)`; returns the state after each step.
-template <class Shape>
-std::vector<State> lift_with(TailShorteningMachine& m, int steps, Shape shape) {
+/// `shape(rise)`; returns the state after each step. With `waiting` > 0 the
+/// arm comes up only after that many models of `waiting_shape()` (wait_arm).
+template <class Shape, class WaitingShape>
+std::vector<State> lift_with(TailShorteningMachine& m, int steps, Shape shape, int waiting, WaitingShape waiting_shape) {
     std::vector<State> states;
     std::uint64_t count = 0;
     std::int64_t t = 0;
+    if (waiting > 0) {
+        const recon::ThreadCurve3d w = fit_curve(waiting_shape());
+        for (int i = 0; i < waiting; ++i) {
+            StepInputs not_yet = ready_inputs(t, &w, ++count, 90.0);
+            not_yet.arm.homed = false;
+            if (i == 0) not_yet.command = OperatorCommand::start;
+            m.step(not_yet);
+            REQUIRE(m.state() == State::wait_arm);
+            t += 100'000'000;
+        }
+    }
     recon::ThreadCurve3d c = fit_curve(shape(0.0));
     StepInputs in = ready_inputs(t, &c, ++count, 90.0);
-    in.command = OperatorCommand::start;
+    if (waiting == 0) in.command = OperatorCommand::start;
     m.step(in);
     for (int i = 0; i < 5 && m.state() != State::lift; ++i) m.step(ready_inputs(t += 100'000'000, &c, ++count, 90.0));
     REQUIRE(m.state() == State::lift);
@@ -244,6 +256,11 @@ std::vector<State> lift_with(TailShorteningMachine& m, int steps, Shape shape) {
         states.push_back(m.state());
     }
     return states;
+}
+
+template <class Shape>
+std::vector<State> lift_with(TailShorteningMachine& m, int steps, Shape shape) {
+    return lift_with(m, steps, shape, 0, [] { return std::vector<Eigen::Vector3d>{}; });
 }
 
 } // namespace
@@ -550,6 +567,28 @@ TEST_CASE("tail-shortening machine: a located tail far shorter than the thread's
     }
     CHECK(std::string(m.localize_note()) == "the tail past the angle is far shorter than the thread's length less the needle side");
     CHECK_FALSE(m.estimate().valid);
+}
+
+TEST_CASE("tail-shortening machine: the thread's length for the located tail's check is the median of the models since the arm came up, not of acquire's three") {
+    // The thread lies still while the arm comes up, and its models measure
+    // it; the three slack models acquire starts on run 40 mm long, as in
+    // the test above (seed 17066's three were 143-158 mm for a 123 mm
+    // thread, and the check refused every correct fix for 15 s).
+    TailShorteningMachine m(TailShorteningConfig{});
+    const auto shape = [](double rise) {
+        return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0 + rise), 0.0, rise == 0.0 ? 100.0 : 60.0);
+    };
+    const auto states = lift_with(m, 30, shape, 5, [] { return touchdown_points(Eigen::Vector3d(25.0, 20.0, 60.0), 0.0, 60.0); });
+    REQUIRE(states.back() == State::localize);
+    const double rise = static_cast<double>(states.size());
+    const recon::ThreadCurve3d lifted = fit_curve(shape(rise));
+    std::uint64_t count = 1'000'000;
+    std::int64_t t = (6 + 5 + static_cast<std::int64_t>(states.size())) * 100'000'000;
+    const Eigen::Vector3d tip(10.0, 30.0, 90.0 + rise);
+    for (int i = 0; i < 20 && m.state() == State::localize; ++i) m.step(inputs_at(t += 100'000'000, &lifted, ++count, tip));
+    CHECK(m.state() == State::pull);
+    REQUIRE(m.estimate().valid);
+    CHECK(m.estimate().tail_mm == Approx(60.0).margin(3.0));
 }
 
 TEST_CASE("tail-shortening machine: no wound seen on the lifted thread: the needle moves sideways across the camera's view, lifts a little and looks again, twice") {
