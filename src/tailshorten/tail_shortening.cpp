@@ -456,7 +456,7 @@ void TailShorteningMachine::step_lift(const StepInputs& in) noexcept {
     // side taut pulled a tail out of the tissue). The median of three
     // models, against a model that misses a part.
     {
-        push_newest(on_surface_, on_surface_count_, length_on_surface(surface_z_));
+        push_newest(on_surface_, on_surface_count_, estimate_.on_surface_mm); // take_model's, of this model
         if (on_surface_count_ >= 3 &&
             median_of(on_surface_, 3) <= config_.target_tail_mm + config_.lift_stop_margin_mm + config_.surface_band_mm) {
             target_.mode = TargetMode::stand;
@@ -553,8 +553,7 @@ void TailShorteningMachine::step_localize(const StepInputs& in) noexcept {
     // (after a hold, or when the model left it) the model passing close
     // to it on several models is enough.
     if (have_wound_) {
-        const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
-        estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
+        const TailFromWound t = measure_from_wound();
         // The arm stands: the tail is what it was (a model that passes the
         // wound's place on another strand, where the tail loops back near
         // it, measures it from the wrong point).
@@ -841,6 +840,12 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
     start_pull(in, re_pulls_ > 0 ? config_.re_pull_speed_mm_s : config_.max_pull_speed_mm_s);
 }
 
+TailFromWound TailShorteningMachine::measure_from_wound() noexcept {
+    const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
+    estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
+    return t;
+}
+
 double TailShorteningMachine::kinematic_tail(const Eigen::Vector3d& tip) const noexcept {
     // The needle side is taut from the wound to the needle end: it grew by
     // as much as the needle's distance from the wound did, and so the tail
@@ -888,8 +893,7 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
         }
         return;
     }
-    const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
-    estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
+    const TailFromWound t = measure_from_wound();
     if (t.distance_mm > config_.max_wound_distance_mm) {
         target_.mode = TargetMode::stand;
         disagreed("the model no longer passes the wound: re-localize", in.now);
@@ -961,8 +965,7 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
         if (*why) go_hold(why, in.now);
         return;
     }
-    const TailFromWound t = tail_from_wound(samples_, estimate_.wound, config_.max_wound_distance_mm);
-    estimate_.model_mm = t.distance_mm <= config_.max_wound_distance_mm ? t.tail_mm : std::numeric_limits<double>::quiet_NaN();
+    const TailFromWound t = measure_from_wound();
     if (t.distance_mm > config_.max_wound_distance_mm) {
         disagreed("the model no longer passes the wound: re-localize", in.now);
         return;

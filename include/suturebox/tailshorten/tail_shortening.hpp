@@ -275,6 +275,10 @@ private:
     void start_pull(const StepInputs& in, double speed_cap) noexcept;
     /// The tail the arm's motion says, the needle's tip at `tip` (see kinematic_mm).
     double kinematic_tail(const Eigen::Vector3d& tip) const noexcept;
+    /// The tail of the current samples from the located wound (as
+    /// tail_from_wound, passing within max_wound_distance_mm); records it
+    /// in estimate_.model_mm for the run log.
+    TailFromWound measure_from_wound() noexcept;
     /// A model off the wound or against the arm's motion: skipped, the arm
     /// standing; too many in a row send the machine to localize.
     void disagreed(const char* reason, hal::Timestamp now) noexcept;
