@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace sb::tail {
 
@@ -163,26 +164,28 @@ WoundFix localize_wound(const ModelSamples& m, const LocalizeParams& p) noexcept
 
 TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound, double passing_mm) noexcept {
     TailFromWound r;
+    // With passing_mm > 0 the thread's first approach to the wound is the
+    // one: the needle side ends there, and a tail that curls back can come
+    // nearer it later (seen in the trials: its end 2.7 mm from it, a 50 mm
+    // tail measured as 7 mm; and seed 18013, a model that rounded the
+    // corner 8 mm from the wound and ended 4 mm from it, measured the tail
+    // as 0 mm on every model and the machine never looked for the wound
+    // again). The first approach ends where the thread, once within
+    // approach_factor x passing_mm of the wound, has moved release_factor x
+    // passing_mm further from it than its nearest point so far; a needle
+    // side that sags on its way down may come nearer and leave again
+    // farther out without ending it.
+    constexpr double kApproachFactor = 3.0;
+    constexpr double kReleaseFactor = 0.5;
     double best = std::numeric_limits<double>::infinity();
     double best_arc = 0.0;
-    bool in_first_pass = false; // inside the first run of segments within passing_mm
     for (int i = 0; i + 1 < kModelSamples; ++i) {
         const Eigen::Vector3d a = m.point[static_cast<std::size_t>(i)];
         const Eigen::Vector3d d = m.point[static_cast<std::size_t>(i) + 1] - a;
         const double len2 = d.squaredNorm();
         const double t = len2 > 0.0 ? std::clamp((wound - a).dot(d) / len2, 0.0, 1.0) : 0.0;
         const double dist = (a + t * d - wound).norm();
-        if (passing_mm > 0.0) {
-            // The thread passes the wound once, at the needle side's end: the
-            // first pass from the needle end is the one (a tail that curls
-            // back can come nearer the wound later: seen in the trials, its
-            // end 2.7 mm from it, a 50 mm tail measured as 7 mm).
-            if (dist <= passing_mm) {
-                in_first_pass = true;
-            } else if (in_first_pass) {
-                break;
-            }
-        }
+        if (passing_mm > 0.0 && best <= kApproachFactor * passing_mm && dist > best + kReleaseFactor * passing_mm) break;
         if (dist < best) {
             best = dist;
             best_arc = m.arc[static_cast<std::size_t>(i)] + t * std::sqrt(len2);

@@ -72,10 +72,13 @@ struct TailFromWound {
 };
 
 /// The tail measured from a wound located before (world frame): from the
-/// model's point nearest it, or, with passing_mm > 0, nearest it within the
-/// first stretch from the needle end that passes within passing_mm (the
-/// thread passes the wound once, where the needle side ends; a tail curled
-/// back near it comes later). No such stretch: the nearest point overall.
+/// model's point nearest it, or, with passing_mm > 0, nearest it on the
+/// thread's first approach to it from the needle end (the thread passes
+/// the wound once, where the needle side ends; a tail curled back near it
+/// comes later): the approach ends where the thread, once within
+/// 3 x passing_mm of the wound, has moved passing_mm / 2 further away than
+/// its nearest point so far. A distance_mm above passing_mm: the model
+/// misses the wound.
 TailFromWound tail_from_wound(const ModelSamples& m, const Eigen::Vector3d& wound, double passing_mm = 0.0) noexcept;
 
 } // namespace sb::tail

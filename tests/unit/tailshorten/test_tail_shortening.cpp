@@ -96,6 +96,27 @@ TEST_CASE("tail geometry: a tail curled back to the wound is measured from where
     CHECK(tail_from_wound(m, located).tail_mm < 5.0);
 }
 
+TEST_CASE("tail geometry: a model that rounds the corner wide of the wound and ends near it misses the wound") {
+    // Seed 18013: the model's needle side came no nearer the located wound
+    // than 8.5 mm (it cut the corner above the skin), its curled tail ended
+    // 4.4 mm from it, and the tail was measured from there as 0 mm on every
+    // model; the machine never looked for the wound again.
+    std::vector<Eigen::Vector3d> pts;
+    const Eigen::Vector3d needle(0.0, 40.0, 80.0), corner(0.0, 6.0, 6.0);
+    for (int i = 0; i < 120; ++i) pts.push_back(needle + (static_cast<double>(i) / 120.0) * (corner - needle));
+    const std::vector<Eigen::Vector3d> tail = {corner, {0.0, 12.0, 0.0}, {0.0, 30.0, 0.0}, {15.0, 30.0, 0.0}, {15.0, 5.0, 0.0}, {4.0, -1.0, 0.0}};
+    for (std::size_t k = 0; k + 1 < tail.size(); ++k)
+        for (int i = 0; i < 40; ++i) pts.push_back(tail[k] + (static_cast<double>(i) / 40.0) * (tail[k + 1] - tail[k]));
+    pts.push_back(tail.back());
+    ModelSamples m;
+    sample_model(fit_curve(pts), Eigen::Isometry3d::Identity(), m);
+    REQUIRE(m.finite);
+    REQUIRE(m.point[kModelSamples - 1].norm() < 6.0); // the end is near the wound
+    const TailFromWound t = tail_from_wound(m, Eigen::Vector3d::Zero(), 6.0);
+    CHECK(t.distance_mm > 6.0);                 // the first approach misses it: no measure
+    CHECK(t.needle_side_mm < 0.7 * m.length);   // and it is the corner's, not the end's
+}
+
 TEST_CASE("tail geometry: a sagging needle side is not taut, and a reversed curve gives the same needle end") {
     std::vector<Eigen::Vector3d> pts = thread_points(Eigen::Vector3d(10.0, 20.0, 80.0), 60.0, false);
     ModelSamples m;
