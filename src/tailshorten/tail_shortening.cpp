@@ -752,7 +752,13 @@ void TailShorteningMachine::found_wound(const StepInputs& in, const Eigen::Vecto
             return;
         }
     }
-    if (!have_wound_) shifts_ = 0; // the swings about the wound have a budget of their own
+    if (!have_wound_) {
+        shifts_ = 0; // the swings about the wound have a budget of their own
+        first_tail_ = tail;
+        first_wound_ = wound;
+        first_needle_ = samples_.point[0];
+        first_needle_offset_ = samples_.point[0] - in.arm.pose.position;
+    }
     estimate_.wound = wound;
     have_wound_ = true;
     recent_count_ = 0;
@@ -857,6 +863,15 @@ double TailShorteningMachine::kinematic_tail(const Eigen::Vector3d& tip) const n
     return pull_start_tail_ - grown;
 }
 
+double TailShorteningMachine::tail_since_first_location(const Eigen::Vector3d& tip) const noexcept {
+    const double grown = (tip + first_needle_offset_ - first_wound_).norm() - (first_needle_ - first_wound_).norm();
+    return first_tail_ - grown;
+}
+
+bool TailShorteningMachine::at_first_location_floor(const Eigen::Vector3d& tip) const noexcept {
+    return have_wound_ && tail_since_first_location(tip) <= config_.target_tail_mm - config_.first_location_floor_mm;
+}
+
 void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     if (!alive(in)) return;
     if (state_age_s(in.now) > config_.pull_timeout_s) {
@@ -881,6 +896,14 @@ void TailShorteningMachine::step_pull(const StepInputs& in) noexcept {
     if (kinematic <= config_.target_tail_mm - 5.0) {
         target_.mode = TargetMode::stand;
         enter(State::settle, "the arm's travel alone says the tail is at the target: stop and look", in.now);
+        return;
+    }
+    // Nor where it says so counted from the first location: the motion's
+    // tail above starts again at every localisation, and one on models
+    // that ran long starts it high.
+    if (at_first_location_floor(tip)) {
+        target_.mode = TargetMode::stand;
+        enter(State::settle, "the arm's travel since the wound was first located says the tail is below the target: stop and look", in.now);
         return;
     }
     const char* why = "";
@@ -1009,6 +1032,20 @@ void TailShorteningMachine::step_confirm(const StepInputs& in) noexcept {
     }
     if (re_pulls_ >= config_.max_re_pulls) {
         abort("the tail is still long after the most pulls allowed", in.now);
+        return;
+    }
+    if (at_first_location_floor(in.arm.pose.position)) {
+        // The two measures disagree and no more may be pulled. Both within
+        // the band around the target (the floor 6 mm below it, the models
+        // at most floor_done_band_mm above): the task is done where it
+        // stands; else the arm stands and the operator decides.
+        if (med <= config_.target_tail_mm + config_.floor_done_band_mm) {
+            final_tail_mm_ = med;
+            enter(State::done, "the pull is at its floor (the arm's travel since the wound was first located) and the models put the tail within the band: done", in.now);
+            return;
+        }
+        abort("the models say the tail is still long, but the arm's travel since the wound was first located says it is below the target: no more pulling",
+              in.now);
         return;
     }
     if (pull_room(in.arm.pose.position, pull_direction_) < 2.0) {

@@ -84,6 +84,19 @@ struct TailShorteningConfig {
     /// the located tail was: skipped as a disagreement (several in a row
     /// re-localize), never taken.
     double max_short_of_motion_mm = 6.0;
+    /// The pull's floor: no pull once the arm's travel since the wound was
+    /// first located says the tail is this much below the target (the
+    /// first located tail less what the needle side grew since; it is
+    /// never re-anchored, where the motion's tail above is at every
+    /// localisation). A re-localisation on models that run long can
+    /// re-anchor that one high, and the pull then follows them through
+    /// the target (seed 19093 went to 17.7 mm); the first located tail
+    /// was within 3 mm of the true one in 35 of 40 trials' run logs.
+    double first_location_floor_mm = 6.0;
+    /// At the floor, a confirmed tail at most this far above the target is
+    /// done (the models and the motion put it within the band between
+    /// them); a longer one aborts, the arm standing.
+    double floor_done_band_mm = 10.0;
     /// A located tail shorter than the thread's length (its models' at
     /// acquire) less the taut needle side by more than this is refused.
     double max_tail_deficit_mm = 25.0;
@@ -275,6 +288,11 @@ private:
     void start_pull(const StepInputs& in, double speed_cap) noexcept;
     /// The tail the arm's motion says, the needle's tip at `tip` (see kinematic_mm).
     double kinematic_tail(const Eigen::Vector3d& tip) const noexcept;
+    /// The tail the arm's motion says since the wound was first located,
+    /// never re-anchored (see first_location_floor_mm).
+    double tail_since_first_location(const Eigen::Vector3d& tip) const noexcept;
+    /// The pull's floor is reached (see first_location_floor_mm).
+    bool at_first_location_floor(const Eigen::Vector3d& tip) const noexcept;
     /// The tail of the current samples from the located wound (as
     /// tail_from_wound, passing within max_wound_distance_mm); records it
     /// in estimate_.model_mm for the run log.
@@ -360,6 +378,11 @@ private:
     Eigen::Vector3d needle_offset_ = Eigen::Vector3d::Zero(); ///< needle end - arm tip at localize
     bool have_needle_offset_ = false;
     bool have_wound_ = false;
+    // the first location, for the pull's floor
+    double first_tail_ = 0.0;
+    Eigen::Vector3d first_wound_ = Eigen::Vector3d::Zero();
+    Eigen::Vector3d first_needle_ = Eigen::Vector3d::Zero(); ///< the needle end then
+    Eigen::Vector3d first_needle_offset_ = Eigen::Vector3d::Zero(); ///< needle end - arm tip then
     bool have_pull_direction_ = false;
     bool pull_along_line_ = false; ///< the pull runs along the taut needle side (else horizontally)
     std::array<double, 8> recent_tail_{};

@@ -566,6 +566,77 @@ TEST_CASE("tail-shortening machine: a model measuring less tail than the arm's m
     CHECK(m.motion_bounded() == skipped + 1);
 }
 
+namespace {
+
+/// From a pull begun on a 60 mm tail (start_pulling), the arm following the
+/// machine's targets: every model is the touchdown thread whose needle end
+/// follows the arm, its tail measured `long_by_mm` longer than the true one
+/// (the true one: 60 mm less what the needle side grew), or, with `ramp`
+/// > 0, longer by `ramp` x what the needle side grew, up to `long_by_mm`.
+/// Returns the smallest true tail reached; `m` is left where it ended.
+double pull_on_long_models(TailShorteningMachine& m, double long_by_mm, double ramp = 0.0) {
+    Pulling p = start_pulling(m);
+    const Eigen::Vector3d needle0(25.0, 20.0, 60.0 + p.rise);
+    const Eigen::Vector3d offset = needle0 - p.tip;
+    double lowest = 60.0;
+    Eigen::Vector3d tip = p.tip;
+    for (int i = 0; i < 900 && (m.state() == State::pull || m.state() == State::settle || m.state() == State::confirm ||
+                                m.state() == State::localize || m.state() == State::hold);
+         ++i) {
+        const Eigen::Vector3d needle = tip + offset;
+        const double truth = 60.0 - (needle.norm() - needle0.norm()); // the wound at the origin
+        lowest = std::min(lowest, truth);
+        const double grown = 60.0 - truth;
+        const double long_by = ramp > 0.0 ? std::min(long_by_mm, ramp * grown) : long_by_mm;
+        const recon::ThreadCurve3d c = fit_curve(touchdown_points(needle, 0.0, truth + long_by));
+        const ArmTarget a = m.step(inputs_at(p.t += 100'000'000, &c, ++p.count, tip));
+        if (a.mode == TargetMode::move) {
+            const Eigen::Vector3d d = a.position - tip;
+            const double step = std::min(d.norm(), a.speed_mm_s * 0.1);
+            if (d.norm() > 1e-12) tip += d * (step / d.norm());
+        }
+    }
+    return lowest;
+}
+
+} // namespace
+
+TEST_CASE("tail-shortening machine: models that measure the tail long are never followed past what the arm drew since the wound was first located") {
+    // Seed 19093: a re-localisation on models 10-30 mm long re-anchored the
+    // motion's tail high, and the pull followed them to 17.7 mm. Here the
+    // models measure the tail 12 mm long from the first pull on, within
+    // every check of a single model (the length, the jump, the motion's
+    // disagreement): only the arm's travel since the first location can
+    // say the thread is nearly out.
+    const double floor_mm = TailShorteningConfig{}.target_tail_mm - TailShorteningConfig{}.first_location_floor_mm;
+    SECTION("with the floor: the pull stops at it; the models within the band above the target: done where it stands") {
+        TailShorteningMachine m(TailShorteningConfig{});
+        const double lowest = pull_on_long_models(m, 12.0);
+        CHECK(lowest >= floor_mm - 1.5); // the models' lag at the slow end of the pull
+        CHECK(lowest > 20.0);
+        CHECK(m.state() == State::done);
+        CHECK(std::string(m.transition(m.transition_count() - 1).reason) ==
+              "the pull is at its floor (the arm's travel since the wound was first located) and the models put the tail within the band: done");
+        CHECK(m.final_tail_mm() <= TailShorteningConfig{}.target_tail_mm + TailShorteningConfig{}.floor_done_band_mm);
+    }
+    SECTION("with the floor: models far above the band at it get no second pull: aborted, the arm standing") {
+        TailShorteningConfig cfg;
+        cfg.max_motion_disagreement_mm = 30.0; // let models 20 mm long pass the single-model checks
+        TailShorteningMachine m(cfg);
+        const double lowest = pull_on_long_models(m, 20.0, 0.6); // longer as the pull goes on
+        CHECK(lowest >= floor_mm - 1.5);
+        CHECK(m.state() == State::aborted);
+        CHECK(std::string(m.abort_reason()) ==
+              "the models say the tail is still long, but the arm's travel since the wound was first located says it is below the target: no more pulling");
+    }
+    SECTION("without it the same models pull the thread out past 2 cm") {
+        TailShorteningConfig cfg;
+        cfg.first_location_floor_mm = 1000.0; // no floor
+        TailShorteningMachine m(cfg);
+        CHECK(pull_on_long_models(m, 12.0) < 20.0);
+    }
+}
+
 TEST_CASE("tail-shortening machine: a located tail far shorter than the thread's length less the needle side is refused") {
     // At acquire the thread's model is 40 mm longer than the lifted one's
     // needle side and tail together: the angle point found is not the one
