@@ -177,6 +177,12 @@ void print_outcome(const TrialOutcome& o) {
                 static_cast<unsigned long long>(o.commands_refused), static_cast<unsigned long long>(o.frames),
                 static_cast<unsigned long long>(o.models), static_cast<unsigned long long>(o.lost),
                 static_cast<unsigned long long>(o.overruns));
+    if (o.safety_fault != "none")
+        std::printf("  the stop's reaction: %s (holds streamed %llu, hold requests %llu, disable requests %llu, heartbeats "
+                    "withheld %llu); the arm ended %s\n",
+                    o.safety_reaction.c_str(), static_cast<unsigned long long>(o.holds_streamed),
+                    static_cast<unsigned long long>(o.hold_requests), static_cast<unsigned long long>(o.disable_requests),
+                    static_cast<unsigned long long>(o.heartbeats_withheld), o.arm_state.c_str());
     print_cycle_heap(o.cycle_heap_allocations, o.first_allocating_tick_s);
     for (const std::string& t : o.transitions) std::printf("  %s\n", t.c_str());
 }

@@ -234,6 +234,7 @@ public:
     /// The console's due commands, handed to the task one at a time.
     void take_commands(std::int64_t since, tail::State state) {
         if (!console_) return;
+        report_reset(since);
         console_->poll();
         if (console_->interrupted() && !quitting_) {
             quitting_ = end_.operator_quit = true;
@@ -256,9 +257,23 @@ public:
             if (r == op::Request::quit && idle_or_done) {
                 console_->pop();
                 quitting_ = end_.operator_quit = true;
+            } else if (r == op::Request::start && state == tail::State::idle && box_.supervisor().stopped()) {
+                // No start into a latched stop: the arm stays as the stop's
+                // reaction left it until the operator's reset is taken.
+                console_->pop();
+                if (progress_)
+                    std::fprintf(progress_, "  %6.2f s  operator: start refused: the safety stop is latched (%s); R resets it once its cause is gone\n",
+                                 static_cast<double>(since) * 1e-9, rt::to_string(box_.supervisor().latched().fault));
             } else if (box_.task().try_command(c)) {
                 console_->pop();
                 handed();
+                if (r == op::Request::reset && box_.supervisor().stopped()) {
+                    // The supervisor's reset too: the fast group takes it at
+                    // its next cycle, with its preconditions (docs/safety.md).
+                    reset_served_ = box_.supervisor().reset_outcome().served;
+                    box_.supervisor().request_reset();
+                    reset_pending_ = true;
+                }
                 if (r == op::Request::start && state == tail::State::idle) give_start(since);
                 if (r == op::Request::quit) quitting_ = end_.operator_quit = true;
                 if (progress_)
@@ -266,6 +281,17 @@ public:
             }
             // else: the task has not taken the last command yet; this one waits.
         }
+    }
+
+    /// The supervisor's answer to the operator's reset, once the fast group gave it.
+    void report_reset(std::int64_t since) {
+        if (!reset_pending_) return;
+        const rt::SafetySupervisor::ResetOutcome o = box_.supervisor().reset_outcome();
+        if (o.served == reset_served_) return;
+        reset_pending_ = false;
+        if (progress_)
+            std::fprintf(progress_, "  %6.2f s  operator: safety stop %s\n", static_cast<double>(since) * 1e-9,
+                         o.refused ? o.refused : "reset: s starts the task again");
     }
 
     /// The operator's quit, once the arm stands.
@@ -352,6 +378,8 @@ private:
         handed_at_ = box_.published_status(now) ? now.published : 0;
         handed_any_ = true;
     }
+    bool reset_pending_ = false;
+    std::uint32_t reset_served_ = 0;
     bool in_flight(const MachineStatus& m) const noexcept { return handed_any_ && m.published < handed_at_ + 2; }
 
     ControlBox& box_;

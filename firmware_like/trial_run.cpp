@@ -326,6 +326,11 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     o.over_pulled = o.true_tail_min_mm < 20.0;
     o.safety_fault = rt::to_string(supervisor.latched().fault);
     o.arm_state = hal::to_string(rig->arm().controller_state());
+    o.safety_reaction = rt::to_string(supervisor.reaction());
+    o.holds_streamed = box->fast().held;
+    o.hold_requests = box->fast().hold_requests;
+    o.disable_requests = box->fast().disable_requests;
+    o.heartbeats_withheld = box->fast().heartbeats_withheld;
     o.frames = pk.activations;
     o.models = pk.models_delivered;
     o.lost = pk.lost;

@@ -91,6 +91,8 @@ struct TrialOutcome {
     double true_needle_side_mm = 0.0; ///< at the start: the thread's length less the tail
     std::string safety_fault;    ///< the supervisor's latched fault ("none")
     std::string arm_state;       ///< the arm controller's own state at the end (DISABLED, ENABLED, ...)
+    std::string safety_reaction; ///< the stop's reaction at the end ("none", "hold streamed", "controller hold", "disable")
+    std::uint64_t holds_streamed = 0, hold_requests = 0, disable_requests = 0, heartbeats_withheld = 0;
     std::uint64_t frames = 0, models = 0, lost = 0, reinit = 0;
     std::uint64_t commands_sent = 0, commands_refused = 0, overruns = 0;
     std::vector<std::string> transitions; ///< "t_s from -> to: reason"

@@ -28,6 +28,11 @@ Status DryRunRobotLink::disable() noexcept {
     return {};
 }
 
+Status DryRunRobotLink::hold() noexcept {
+    if (state_.operating_state == OperatingState::enabled) state_.operating_state = OperatingState::paused;
+    return {};
+}
+
 Status DryRunRobotLink::servo_cp(const Pose& goal) noexcept {
     if (state_.operating_state != OperatingState::enabled) {
         ++servo_refused_;

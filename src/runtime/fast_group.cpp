@@ -9,6 +9,8 @@ Status LinkTask::run(const CycleContext& cycle) noexcept {
     const hal::LinkState state = c_.link->poll(now);
     c_.last_state = state;
     s.observe_arm(state, c_.link->measured_cp(), now);
+    if (c_.estop) s.observe_estop(c_.estop->read(now), now);
+    s.serve_reset_request(now);
     s.checkpoint(kLinkPolled, c_.clock->now());
     return {};
 }
@@ -24,16 +26,53 @@ Status CommandTask::run(const CycleContext& cycle) noexcept {
     // checkpoint window's to judge. In lockstep the two times are the same.
     const hal::Timestamp instant = cycle.deadline;
     Status sent{};
-    // The safe stop: the arm is told to hold where it was last measured.
-    // Before any measurement there is no such place, and nothing is sent.
-    const auto hold = [&] {
-        if (!s.has_hold_pose()) return;
-        sent = c_.link->servo_cp(s.hold_pose());
-        if (sent) ++c_.held;
+    // The stop's reaction (docs/safety.md): chosen by the supervisor, which
+    // escalates it; done here on the link.
+    const auto react = [&](StopReaction reaction, hal::Timestamp now) {
+        const bool again = c_.requested != reaction || now - c_.requested_at >= s.limits().state_request_resend_ns;
+        switch (reaction) {
+            case StopReaction::none: break;
+            case StopReaction::stream_hold:
+                // Only ever a measured, fresh pose inside the workspace
+                // (the supervisor's check when it chose this reaction).
+                sent = c_.link->servo_cp(s.hold_pose());
+                if (sent) ++c_.held;
+                break;
+            case StopReaction::controller_hold:
+                // Once accepted, not again: each hold re-anchors the
+                // controller at the pose it measures then, and a repeated
+                // hold under the thread's pull would let the arm creep.
+                if (c_.requested == reaction && c_.request_accepted) break;
+                if (!again) break;
+                sent = c_.link->hold();
+                c_.requested = reaction;
+                c_.requested_at = now;
+                c_.request_accepted = static_cast<bool>(sent);
+                if (sent) ++c_.hold_requests;
+                break;
+            case StopReaction::disable: {
+                // Until the arm reports DISABLED: the request is idempotent,
+                // and a lost frame must not leave the arm powered.
+                // DISABLED as the arm reported it after the request, not as
+                // a link that has heard nothing since still shows it.
+                const bool disabled = c_.last_state.operating_state == hal::OperatingState::disabled &&
+                                      !c_.last_state.is_busy && c_.last_state.heard &&
+                                      c_.last_state.last_message_at > c_.requested_at;
+                if ((c_.requested == reaction && disabled) || !again) break;
+                sent = c_.link->disable();
+                c_.requested = reaction;
+                c_.requested_at = now;
+                c_.request_accepted = static_cast<bool>(sent);
+                if (sent) ++c_.disable_requests;
+                break;
+            }
+        }
     };
-    if (s.stopped()) {
-        hold();
+    const StopReaction reaction = s.stop_reaction(c_.clock->now());
+    if (reaction != StopReaction::none) {
+        react(reaction, c_.clock->now());
     } else {
+        c_.requested = StopReaction::none;
         hal::Pose goal;
         if (c_.commands && c_.commands->goal(instant, goal)) {
             if (s.check_command(goal, instant)) {
@@ -41,7 +80,9 @@ Status CommandTask::run(const CycleContext& cycle) noexcept {
                 if (sent) ++c_.sent;
             } else {
                 ++c_.refused;
-                hold(); // the refusal latched the stop
+                // The refusal latched the stop: its reaction from this cycle.
+                const hal::Timestamp now = c_.clock->now();
+                react(s.stop_reaction(now), now);
             }
         }
     }
@@ -55,7 +96,14 @@ Status SuperviseTask::run(const CycleContext&) noexcept {
     SafetySupervisor& s = *c_.supervisor;
     hal::Timestamp now = c_.clock->now();
     s.check_perception(now);
-    const Status beat = c_.link->heartbeat(now);
+    // While the stop disables the arm the host heartbeat is withheld: the
+    // arm side's own timeout then disables it even if no request arrives.
+    Status beat{};
+    if (s.heartbeat_withheld()) {
+        ++c_.heartbeats_withheld;
+    } else {
+        beat = c_.link->heartbeat(now);
+    }
     now = c_.clock->now();
     s.checkpoint(kHeartbeatSent, now);
     if (s.end_cycle(now) && c_.watchdog) {

@@ -23,9 +23,42 @@ const char* to_string(Fault f) noexcept {
     case Fault::camera_fault: return "camera fault";
     case Fault::arm_pose_stale: return "arm pose stale";
     case Fault::command_without_pose: return "command without a measured pose";
+    case Fault::estop_pressed: return "e-stop pressed";
+    case Fault::estop_unreadable: return "e-stop input unreadable";
     }
     return "?";
 }
+
+const char* to_string(StopReaction r) noexcept {
+    switch (r) {
+    case StopReaction::none: return "none";
+    case StopReaction::stream_hold: return "hold streamed";
+    case StopReaction::controller_hold: return "controller hold";
+    case StopReaction::disable: return "disable";
+    }
+    return "?";
+}
+
+namespace {
+
+/// Faults after which nothing the arm reports can be trusted, or after
+/// which it must lose power: no hold is streamed, the arm is disabled at
+/// once. A hold streamed to an arm whose pose is frozen or unheard could
+/// drive it back to where it was; a hold to a FAULT arm or over a bus-off
+/// link does nothing.
+bool leaves_arm_untrusted(Fault f) noexcept {
+    switch (f) {
+    case Fault::arm_heartbeat_lost:
+    case Fault::arm_pose_stale:
+    case Fault::arm_fault_state:
+    case Fault::link_bus_off:
+    case Fault::estop_pressed:
+    case Fault::estop_unreadable: return true;
+    default: return false;
+    }
+}
+
+} // namespace
 
 SafetySupervisor::SafetySupervisor(const SafetyLimits& limits) noexcept : limits_(limits) {}
 
@@ -53,12 +86,73 @@ const hal::Pose& SafetySupervisor::hold_pose() noexcept {
     return hold_;
 }
 
-void SafetySupervisor::operator_reset(hal::Timestamp now) noexcept {
-    if (latched_code_.load(std::memory_order_acquire) < 0) return; // a latch in progress
+StopReaction SafetySupervisor::stop_reaction(hal::Timestamp now) noexcept {
+    if (!stopped()) {
+        reaction_ = StopReaction::none;
+        return reaction_;
+    }
+    const bool estop_active = estop_wired_ && estop_ != hal::EStopState::released;
+    const bool must_disable = arm_untrusted_ != nullptr || estop_active;
+    if (reaction_ == StopReaction::none) {
+        // The stop's first cycle: where the arm was measured is a place to
+        // hold only if that pose is the arm's, fresh, and one a command
+        // could have gone to. It is where the arm is, so no step or speed
+        // from the last command applies.
+        reaction_since_ = now;
+        const bool hold_ok = have_measured_ && now - pose_since_ <= limits_.arm_pose_timeout_ns &&
+                             limits_.workspace.contains(last_measured_.position);
+        if (leaves_arm_untrusted(latched().fault) || must_disable) {
+            reaction_ = StopReaction::disable;
+        } else if (hold_ok) {
+            hold_ = last_measured_;
+            hold_taken_ = true;
+            reaction_ = StopReaction::stream_hold;
+        } else {
+            reaction_ = StopReaction::controller_hold;
+        }
+        return reaction_;
+    }
+    if (reaction_ == StopReaction::disable) return reaction_;
+    // Escalation only: an arm or link that stops being trustworthy while it
+    // is held, the e-stop, or the time since the stop.
+    if (must_disable || now - reaction_since_ >= limits_.disable_after_ns) {
+        reaction_ = StopReaction::disable;
+    } else if (reaction_ == StopReaction::stream_hold && now - reaction_since_ >= limits_.hold_stream_ns) {
+        reaction_ = StopReaction::controller_hold;
+    }
+    return reaction_;
+}
+
+Status SafetySupervisor::operator_reset(hal::Timestamp now) noexcept {
+    const int code = latched_code_.load(std::memory_order_acquire);
+    if (code < 0) return fail(Errc::busy, "reset refused: a stop is being latched");
+    if (code == 0) return {};
+    if (estop_wired_ && estop_ != hal::EStopState::released)
+        return fail(Errc::not_ready, estop_ == hal::EStopState::pressed ? "reset refused: the e-stop is pressed"
+                                                                        : "reset refused: the e-stop input cannot be read");
+    if (arm_untrusted_ != nullptr) return fail(Errc::not_ready, arm_untrusted_);
+    if (!have_measured_) return fail(Errc::not_ready, "reset refused: the arm has reported no measured pose");
     latched_code_.store(0, std::memory_order_release);
     hold_taken_ = false;
+    reaction_ = StopReaction::none;
     have_command_ = false; // the next command is measured from the arm, not from before the stop
+    bad_frames_ = 0;
     perception_since_ns_.store(now.ns, std::memory_order_release);
+    return {};
+}
+
+void SafetySupervisor::serve_reset_request(hal::Timestamp now) noexcept {
+    if (!reset_requested_.exchange(false, std::memory_order_acq_rel)) return;
+    const Status taken = operator_reset(now);
+    reset_refused_.store(taken ? nullptr : taken.error().reason, std::memory_order_release);
+    resets_served_.fetch_add(1, std::memory_order_acq_rel);
+}
+
+void SafetySupervisor::observe_estop(hal::EStopState state, hal::Timestamp now) noexcept {
+    estop_wired_ = true;
+    estop_ = state;
+    if (state == hal::EStopState::pressed) latch(Fault::estop_pressed, "the e-stop button is pressed", now);
+    if (state == hal::EStopState::unknown) latch(Fault::estop_unreadable, "the e-stop input cannot be read", now);
 }
 
 void SafetySupervisor::begin_cycle(hal::Timestamp deadline) noexcept {
@@ -109,14 +203,27 @@ void SafetySupervisor::observe_arm(const hal::LinkState& state, const hal::Measu
     // now - 0 is the time since boot, which latched the stop at the first
     // tick, before any frame could have come (issue 25).
     const hal::Timestamp heard_at = state.heard ? state.last_message_at : observing_since_;
-    if (now - heard_at > limits_.arm_heartbeat_timeout_ns)
+    // The same conditions, kept as arm_untrusted_ for the reaction and the
+    // reset's preconditions (the reset's refusal names the first one).
+    arm_untrusted_ = nullptr;
+    if (now - heard_at > limits_.arm_heartbeat_timeout_ns) {
         latch(Fault::arm_heartbeat_lost,
               state.heard ? "no message from the arm within its timeout" : "no message from the arm since it was first looked at",
               now);
-    if (now - pose_since_ > limits_.arm_pose_timeout_ns)
+        arm_untrusted_ = "reset refused: the arm is not heard from";
+    }
+    if (now - pose_since_ > limits_.arm_pose_timeout_ns) {
         latch(Fault::arm_pose_stale, "the arm's measured pose is older than its timeout", now);
-    if (state.operating_state == hal::OperatingState::fault) latch(Fault::arm_fault_state, "the controller reports FAULT", now);
-    if (state.bus_off) latch(Fault::link_bus_off, "the CAN link to the arm is bus-off", now);
+        if (!arm_untrusted_) arm_untrusted_ = "reset refused: the arm's measured pose is stale";
+    }
+    if (state.operating_state == hal::OperatingState::fault) {
+        latch(Fault::arm_fault_state, "the controller reports FAULT", now);
+        if (!arm_untrusted_) arm_untrusted_ = "reset refused: the arm is in FAULT (disable it first)";
+    }
+    if (state.bus_off) {
+        latch(Fault::link_bus_off, "the CAN link to the arm is bus-off", now);
+        if (!arm_untrusted_) arm_untrusted_ = "reset refused: the link to the arm is bus-off";
+    }
 }
 
 void SafetySupervisor::camera_frame(hal::FrameStatus status, hal::Timestamp now) noexcept {

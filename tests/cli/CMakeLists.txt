@@ -445,11 +445,13 @@ set_tests_properties(cli:run_trial_is_bit_identical PROPERTIES FIXTURES_REQUIRED
 sb_cli_expect(run_fault_heartbeat RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(arm heartbeat lost\\)"
                     "lowest [2-9][0-9]\\.[0-9]\\)"
+                    "the stop's reaction: disable \\(holds streamed 0, hold requests 0, disable requests [1-9][0-9]*, heartbeats withheld [1-9][0-9]*\\). the arm ended DISABLED"
               COMMAND ${SB_BIN} run --start --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
 # A perception stall of a second: the supervisor's perception timeout.
 sb_cli_expect(run_fault_perception_stall RC 1
               MATCH "cause: aborted: the safety supervisor latched a safe stop \\(perception timeout\\)"
                     "lowest [2-9][0-9]\\.[0-9]\\)"
+                    "the stop's reaction: controller hold \\(holds streamed 500, hold requests 1, disable requests 0, heartbeats withheld 0\\). the arm ended PAUSED"
               COMMAND ${SB_BIN} run --start --seed 4 --fault perception-stall ${SB_RUN_CONFIG})
 # Two trials on two worker processes: the progress lines, the table and the report.
 sb_cli_expect(run_two_trials RC 0

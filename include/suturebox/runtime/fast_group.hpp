@@ -3,10 +3,13 @@
 // the arm, and the supervision that closes the cycle. They pass the
 // supervisor's checkpoints in this order:
 //
-//   LinkTask        begin_cycle; poll the link; observe the arm      -> kLinkPolled
+//   LinkTask        begin_cycle; poll the link; observe the arm and
+//                   the e-stop                                       -> kLinkPolled
 //   CommandTask     the goal from the CommandSource, checked and sent;
-//                   while stopped: the hold pose instead             -> kCommandSent
-//   SuperviseTask   perception timeout; heartbeat to the arm         -> kHeartbeatSent
+//                   while stopped: the stop's reaction instead (the
+//                   hold streamed, the controller's hold, disable)   -> kCommandSent
+//   SuperviseTask   perception timeout; heartbeat to the arm (withheld
+//                   while the stop disables the arm)                 -> kHeartbeatSent
 //                   end_cycle; kick the watchdog only after a cycle
 //                   that passed all its checkpoints
 //
@@ -14,6 +17,7 @@
 // latches the safe stop.
 #include <array>
 
+#include "suturebox/hal/estop.hpp"
 #include "suturebox/hal/robot_link.hpp"
 #include "suturebox/hal/watchdog.hpp"
 #include "suturebox/runtime/fixed_rate_loop.hpp"
@@ -41,6 +45,7 @@ struct FastGroupContext {
     SafetySupervisor* supervisor = nullptr;
     hal::SafetyWatchdog* watchdog = nullptr;
     CommandSource* commands = nullptr;
+    hal::EStopInput* estop = nullptr; ///< the rig's e-stop button, where it has one
     /// The link's state as LinkTask last polled it (this cycle's, for the
     /// command source).
     hal::LinkState last_state{};
@@ -49,6 +54,13 @@ struct FastGroupContext {
     std::uint64_t held = 0;     ///< hold poses the link accepted
     std::uint64_t refused = 0;  ///< goals the supervisor refused (never sent)
     std::uint64_t kicks = 0;
+    std::uint64_t hold_requests = 0;      ///< RobotLink::hold the link accepted
+    std::uint64_t disable_requests = 0;   ///< RobotLink::disable the link accepted
+    std::uint64_t heartbeats_withheld = 0; ///< cycles without a host heartbeat (the stop disabling the arm)
+    // The stop's last state request, for its resending (CommandTask):
+    StopReaction requested = StopReaction::none;
+    hal::Timestamp requested_at{};
+    bool request_accepted = false;
 };
 
 /// The three tasks share the group's context.

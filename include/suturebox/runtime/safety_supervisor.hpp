@@ -15,9 +15,12 @@
 //   - the loop's own faults (a task's overrun counter at its limit, a task
 //     error), as the loop's SafetySink, possibly from another rate group's
 //     thread.
-// The first fault is latched with its reason and time; while latched the
-// arm is told to hold where it was when the stop latched (hold_pose()),
-// commands are refused, and only operator_reset() clears it. No command is
+// The first fault is latched with its reason and time; while latched
+// commands are refused, the reaction escalates (stop_reaction(): the hold
+// streamed at the checked pose where the arm was measured, then the
+// controller's own hold, then the arm disabled; at once disabled when the
+// link or the arm cannot be trusted, or the e-stop is pressed), and only
+// operator_reset(), with its preconditions met, clears it. No command is
 // accepted before the arm has reported a measured pose, and no hold is
 // streamed without one (has_hold_pose()): a pose the arm never reported is
 // not a place to hold. The hardware
@@ -31,6 +34,8 @@
 
 #include <Eigen/Geometry>
 
+#include "suturebox/core/result.hpp"
+#include "suturebox/hal/estop.hpp"
 #include "suturebox/hal/robot_link.hpp"
 #include "suturebox/hal/stereo_camera.hpp"
 #include "suturebox/runtime/fixed_rate_loop.hpp"
@@ -54,8 +59,23 @@ enum class Fault : std::uint8_t {
     camera_fault,         ///< the camera is gone, or too many frames in a row failed
     arm_pose_stale,       ///< the arm's newest measured pose is older than its timeout (alive or not)
     command_without_pose, ///< a command before the arm reported any measured pose
+    estop_pressed,        ///< the rig's e-stop button is pressed
+    estop_unreadable,     ///< the e-stop input cannot be read (read as pressed)
 };
 const char* to_string(Fault f) noexcept;
+
+/// What the fast group does about a latched stop, this cycle
+/// (docs/safety.md, "The reaction"). It escalates, never the other way,
+/// until the operator's reset.
+enum class StopReaction : std::uint8_t {
+    none,            ///< no stop: goals as usual
+    stream_hold,     ///< servo_cp at the hold pose: the arm brought to rest where it was measured (stop category 2)
+    controller_hold, ///< the controller's own hold (RobotLink::hold); nothing streamed
+    disable,         ///< the arm disabled (RobotLink::disable, repeated until it reports DISABLED); nothing
+                     ///< streamed and the host heartbeat withheld, so that the arm side's own timeout
+                     ///< disables it even when every request is lost (stop category 1)
+};
+const char* to_string(StopReaction r) noexcept;
 
 struct SafetyLimits {
     /// The checkpoints of one fast cycle, in order (ids chosen by the caller).
@@ -72,6 +92,15 @@ struct SafetyLimits {
     double max_speed = 50.0;                      ///< link units per second between commands
     double max_step = 1.0;                        ///< link units between consecutive commands
     int max_bad_frames = 5;                       ///< camera frames in a row that may fail (timeout, drop, corrupt)
+    /// The reaction's escalation (docs/safety.md): the hold is streamed this
+    /// long after the stop is first seen (the arm at rest: the dVRK brakes a
+    /// tool at 50 mm/s within tens of ms), then the controller holds on its
+    /// own, and the arm is disabled this long after the stop was first seen.
+    std::int64_t hold_stream_ns = 500'000'000;
+    std::int64_t disable_after_ns = 2'000'000'000;
+    /// A hold or disable request is sent again this often until the arm
+    /// reports it done (a lost frame is not the end of it).
+    std::int64_t state_request_resend_ns = 20'000'000;
 };
 
 struct LatchedFault {
@@ -104,6 +133,9 @@ public:
     /// The outcome of every camera grab (perception group): a device fault
     /// latches at once, more than max_bad_frames failed grabs in a row too.
     void camera_frame(hal::FrameStatus status, hal::Timestamp now) noexcept;
+    /// The e-stop input's reading (fast group, every cycle, where the rig
+    /// has one): pressed latches estop_pressed, unknown estop_unreadable.
+    void observe_estop(hal::EStopState state, hal::Timestamp now) noexcept;
 
     /// Checks a command before it is sent; false (and the fault latched)
     /// when it may not be sent, or while a stop is latched.
@@ -112,6 +144,7 @@ public:
     /// SafetySink: the loop's faults, from any rate group's thread.
     void on_loop_fault(const char* group, const char* task, const char* what, hal::Timestamp now) noexcept override;
 
+    const SafetyLimits& limits() const noexcept { return limits_; }
     bool stopped() const noexcept { return latched_code_.load(std::memory_order_acquire) != 0; }
     LatchedFault latched() const noexcept;
     /// Where the arm is told to hold while stopped: its last measured pose
@@ -121,9 +154,37 @@ public:
     /// False until the arm has reported a measured pose: then there is no
     /// place to hold, and nothing may be streamed to the arm.
     bool has_hold_pose() const noexcept { return have_measured_; }
-    /// The operator's explicit reset: clears the latch. A cause that is
-    /// still there latches again at its next check.
-    void operator_reset(hal::Timestamp now) noexcept;
+    /// The reaction to the latched stop this cycle (fast group only): on the
+    /// first cycle of a stop it is chosen, then it escalates with time and
+    /// with what the arm and the e-stop show (docs/safety.md). The hold is
+    /// streamed only where the pose passes the hold's check: measured,
+    /// fresh (within arm_pose_timeout_ns) and inside the workspace box.
+    StopReaction stop_reaction(hal::Timestamp now) noexcept;
+    /// The reaction chosen by the last stop_reaction() (none before any).
+    StopReaction reaction() const noexcept { return reaction_; }
+    /// The host heartbeat is not sent while the arm is being disabled.
+    bool heartbeat_withheld() const noexcept { return reaction_ == StopReaction::disable; }
+    /// The operator's explicit reset (fast group's thread, or lockstep):
+    /// clears the latch only when it is safe to go on: the e-stop released
+    /// (where one is wired), and the arm heard within its timeout with a
+    /// fresh measured pose, not in FAULT, the link not bus-off. Refused with the
+    /// reason otherwise, and the stop holds. A cause that is still there
+    /// latches again at its next check. The arm stays as the reaction left
+    /// it (disabled, held): enabling it again is the operator's start.
+    Status operator_reset(hal::Timestamp now) noexcept;
+    /// The operator's reset from another thread (the session's): taken by
+    /// the fast group at its next cycle (serve_reset_request), which runs
+    /// operator_reset there; its outcome in reset_outcome().
+    void request_reset() noexcept { reset_requested_.store(true, std::memory_order_release); }
+    /// Fast group (LinkTask, after observing the arm and the e-stop).
+    void serve_reset_request(hal::Timestamp now) noexcept;
+    struct ResetOutcome {
+        std::uint32_t served = 0;    ///< requests served so far
+        const char* refused = nullptr; ///< the last one's refusal; nullptr: taken
+    };
+    ResetOutcome reset_outcome() const noexcept {
+        return {resets_served_.load(std::memory_order_acquire), reset_refused_.load(std::memory_order_acquire)};
+    }
 
     /// Latches `fault` unless one is latched already (the first one counts).
     void latch(Fault fault, const char* detail, hal::Timestamp now) noexcept;
@@ -142,6 +203,18 @@ private:
     hal::Timestamp pose_since_{};
     bool observing_ = false; ///< observe_arm has been called
     hal::Timestamp observing_since_{}; ///< its first call: the heartbeat's start before the arm's first message
+    /// Why the arm or its link cannot be trusted as of the last observe_arm
+    /// (nullptr: trusted): no message within the timeout, a stale pose,
+    /// FAULT, bus-off. A stop escalates to disable while it is set.
+    const char* arm_untrusted_ = "reset refused: the arm has not been observed yet";
+    bool estop_wired_ = false;
+    hal::EStopState estop_ = hal::EStopState::released;
+    std::atomic<bool> reset_requested_{false};
+    std::atomic<const char*> reset_refused_{nullptr};
+    std::atomic<std::uint32_t> resets_served_{0};
+    // The reaction (fast group only):
+    StopReaction reaction_ = StopReaction::none;
+    hal::Timestamp reaction_since_{};
     // The cycle's sequence:
     hal::Timestamp deadline_{};
     std::size_t next_checkpoint_ = 0;

@@ -1,8 +1,10 @@
 // The fault-injection suite of the safety supervisor (docs/safety.md): the
 // fast group (link, command, supervision) and a perception group run in
 // lockstep at 1 kHz against the fake link and watchdog; each injected fault
-// must latch the safe stop with its reason within its deadline, the arm must
-// be told to hold, and only the operator's reset clears the latch.
+// must latch the safe stop with its reason within its deadline, the stop's
+// reaction (the hold streamed, the controller's hold, disable) must reach the
+// link, and only the operator's reset, with its preconditions met, clears
+// the latch.
 #include <catch2/catch.hpp>
 
 #include <memory>
@@ -125,7 +127,7 @@ TEST_CASE("safety: a nominal run latches nothing, commands every cycle and kicks
     CHECK_FALSE(rig.watchdog.has_tripped());
 }
 
-TEST_CASE("safety: a silent arm latches the stop within its heartbeat timeout and the arm is told to hold") {
+TEST_CASE("safety: a silent arm latches the stop within its heartbeat timeout and is disabled, never held, with the host heartbeat withheld") {
     Rig rig;
     rig.run(100);
     rig.link.measured.position = Eigen::Vector3d(1.0, 2.0, 100.0);
@@ -138,13 +140,21 @@ TEST_CASE("safety: a silent arm latches the stop within its heartbeat timeout an
     // The last message came with tick 100's poll; tick 121 is the first at
     // which it is more than 20 ms old.
     CHECK(rig.latched_after_ns(injected) == rig.limits.arm_heartbeat_timeout_ns + kMs);
-    CHECK(rig.context.held > 0);
-    CHECK(rig.link.last_goal.position == Eigen::Vector3d(1.0, 2.0, 100.0));
+    // A hold streamed to an arm nobody hears does nothing, or drives it back
+    // to a pose it has left: it is disabled, in the latching cycle, and
+    // asked again until it reports DISABLED (a silent arm never does).
+    CHECK(rig.context.held == 0);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::disable);
+    const std::uint64_t cycles_stopped = static_cast<std::uint64_t>((rig.clock.now().ns - rig.supervisor->latched().at.ns) / kMs) + 1;
+    CHECK(rig.link.disables == (cycles_stopped + 19) / 20); // every 20 ms
+    CHECK(rig.context.heartbeats_withheld == cycles_stopped);
+    CHECK(rig.link.heartbeats + rig.context.heartbeats_withheld == rig.context.kicks);
     // Latched: the arm answering again changes nothing until the operator resets.
     rig.link.silent = false;
     rig.run(50);
     CHECK(rig.supervisor->stopped());
-    rig.supervisor->operator_reset(rig.clock.now());
+    REQUIRE(rig.supervisor->operator_reset(rig.clock.now()));
+    REQUIRE(rig.link.enable()); // the operator's start powers the arm again
     rig.link.measured.position = rig.goals.start + Eigen::Vector3d(rig.goals.speed_mm_per_s * rig.clock.now().ns * 1e-9, 0, 0);
     rig.run(50);
     CHECK_FALSE(rig.supervisor->stopped());
@@ -226,7 +236,7 @@ TEST_CASE("safety: while a stop is latched every command is refused, and the fir
     CHECK_FALSE(rig.supervisor->check_command(goal, rig.clock.now() + kMs));
     CHECK(rig.supervisor->latched().fault == Fault::camera_fault);
     CHECK(std::string(rig.supervisor->latched().detail) == "injected");
-    rig.supervisor->operator_reset(rig.clock.now() + kMs);
+    REQUIRE(rig.supervisor->operator_reset(rig.clock.now() + kMs));
     CHECK(rig.supervisor->check_command(goal, rig.clock.now() + kMs));
 }
 
@@ -292,10 +302,24 @@ TEST_CASE("safety: the first fault is the one latched, and a persisting cause la
     rig.link.silent = true;
     rig.run(50);
     CHECK(rig.supervisor->latched().fault == Fault::arm_fault_state);
+    CHECK(rig.link.disables > 0); // the way out of FAULT is DISABLED
     rig.link.silent = false; // the arm answers again, but is still in FAULT
-    rig.supervisor->operator_reset(rig.clock.now());
     rig.run(1);
-    REQUIRE(rig.supervisor->stopped()); // the arm is still in FAULT
+    const auto refused = rig.supervisor->operator_reset(rig.clock.now());
+    REQUIRE_FALSE(refused);
+    CHECK(std::string(refused.error().reason) == "reset refused: the arm is in FAULT (disable it first)");
+    REQUIRE(rig.supervisor->stopped());
+    CHECK(rig.supervisor->latched().fault == Fault::arm_fault_state);
+    // The controller leaves FAULT (its fault cleared, the disable applied):
+    // the reset is taken, and a cause that comes back latches again.
+    rig.link.arm_fault = false;
+    REQUIRE(rig.link.disable());
+    rig.run(1);
+    REQUIRE(rig.supervisor->operator_reset(rig.clock.now()));
+    CHECK_FALSE(rig.supervisor->stopped());
+    rig.link.arm_fault = true;
+    rig.run(1);
+    REQUIRE(rig.supervisor->stopped());
     CHECK(rig.supervisor->latched().fault == Fault::arm_fault_state);
 }
 
@@ -314,6 +338,7 @@ TEST_CASE("safety: a bus-off link latches the stop in the same cycle") {
         }
         sb::Status enable() noexcept override { return {}; }
         sb::Status disable() noexcept override { return {}; }
+        sb::Status hold() noexcept override { return {}; }
         sb::Status servo_cp(const sb::hal::Pose& g) noexcept override { return inner->servo_cp(g); }
         sb::Status servo_jaw(double) noexcept override { return {}; }
         sb::hal::MeasuredPose measured_cp() const noexcept override { return inner->measured_cp(); }
@@ -326,7 +351,27 @@ TEST_CASE("safety: a bus-off link latches the stop in the same cycle") {
     REQUIRE(rig.supervisor->stopped());
     CHECK(rig.supervisor->latched().fault == Fault::link_bus_off);
     CHECK(rig.latched_after_ns(injected) <= kMs);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::disable);
+    CHECK(rig.context.held == 0);
     rig.context.link = &rig.link;
+    // A link that went bus-off is not trusted with a hold even where the
+    // bus is back by the time the reaction is chosen: the arm is disabled.
+    sb::rt::SafetySupervisor s(rig.limits);
+    sb::hal::LinkState state{};
+    state.heard = true;
+    state.operating_state = sb::hal::OperatingState::enabled;
+    state.last_message_at = Timestamp{kMs};
+    sb::hal::MeasuredPose pose{};
+    pose.pose.position = rig.goals.start;
+    pose.measured_at = Timestamp{kMs};
+    pose.is_fresh = true;
+    state.bus_off = true;
+    s.observe_arm(state, pose, Timestamp{kMs});
+    REQUIRE(s.latched().fault == Fault::link_bus_off);
+    state.bus_off = false;
+    state.last_message_at = pose.measured_at = Timestamp{2 * kMs};
+    s.observe_arm(state, pose, Timestamp{2 * kMs});
+    CHECK(s.stop_reaction(Timestamp{2 * kMs}) == sb::rt::StopReaction::disable);
 }
 
 TEST_CASE("safety: camera faults: a device fault at once, failed frames after more than the limit in a row") {
@@ -342,7 +387,7 @@ TEST_CASE("safety: camera faults: a device fault at once, failed frames after mo
     s.camera_frame(sb::hal::FrameStatus::dropped, now);
     REQUIRE(s.stopped());
     CHECK(s.latched().fault == Fault::camera_fault);
-    s.operator_reset(now);
+    REQUIRE(s.operator_reset(now));
     s.camera_frame(sb::hal::FrameStatus::device_fault, now);
     CHECK(s.latched().fault == Fault::camera_fault);
     CHECK(std::string(s.latched().detail) == "the camera reports a device fault");
@@ -363,9 +408,20 @@ TEST_CASE("safety: an arm that keeps answering while its pose stays frozen latch
     CHECK(rig.supervisor->latched().fault == Fault::arm_pose_stale);
     // The first tick at which the pose is more than 30 ms old: tick 130.
     CHECK(rig.supervisor->latched().at.ns - frozen_at == rig.limits.arm_pose_timeout_ns + kMs);
-    // The hold is the last pose the arm reported, not where it went since.
-    CHECK(rig.link.last_goal.position == last_reported);
-    CHECK(rig.link.heartbeats == rig.context.kicks); // the arm was alive all along, every cycle closed
+    // No hold to a pose the arm has left (it moved on, nobody heard of it):
+    // it is disabled. The last goal is the last command before the stop.
+    CHECK(rig.context.held == 0);
+    CHECK(rig.link.disables >= 1);
+    CHECK(rig.link.last_goal.position.x() == Approx(0.01 * 129).margin(1e-9)); // tick 129's goal, 10 mm/s
+    CHECK(rig.link.last_goal.position.x() != last_reported.x());
+    // The arm was alive all along and every cycle closed; from the stop on
+    // the host heartbeat is withheld.
+    CHECK(rig.link.heartbeats + rig.context.heartbeats_withheld == rig.context.kicks);
+    CHECK(rig.context.heartbeats_withheld > 0);
+    // The reset is refused while the pose stays stale.
+    const auto refused = rig.supervisor->operator_reset(rig.clock.now());
+    REQUIRE_FALSE(refused);
+    CHECK(std::string(refused.error().reason) == "reset refused: the arm's measured pose is stale");
 }
 
 TEST_CASE("safety: late messages within the heartbeat timeout are tolerated, later ones latch the lost heartbeat") {
@@ -428,17 +484,195 @@ TEST_CASE("safety: no command reaches the link before the arm has reported a mea
     CHECK(rig.link.servo_calls == 0);
     CHECK(rig.context.held == 0);
     CHECK_FALSE(rig.supervisor->has_hold_pose());
-    // A persisting cause latches again after a reset, at the next command (tick 5).
-    rig.supervisor->operator_reset(rig.clock.now());
-    rig.run(1);
-    CHECK(rig.supervisor->latched().fault == Fault::command_without_pose);
-    CHECK(rig.supervisor->latched().at.ns == 5 * kMs);
-    // Without commands the missing pose is found stale: the first tick more
-    // than 30 ms after the supervisor first looked at the arm (0 ms).
+    // No pose to stream: the controller is asked to hold on its own, once.
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::controller_hold);
+    CHECK(rig.link.holds == 1);
+    // Nothing can go on without a pose: the reset is refused.
+    const auto refused = rig.supervisor->operator_reset(rig.clock.now());
+    REQUIRE_FALSE(refused);
+    CHECK(std::string(refused.error().reason) == "reset refused: the arm has reported no measured pose");
+    CHECK(rig.supervisor->stopped());
+}
+
+TEST_CASE("safety: without commands a pose that never comes is found stale, and the arm disabled") {
+    Rig rig;
+    rig.link.stale_pose = true;
     rig.context.commands = nullptr;
-    rig.supervisor->operator_reset(rig.clock.now());
-    rig.run(30);
+    rig.run(32);
+    // The first tick more than 30 ms after the supervisor first looked at
+    // the arm (0 ms).
     CHECK(rig.supervisor->latched().fault == Fault::arm_pose_stale);
     CHECK(rig.supervisor->latched().at.ns == 31 * kMs);
     CHECK(rig.link.servo_calls == 0);
+    CHECK(rig.link.disables == 1);
+    CHECK(rig.link.holds == 0);
+}
+
+TEST_CASE("safety: a stop with the arm trusted escalates: the hold streamed at the measured pose, then the controller's hold once, then disable until DISABLED") {
+    Rig rig;
+    rig.run(100);
+    rig.supervisor->latch(Fault::camera_fault, "injected", rig.clock.now());
+    // The next cycle (tick 100) chooses the reaction; its escalation counts from there.
+    const std::int64_t hold_ticks = rig.limits.hold_stream_ns / kMs;
+    rig.run(static_cast<std::uint64_t>(hold_ticks));
+    // 1. The hold: streamed every cycle at the arm's measured pose, nothing else.
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::stream_hold);
+    CHECK(rig.context.held == static_cast<std::uint64_t>(hold_ticks));
+    CHECK(rig.link.last_goal.position == rig.goals.start);
+    CHECK(rig.link.holds == 0);
+    CHECK(rig.link.heartbeats == rig.context.kicks);
+    // 2. hold_stream_ns after the stop's first cycle: the controller's hold,
+    //    asked once; nothing streamed from then on.
+    rig.run(1);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::controller_hold);
+    CHECK(rig.link.holds == 1);
+    const auto held = rig.context.held;
+    rig.run(static_cast<std::uint64_t>((rig.limits.disable_after_ns - rig.limits.hold_stream_ns) / kMs) - 1);
+    CHECK(rig.link.holds == 1);
+    CHECK(rig.context.held == held);
+    CHECK(rig.link.disables == 0);
+    CHECK(rig.context.heartbeats_withheld == 0);
+    // 3. disable_after_ns after the stop's first cycle: disabled, once the
+    //    arm confirms no more requests; the host heartbeat withheld.
+    rig.run(1);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::disable);
+    CHECK(rig.link.disables == 1);
+    rig.run(100);
+    CHECK(rig.link.disables == 1); // the arm reported DISABLED after the request
+    CHECK(rig.context.heartbeats_withheld == 101);
+    CHECK(rig.context.held == held);
+    CHECK(rig.supervisor->stopped());
+}
+
+TEST_CASE("safety: a held arm that stops answering is disabled at once, not held on to the end of the hold") {
+    Rig rig;
+    rig.run(100);
+    rig.supervisor->latch(Fault::perception_timeout, "injected", rig.clock.now());
+    rig.run(10);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::stream_hold);
+    rig.link.silent = true;
+    rig.run(static_cast<std::uint64_t>(rig.limits.arm_heartbeat_timeout_ns / kMs) + 1);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::disable);
+    CHECK(rig.link.disables == 1);
+    CHECK(rig.supervisor->latched().fault == Fault::perception_timeout); // the first fault stays the one latched
+}
+
+TEST_CASE("safety: a hold pose that fails the command's checks is never streamed: the controller holds on its own") {
+    Rig rig;
+    rig.run(100);
+    SECTION("measured outside the workspace box") {
+        rig.link.measured.position = Eigen::Vector3d(0.0, 0.0, 170.0);
+        rig.run(1);
+    }
+    SECTION("measured, but older than the pose's timeout at the stop") {
+        rig.supervisor = std::make_unique<sb::rt::SafetySupervisor>(rig.limits);
+        sb::rt::SafetySupervisor& s = *rig.supervisor;
+        sb::hal::MeasuredPose old{};
+        old.pose.position = rig.goals.start;
+        old.measured_at = Timestamp{0};
+        old.is_fresh = true;
+        sb::hal::LinkState alive{};
+        alive.heard = true;
+        alive.operating_state = sb::hal::OperatingState::enabled;
+        alive.last_message_at = Timestamp{29 * kMs};
+        s.observe_arm(alive, old, Timestamp{29 * kMs});
+        s.latch(Fault::camera_fault, "injected", Timestamp{29 * kMs});
+        CHECK(s.stop_reaction(Timestamp{31 * kMs}) == sb::rt::StopReaction::controller_hold);
+        return;
+    }
+    SECTION("never measured, in a workspace that holds the origin (the default pose's place)") {
+        sb::rt::SafetyLimits limits = rig.limits;
+        limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(-50, -50, -50), Eigen::Vector3d(50, 50, 150));
+        sb::rt::SafetySupervisor s(limits);
+        sb::hal::LinkState alive{};
+        alive.heard = true;
+        alive.operating_state = sb::hal::OperatingState::enabled;
+        alive.last_message_at = Timestamp{kMs};
+        s.observe_arm(alive, sb::hal::MeasuredPose{}, Timestamp{kMs});
+        s.latch(Fault::camera_fault, "injected", Timestamp{kMs});
+        CHECK(s.stop_reaction(Timestamp{2 * kMs}) == sb::rt::StopReaction::controller_hold);
+        return;
+    }
+    rig.supervisor->latch(Fault::camera_fault, "injected", rig.clock.now());
+    const auto servo_before = rig.link.servo_calls;
+    rig.run(10);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::controller_hold);
+    CHECK(rig.link.servo_calls == servo_before);
+    CHECK(rig.context.held == 0);
+    CHECK(rig.link.holds == 1);
+}
+
+TEST_CASE("safety: the e-stop latches at once and disables the arm, its release does not clear the stop, and the reset waits for it") {
+    Rig rig;
+    sb::hal::FakeEStop estop;
+    rig.context.estop = &estop;
+    rig.run(100);
+    CHECK(estop.reads == 100);
+    CHECK_FALSE(rig.supervisor->stopped());
+    SECTION("pressed") {
+        estop.state = sb::hal::EStopState::pressed;
+        rig.run(1);
+        REQUIRE(rig.supervisor->stopped());
+        CHECK(rig.supervisor->latched().fault == Fault::estop_pressed);
+        CHECK(rig.supervisor->latched().at.ns == 100 * kMs);
+        CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::disable);
+        CHECK(rig.link.disables == 1);
+        CHECK(rig.context.held == 0);
+        const auto refused = rig.supervisor->operator_reset(rig.clock.now());
+        REQUIRE_FALSE(refused);
+        CHECK(std::string(refused.error().reason) == "reset refused: the e-stop is pressed");
+        estop.state = sb::hal::EStopState::released;
+        rig.run(10);
+        CHECK(rig.supervisor->stopped()); // latched: released is not reset
+    }
+    SECTION("unreadable (unplugged) reads as pressed") {
+        estop.state = sb::hal::EStopState::unknown;
+        rig.run(1);
+        REQUIRE(rig.supervisor->stopped());
+        CHECK(rig.supervisor->latched().fault == Fault::estop_unreadable);
+        CHECK(rig.link.disables == 1);
+        const auto refused = rig.supervisor->operator_reset(rig.clock.now());
+        REQUIRE_FALSE(refused);
+        CHECK(std::string(refused.error().reason) == "reset refused: the e-stop input cannot be read");
+        estop.state = sb::hal::EStopState::released;
+        rig.run(1);
+    }
+    SECTION("pressed while a hold is streamed: disabled at once") {
+        rig.supervisor->latch(Fault::camera_fault, "injected", rig.clock.now());
+        rig.run(5);
+        CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::stream_hold);
+        estop.state = sb::hal::EStopState::pressed;
+        rig.run(1);
+        CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::disable);
+        CHECK(rig.link.disables == 1);
+        estop.state = sb::hal::EStopState::released;
+        rig.run(1);
+    }
+    // Released and the arm answering: the reset is taken; the arm stays
+    // disabled until the operator's start enables it (the task is idle).
+    rig.context.commands = nullptr;
+    REQUIRE(rig.supervisor->operator_reset(rig.clock.now()));
+    CHECK_FALSE(rig.supervisor->stopped());
+    rig.run(1);
+    CHECK(rig.supervisor->reaction() == sb::rt::StopReaction::none);
+    CHECK(rig.link.poll(rig.clock.now()).operating_state == sb::hal::OperatingState::disabled);
+}
+
+TEST_CASE("safety: the operator's reset is refused while the arm is silent or its link bus-off, and taken once it answers") {
+    Rig rig;
+    rig.run(100);
+    rig.supervisor->latch(Fault::camera_fault, "injected", rig.clock.now());
+    rig.link.silent = true;
+    rig.run(30);
+    auto refused = rig.supervisor->operator_reset(rig.clock.now());
+    REQUIRE_FALSE(refused);
+    CHECK(std::string(refused.error().reason) == "reset refused: the arm is not heard from");
+    CHECK(refused.error().code == sb::Errc::not_ready);
+    CHECK(rig.supervisor->latched().fault == Fault::camera_fault);
+    rig.link.silent = false;
+    rig.run(1);
+    REQUIRE(rig.supervisor->operator_reset(rig.clock.now()));
+    CHECK_FALSE(rig.supervisor->stopped());
+    // Nothing latched, nothing to reset.
+    CHECK(rig.supervisor->operator_reset(rig.clock.now()));
 }

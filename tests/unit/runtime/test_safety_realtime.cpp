@@ -2,10 +2,12 @@
 // clock: the fast group runs in real time (its own thread, MonotonicClock)
 // on the dVRK CAN link over a socketpair that carries real canfd_frame
 // bytes, and a thread on the far end plays the arm, sending its heartbeat
-// and status frames on the wall clock. The faults are the arm's own: it
-// stops its status frames but keeps its heartbeat (alive, pose stale), or
-// it goes silent. Timing bounds are generous (a loaded CI machine), but the
-// lower bounds are exact: no latch before its timeout has passed.
+// and status frames on the wall clock and applying the host's hold and
+// disable requests. The faults are the arm's own: it stops its status
+// frames but keeps its heartbeat (alive, pose stale), or it goes silent; or
+// one from the box's side (a camera fault) whose reaction escalates on the
+// wire. Timing bounds are generous (a loaded CI machine), but the lower
+// bounds are exact: no latch, and no escalation, before its time.
 #include <catch2/catch.hpp>
 
 #include <sys/socket.h>
@@ -40,6 +42,14 @@ public:
     sb::hal::Pose pose;
 
     explicit ArmPeer(int fd) : fd_(fd) { pose.position = {4.0, -2.0, 120.0}; }
+    /// What the host asked for, on the arm's clock (0: never).
+    std::int64_t first_hold_ns() const { return first_hold_ns_.load(); }
+    std::int64_t first_disable_ns() const { return first_disable_ns_.load(); }
+    std::int64_t last_servo_ns() const { return last_servo_ns_.load(); }
+    std::int64_t last_host_heartbeat_ns() const { return last_host_heartbeat_ns_.load(); }
+    int hold_requests() const { return hold_requests_.load(); }
+    int disable_requests() const { return disable_requests_.load(); }
+    sb::hal::OperatingState state() const { return state_.load(); }
     ~ArmPeer() { stop(); }
     void start() { thread_ = std::thread([this] { run(); }); }
     void stop() {
@@ -64,14 +74,14 @@ private:
     void run() {
         sb::hal::MonotonicClock clock;
         ArmStatus status;
-        status.state = sb::hal::OperatingState::enabled;
         status.homed = true;
         status.pose = pose;
         while (!stop_.load()) {
             const std::int64_t now = clock.now().ns;
+            status.state = state_.load();
             if (send_heartbeat.load()) {
                 last_message_ns_.store(now);
-                put(encode_heartbeat(kNode, sb::hal::OperatingState::enabled));
+                put(encode_heartbeat(kNode, status.state));
             }
             if (send_status.load()) {
                 last_status_ns_.store(now);
@@ -80,13 +90,34 @@ private:
                 ++status.sequence;
             }
             canfd_frame f;
-            while (::recv(fd_, &f, sizeof f, MSG_DONTWAIT) > 0)
-                if (classify(f, kNode) == FrameKind::servo_cp)
-                    if (const auto servo = decode_servo_cp(f)) {
-                        std::lock_guard<std::mutex> lock(mutex_);
-                        last_goal_ = servo->goal;
-                        ++servo_frames_;
-                    }
+            while (::recv(fd_, &f, sizeof f, MSG_DONTWAIT) > 0) {
+                const std::int64_t at = clock.now().ns;
+                switch (classify(f, kNode)) {
+                    case FrameKind::servo_cp:
+                        if (const auto servo = decode_servo_cp(f)) {
+                            std::lock_guard<std::mutex> lock(mutex_);
+                            last_goal_ = servo->goal;
+                            ++servo_frames_;
+                            last_servo_ns_.store(at);
+                        }
+                        break;
+                    case FrameKind::state_command:
+                        if (const auto cmd = decode_state_command(f)) {
+                            if (cmd->request == StateRequest::hold) {
+                                if (first_hold_ns_.load() == 0) first_hold_ns_.store(at);
+                                ++hold_requests_;
+                                if (state_.load() == sb::hal::OperatingState::enabled) state_.store(sb::hal::OperatingState::paused);
+                            } else if (cmd->request == StateRequest::disable) {
+                                if (first_disable_ns_.load() == 0) first_disable_ns_.store(at);
+                                ++disable_requests_;
+                                state_.store(sb::hal::OperatingState::disabled);
+                            }
+                        }
+                        break;
+                    case FrameKind::host_heartbeat: last_host_heartbeat_ns_.store(at); break;
+                    default: break;
+                }
+            }
             std::this_thread::sleep_for(std::chrono::milliseconds(1));
         }
     }
@@ -96,6 +127,13 @@ private:
     std::atomic<std::int64_t> last_status_ns_{0};
     std::atomic<std::int64_t> last_message_ns_{0};
     std::atomic<int> servo_frames_{0};
+    std::atomic<std::int64_t> first_hold_ns_{0};
+    std::atomic<std::int64_t> first_disable_ns_{0};
+    std::atomic<std::int64_t> last_servo_ns_{0};
+    std::atomic<std::int64_t> last_host_heartbeat_ns_{0};
+    std::atomic<int> hold_requests_{0};
+    std::atomic<int> disable_requests_{0};
+    std::atomic<sb::hal::OperatingState> state_{sb::hal::OperatingState::enabled};
     std::mutex mutex_;
     sb::hal::Pose last_goal_;
 };
@@ -117,13 +155,15 @@ struct RealTimeBox {
     std::unique_ptr<sb::rt::FixedRateLoop> loop;
     std::unique_ptr<ArmPeer> arm;
 
-    RealTimeBox() {
+    explicit RealTimeBox(std::int64_t hold_stream_ns = 500 * kMs, std::int64_t disable_after_ns = 2000 * kMs) {
         link = std::make_unique<DvrkCanLink>(*bus.transport, kNode, sb::LengthUnit::mm);
         REQUIRE(link->open());
         limits.checkpoints = sb::rt::kFastCheckpoints;
         limits.checkpoint_window_ns = 500 * kMs;
         limits.arm_heartbeat_timeout_ns = 150 * kMs;
         limits.arm_pose_timeout_ns = 300 * kMs;
+        limits.hold_stream_ns = hold_stream_ns;
+        limits.disable_after_ns = disable_after_ns;
         limits.workspace = Eigen::AlignedBox3d(Eigen::Vector3d(-50, -50, 50), Eigen::Vector3d(50, 50, 150));
         supervisor = std::make_unique<sb::rt::SafetySupervisor>(limits);
         context = {&clock, link.get(), supervisor.get(), nullptr, nullptr};
@@ -163,20 +203,31 @@ struct RealTimeBox {
         REQUIRE(supervisor->stopped());
         return supervisor->latched();
     }
-    /// The reaction, over the real link: 50 ms later the loop has streamed
-    /// servo_cp at the arm's last measured pose. Stops the loop.
-    void check_hold_streamed() {
-        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    /// The reaction to an arm that cannot be trusted, over the real link:
+    /// 100 ms later the arm was asked to disable, no set-point was ever
+    /// streamed (no goals before the stop, and no hold to an arm whose pose
+    /// is frozen or unheard), and the host heartbeat stopped with the stop.
+    /// Stops the loop.
+    void check_disabled(const sb::rt::LatchedFault& latched) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
         loop->stop();
-        CHECK(arm->servo_frames() > 0);
-        CHECK((arm->last_servo_goal().position - arm->pose.position).norm() < 1e-3);
+        CHECK(arm->servo_frames() == 0);
+        CHECK(arm->disable_requests() >= 1);
+        CHECK(arm->first_disable_ns() >= latched.at.ns);
+        CHECK(arm->hold_requests() == 0);
+        // The last heartbeat went out no later than the cycle after the one
+        // that latched (the arm's thread reads in 1 ms steps; the fast
+        // cycle is 5 ms).
+        CHECK(arm->last_host_heartbeat_ns() > 0);
+        CHECK(arm->last_host_heartbeat_ns() < latched.at.ns + 50 * kMs);
+        CHECK(context.heartbeats_withheld > 0);
         CHECK(supervisor->stopped());
     }
 };
 
 } // namespace
 
-TEST_CASE("safety, real time, CAN link: an arm that keeps its heartbeat but stops its status latches a stale pose, and the hold is its last pose") {
+TEST_CASE("safety, real time, CAN link: an arm that keeps its heartbeat but stops its status latches a stale pose and is disabled, never held at a pose it may have left") {
     RealTimeBox box;
     box.run_nominal(400); // longer than both timeouts
     CHECK(box.arm->servo_frames() == 0); // no goals, no stop: nothing streamed
@@ -187,10 +238,13 @@ TEST_CASE("safety, real time, CAN link: an arm that keeps its heartbeat but stop
     const std::int64_t after_last_status = latched.at.ns - box.arm->last_status_ns();
     CHECK(after_last_status > box.limits.arm_pose_timeout_ns);
     CHECK(after_last_status < box.limits.arm_pose_timeout_ns + 1000 * kMs);
-    box.check_hold_streamed();
+    box.check_disabled(latched);
+    // Its heartbeat came on: it reports DISABLED, so the request stops.
+    CHECK(box.arm->state() == sb::hal::OperatingState::disabled);
+    CHECK(box.arm->disable_requests() <= 3);
 }
 
-TEST_CASE("safety, real time, CAN link: an arm that goes silent latches a lost heartbeat, and the hold is its last pose") {
+TEST_CASE("safety, real time, CAN link: an arm that goes silent latches a lost heartbeat and is disabled, the request repeated, the host heartbeat withheld") {
     RealTimeBox box;
     box.run_nominal(200);
     box.arm->send_status.store(false);
@@ -200,7 +254,36 @@ TEST_CASE("safety, real time, CAN link: an arm that goes silent latches a lost h
     const std::int64_t after_last_message = latched.at.ns - box.arm->last_message_ns();
     CHECK(after_last_message > box.limits.arm_heartbeat_timeout_ns);
     CHECK(after_last_message < box.limits.arm_heartbeat_timeout_ns + 1000 * kMs);
-    box.check_hold_streamed();
+    box.check_disabled(latched);
+    // A silent arm never confirms: the request goes again every 20 ms.
+    CHECK(box.arm->disable_requests() >= 2);
+}
+
+TEST_CASE("safety, real time, CAN link: a stop with the arm trusted escalates on the wire: the hold streamed at its measured pose, the controller's hold, then disable") {
+    RealTimeBox box(100 * kMs, 300 * kMs);
+    box.run_nominal(200);
+    CHECK(box.arm->servo_frames() == 0);
+    // A fault of the box's own, as the perception group would latch it.
+    box.supervisor->latch(Fault::camera_fault, "injected", box.clock.now());
+    const auto latched = box.wait_for_stop();
+    std::this_thread::sleep_for(std::chrono::milliseconds(600));
+    box.loop->stop();
+    // 1. The hold: servo_cp at the arm's measured pose, never elsewhere.
+    CHECK(box.arm->servo_frames() > 0);
+    CHECK((box.arm->last_servo_goal().position - box.arm->pose.position).norm() < 1e-3);
+    // 2. The controller's hold, once, not before the hold stream's time, and
+    //    no set-point after it (the arm side reads in 1 ms steps).
+    CHECK(box.arm->hold_requests() == 1);
+    CHECK(box.arm->first_hold_ns() - latched.at.ns >= box.limits.hold_stream_ns);
+    CHECK(box.arm->last_servo_ns() <= box.arm->first_hold_ns() + 2 * kMs);
+    // 3. Disable, not before its time; the arm reports DISABLED and the
+    //    request stops; the host heartbeat stopped with it.
+    CHECK(box.arm->first_disable_ns() - latched.at.ns >= box.limits.disable_after_ns);
+    CHECK(box.arm->state() == sb::hal::OperatingState::disabled);
+    CHECK(box.arm->disable_requests() <= 3);
+    CHECK(box.arm->last_host_heartbeat_ns() < box.arm->first_disable_ns() + 50 * kMs);
+    CHECK(box.context.hold_requests == 1);
+    CHECK(box.context.disable_requests >= 1);
 }
 
 TEST_CASE("safety, CAN link: before the arm's first frame its heartbeat's timeout counts from the first look at it, not from the clock's zero") {

@@ -41,6 +41,8 @@ public:
     LinkState poll(Timestamp now) noexcept override;
     Status enable() noexcept override;
     Status disable() noexcept override;
+    /// The controller's hold: PAUSED (as SimPsm), until enable().
+    Status hold() noexcept override;
     /// Refused unless enabled, as a controller would; otherwise the pose to report from now on.
     Status servo_cp(const Pose& goal) noexcept override;
     Status servo_jaw(double angle_rad) noexcept override;

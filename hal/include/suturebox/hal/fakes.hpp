@@ -9,6 +9,7 @@
 
 #include <cstring>
 
+#include "suturebox/hal/estop.hpp"
 #include "suturebox/hal/robot_link.hpp"
 #include "suturebox/hal/stereo_camera.hpp"
 #include "suturebox/hal/watchdog.hpp"
@@ -103,6 +104,8 @@ public:
     std::uint64_t servo_calls = 0;  ///< servo_cp accepted
     std::uint64_t servo_refused = 0; ///< servo_cp refused (refuse_commands)
     std::uint64_t heartbeats = 0;
+    std::uint64_t holds = 0;    ///< hold() requests
+    std::uint64_t disables = 0; ///< disable() requests
     Pose last_goal{};
     Pose measured{};            ///< the arm's pose, reported by the next message that is not stale
 
@@ -131,7 +134,13 @@ public:
         return {};
     }
     Status disable() noexcept override {
+        ++disables;
         state_.operating_state = OperatingState::disabled;
+        return {};
+    }
+    Status hold() noexcept override {
+        ++holds;
+        if (state_.operating_state == OperatingState::enabled) state_.operating_state = OperatingState::paused;
         return {};
     }
     Status servo_cp(const Pose& goal) noexcept override {
@@ -155,6 +164,17 @@ private:
     MeasuredPose reported_{}; ///< the pose of the newest message that carried one
     bool reported_any_ = false;
     bool fresh_ = false;
+};
+
+/// An e-stop button the test presses and releases (or unplugs: unknown).
+class FakeEStop final : public EStopInput {
+public:
+    EStopState state = EStopState::released;
+    std::uint64_t reads = 0;
+    EStopState read(Timestamp) noexcept override {
+        ++reads;
+        return state;
+    }
 };
 
 /// Trips when it is not kicked within its timeout, measured on the kicks'

@@ -75,6 +75,10 @@ public:
     /// Requests ENABLED (powers the arm) / DISABLED. Completion shows in poll().
     virtual Status enable() noexcept = 0;
     virtual Status disable() noexcept = 0;
+    /// CRTK hold: the controller stops the arm and keeps it where it is on
+    /// its own, powered, with no set-point streamed (the safe stop's second
+    /// stage, docs/safety.md). Leaving it needs enable().
+    virtual Status hold() noexcept = 0;
 
     /// Streams a Cartesian set-point (CRTK servo_cp). The controller applies
     /// its own speed/acceleration limits and refuses it unless ENABLED.

@@ -146,6 +146,13 @@ Status SimPsm::disable() noexcept {
     return send(m);
 }
 
+Status SimPsm::hold() noexcept {
+    if (!open_) return fail(Errc::not_ready, "SimPsm: link not open");
+    CommandMessage m;
+    m.kind = CommandKind::hold;
+    return send(m);
+}
+
 Status SimPsm::servo_cp(const hal::Pose& goal) noexcept {
     if (!open_) return fail(Errc::not_ready, "SimPsm: link not open");
     if (!host_may_servo()) return fail(Errc::not_ready, "SimPsm: servo_cp refused: arm not ENABLED");
@@ -283,6 +290,9 @@ void SimPsm::handle(const CommandMessage& m, Timestamp t) noexcept {
         case CommandKind::disable:
             state_ = OperatingState::disabled;
             powering_ = false;
+            break;
+        case CommandKind::hold:
+            if (state_ == OperatingState::enabled) state_ = OperatingState::paused;
             break;
         case CommandKind::servo_cp:
             if (state_ != OperatingState::enabled) {

@@ -47,6 +47,10 @@ public:
         std::lock_guard<PiMutex> g(w_.mutex_);
         return w_.rig_.arm().disable();
     }
+    Status hold() noexcept override {
+        std::lock_guard<PiMutex> g(w_.mutex_);
+        return w_.rig_.arm().hold();
+    }
     Status servo_cp(const hal::Pose& goal) noexcept override {
         std::lock_guard<PiMutex> g(w_.mutex_);
         return w_.rig_.arm().servo_cp(goal);

@@ -39,8 +39,7 @@ public:
     LinkState poll(Timestamp now) noexcept override;
     Status enable() noexcept override { return send_state(StateRequest::enable); }
     Status disable() noexcept override { return send_state(StateRequest::disable); }
-    /// CRTK hold: the arm keeps its current pose (the safe stop's request).
-    Status hold() noexcept { return send_state(StateRequest::hold); }
+    Status hold() noexcept override { return send_state(StateRequest::hold); }
     Status servo_cp(const Pose& goal) noexcept override;
     Status servo_jaw(double angle_rad) noexcept override;
     MeasuredPose measured_cp() const noexcept override;

@@ -11,7 +11,7 @@
 
 namespace sb::sim {
 
-enum class CommandKind : std::uint8_t { enable, disable, servo_cp, servo_jaw, heartbeat };
+enum class CommandKind : std::uint8_t { enable, disable, hold, servo_cp, servo_jaw, heartbeat };
 
 /// Host -> controller.
 struct CommandMessage {

@@ -28,6 +28,7 @@
 //   DISABLED --enable--> DISABLED + busy for power_up_ns (plus homing_ns the
 //       first time) --> ENABLED (homed); the goal becomes the current pose.
 //   ENABLED --heartbeat timeout--> PAUSED (busy while braking)
+//   ENABLED --hold--> PAUSED (the controller's own hold, as the timeout)
 //   PAUSED --enable--> ENABLED at once (no power-up; goal = current pose)
 //   any --disable--> DISABLED (busy while braking; cancels a power-up)
 //   any --inject_fault--> FAULT (busy while braking). FAULT is left only by
@@ -87,6 +88,9 @@ public:
     hal::LinkState poll(hal::Timestamp now) noexcept override;
     Status enable() noexcept override;
     Status disable() noexcept override;
+    /// The controller's hold: ENABLED -> PAUSED (brakes to rest and stays
+    /// there, powered); enable() resumes.
+    Status hold() noexcept override;
     Status servo_cp(const hal::Pose& goal) noexcept override;
     Status servo_jaw(double angle_rad) noexcept override;
     hal::MeasuredPose measured_cp() const noexcept override { return measured_; }
