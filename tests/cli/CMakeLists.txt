@@ -558,6 +558,17 @@ add_test(NAME cli:run_operator_script
                  "^  7\\.00 s [a-z_]+ -> aborted: the operator's stop"
                  "^  8\\.00 s aborted -> idle: the operator's reset"
                  -- ${SB_BIN} run --seed 4 --seconds 20 ${SB_RUN_CONFIG})
+# After a safety stop: the operator's reset asks the supervisor's too, which
+# refuses it while the arm is not heard from; a start is refused while the
+# stop is latched, and the arm stays disabled.
+add_test(NAME cli:run_reset_after_a_safety_stop
+         COMMAND ${SB_IN_ORDER} 1 "start\\n@9 reset\\n@10 start\\n@11 quit\\n"
+                 "^ +6\\.[0-9]+ s  aborted"
+                 "^ +9\\.00 s  operator: reset"
+                 "^ +9\\.00 s  operator: safety stop reset refused: the arm is not heard from"
+                 "^ +10\\.00 s  operator: start refused: the safety stop is latched \\(arm heartbeat lost\\)"
+                 "the stop's reaction: disable .*the arm ended DISABLED"
+                 -- ${SB_BIN} run --seed 4 --fault heartbeat ${SB_RUN_CONFIG})
 
 # --record DIR: the frames the perception task grabbed (2 simulated
 # seconds at 10 Hz: 20), written between cycles as a recorded sequence that
