@@ -1,3 +1,4 @@
+#include "suturebox/core/angle.hpp"
 #include "suturebox/tracing/thread_tracer.hpp"
 
 #include <algorithm>
@@ -83,11 +84,7 @@ struct ChainLink {
 /// The merge's chains: chain c is links [0, chain_len[c]) of row c.
 using ChainTable = std::array<std::array<ChainLink, kMaxSegments>, kMaxSegments>;
 
-double wrap_angle(double a) noexcept {
-    while (a > kPi) a -= 2.0 * kPi;
-    while (a <= -kPi) a += 2.0 * kPi;
-    return a;
-}
+using sb::wrap_angle; // core/angle.hpp: bounded on every input
 
 /// Smallest angle between two undirected lines, in [0, pi/2].
 double line_angle(double a, double b) noexcept {
@@ -1237,8 +1234,11 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
     // Every end-end merge removes a chain and every T-join splits a segment:
     // bounded by the chain count plus the segment table's room.
     for (int round = 0; nc > 1 && round < 2 * kMaxSegments; ++round) {
+        // Flags by operator[], which does not throw (set()/test() check
+        // their range with an exception, in a noexcept function): every
+        // index is a chain below nc <= kMaxSegments.
         std::bitset<kMaxSegments> loop_chain; // closed_loop of every chain, this round
-        for (int c = 0; c < nc; ++c) loop_chain.set(static_cast<std::size_t>(c), closed_loop(c));
+        for (int c = 0; c < nc; ++c) loop_chain[static_cast<std::size_t>(c)] = closed_loop(c);
         double best = std::numeric_limits<double>::infinity();
         int bi = -1, bj = -1;
         bool bi_back = false, bj_back = false;
@@ -1258,7 +1258,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // spliced in below. Its cheapest join had run straight on
                     // across the tissue to another strand's end, and the
                     // thread ended in the loop (tiers-300003 frame 3, gt masks).
-                    if (d > near_px && (loop_chain.test(static_cast<std::size_t>(i)) || loop_chain.test(static_cast<std::size_t>(j))))
+                    if (d > near_px && (loop_chain[static_cast<std::size_t>(i)] || loop_chain[static_cast<std::size_t>(j)]))
                         continue;
                     const double bend = angle_between(da, -db);
                     double ta = 0.0, tb = 0.0;
@@ -1300,7 +1300,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         bool ti_back = false, t_keep_back = false;
         if (segment_total + 1 < kMaxSegments) {
             for (int i = 0; i < nc; ++i)
-                for (int e = 0; e < 2 && !loop_chain.test(static_cast<std::size_t>(i)); ++e) {
+                for (int e = 0; e < 2 && !loop_chain[static_cast<std::size_t>(i)]; ++e) {
                     const bool ib = e != 0;
                     Eigen::Vector2d pa, da;
                     chain_end(i, ib, pa, da);
@@ -1311,7 +1311,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                     // traced from the other side; tiers-300004 frame 3).
                     const double stub_limit = std::clamp(0.3 * chain_length(i), max_stub, 10.0 * step0);
                     for (int j = 0; j < nc; ++j) {
-                        if (j == i || loop_chain.test(static_cast<std::size_t>(j))) continue;
+                        if (j == i || loop_chain[static_cast<std::size_t>(j)]) continue;
                         const auto& ch = chains[static_cast<std::size_t>(j)];
                         const int lj = chain_len[static_cast<std::size_t>(j)];
                         double along = 0.0;
@@ -1564,7 +1564,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
         // dark line on the tissue) comes closer to it in its middle than at
         // its ends. Each test walks two chains: at most kMaxRejoinTests.
         const double slack = step0;
-        std::bitset<4 * kMaxSegments> refused; // bit 4 j + e: candidate found implausible
+        std::bitset<4 * kMaxSegments> refused; // bit 4 j + e: candidate found implausible (operator[]: no throw)
         for (int tests = 0; nc > 1 && tests < kMaxRejoinTests; ++tests) {
             double best = std::numeric_limits<double>::infinity();
             int bj = -1, be = 0;
@@ -1575,7 +1575,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
                 chain_end(j, true, b, dbk);
                 if (is_loop(f, b, chain_length(j))) continue; // splice_loops places it
                 for (int e = 0; e < 4; ++e) {
-                    if (refused.test(static_cast<std::size_t>(4 * j + e))) continue;
+                    if (refused[static_cast<std::size_t>(4 * j + e)]) continue;
                     if (end_closed(keep, (e & 1) != 0) || end_closed(j, (e & 2) != 0)) continue;
                     Eigen::Vector2d pa, da, pb, db;
                     chain_end(keep, (e & 1) != 0, pa, da);
@@ -1594,7 +1594,7 @@ Status TraceRun::merge_and_output(std::span<const Eigen::Vector2d>& out) noexcep
             chain_end(keep, bk_back, pa, da);
             chain_end(bj, bj_back, pb, db);
             if (best > distance_to_chain(bj, pa) + slack || best > distance_to_chain(keep, pb) + slack) {
-                refused.set(static_cast<std::size_t>(4 * bj + be));
+                refused[static_cast<std::size_t>(4 * bj + be)] = true;
                 continue;
             }
             const int last = nc - 1;

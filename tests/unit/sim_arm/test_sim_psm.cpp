@@ -204,6 +204,34 @@ TEST_CASE("the controller stops the arm when heartbeats cease and resuming needs
     CHECK(h.psm->servo_cp(pose_at(0, 0, 50)).has_value());
 }
 
+TEST_CASE("a lost host: the arm side pauses at the heartbeat timeout, then disables the arm on its own, heartbeats that come back or not") {
+    PsmConfig c;
+    c.heartbeat_disable_after_ns = 600 * kMs;
+    for (const bool come_back : {false, true}) {
+        Harness h(c);
+        h.enable();
+        h.send_heartbeats = false;
+        REQUIRE(h.run_until(OperatingState::paused, c.heartbeat_timeout_ns + 20 * kMs));
+        const Timestamp paused = h.now;
+        h.send_heartbeats = come_back;
+        REQUIRE(h.run_for(c.heartbeat_disable_after_ns - 20 * kMs));
+        CHECK(h.psm->controller_state() == OperatingState::paused);
+        REQUIRE(h.run_until(OperatingState::disabled, 40 * kMs));
+        CHECK(h.now - paused >= c.heartbeat_disable_after_ns - 5 * kMs); // both seen through the telemetry
+        CHECK(h.psm->diagnostics().heartbeat_disables == 1);
+    }
+    // The host's own enable in between ends the countdown.
+    Harness h(c);
+    h.enable();
+    h.send_heartbeats = false;
+    REQUIRE(h.run_until(OperatingState::paused, c.heartbeat_timeout_ns + 20 * kMs));
+    h.send_heartbeats = true;
+    h.enable();
+    REQUIRE(h.run_for(2 * c.heartbeat_disable_after_ns));
+    CHECK(h.psm->controller_state() == OperatingState::enabled);
+    CHECK(h.psm->diagnostics().heartbeat_disables == 0);
+}
+
 TEST_CASE("heartbeat supervision starts when ENABLED is reached") {
     PsmConfig c;
     Harness h(c);

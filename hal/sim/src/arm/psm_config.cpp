@@ -35,6 +35,7 @@ Status validate(const PsmConfig& c) noexcept {
         return bad("PsmConfig: telemetry_period_ns must be a positive multiple of control_period_ns");
     if (c.power_up_ns < 0 || c.homing_ns < 0) return bad("PsmConfig: power_up_ns and homing_ns must be >= 0");
     if (c.heartbeat_timeout_ns <= 0) return bad("PsmConfig: heartbeat_timeout_ns must be > 0");
+    if (c.heartbeat_disable_after_ns <= 0) return bad("PsmConfig: heartbeat_disable_after_ns must be > 0");
     if (c.command_latency_ns < 0 || c.telemetry_latency_ns < 0) return bad("PsmConfig: latencies must be >= 0");
     if (!non_negative(c.position_noise_mm) || !non_negative(c.orientation_noise_rad))
         return bad("PsmConfig: noise must be >= 0");

@@ -241,12 +241,22 @@ void SimPsm::tick(Timestamp t) noexcept {
     }
     // Bounded: the queue holds at most kCommandQueueCapacity messages.
     while (to_controller_.due(t)) {
+        // The host's enable or disable ends the arm side's own countdown.
+        const CommandKind kind = to_controller_.head().kind;
+        if (kind == CommandKind::enable || kind == CommandKind::disable) host_lost_ = false;
         handle(to_controller_.head(), t);
         to_controller_.pop();
     }
     if (state_ == OperatingState::enabled && t - alive_since_ > config_.heartbeat_timeout_ns) {
         ++diag_.heartbeat_timeouts;
         state_ = OperatingState::paused;
+        host_lost_ = true;
+        host_lost_at_ = t;
+    }
+    if (host_lost_ && state_ == OperatingState::paused && t - host_lost_at_ >= config_.heartbeat_disable_after_ns) {
+        ++diag_.heartbeat_disables;
+        state_ = OperatingState::disabled;
+        host_lost_ = false;
     }
     if (powering_ && t >= powered_at_) {
         powering_ = false;

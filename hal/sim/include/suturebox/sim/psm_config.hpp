@@ -68,6 +68,11 @@ struct PsmConfig {
     /// The controller stops the arm when no heartbeat has arrived for this
     /// long while ENABLED. Longer than a 30 Hz host cycle (33 ms) with margin.
     std::int64_t heartbeat_timeout_ns = 100'000'000;
+    /// Paused by a missing heartbeat, the arm is disabled this long after the
+    /// pause unless the host enabled or disabled it in between: a lost host
+    /// gets the arm held, then unpowered (the arm side's own reaction,
+    /// docs/safety.md). Heartbeats that come back do not stop it.
+    std::int64_t heartbeat_disable_after_ns = 2'000'000'000;
 
     // The link: one-way delays of host -> controller commands and controller
     // -> host status messages.
@@ -99,6 +104,7 @@ struct PsmDiagnostics {
     std::uint32_t commands_refused = 0;      ///< servo_cp/servo_jaw reaching a controller not ENABLED
     std::uint32_t enables_refused = 0;       ///< enable reaching a controller in FAULT
     std::uint32_t heartbeat_timeouts = 0;
+    std::uint32_t heartbeat_disables = 0; ///< paused by a missing heartbeat, then disabled by the arm side
     std::uint32_t faults = 0;                ///< entries into FAULT
     std::uint32_t commands_dropped = 0;      ///< host -> controller messages lost (injection)
     std::uint32_t telemetry_dropped = 0;     ///< controller -> host messages lost (injection)

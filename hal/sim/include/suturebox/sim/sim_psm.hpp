@@ -28,6 +28,7 @@
 //   DISABLED --enable--> DISABLED + busy for power_up_ns (plus homing_ns the
 //       first time) --> ENABLED (homed); the goal becomes the current pose.
 //   ENABLED --heartbeat timeout--> PAUSED (busy while braking)
+//       --heartbeat_disable_after_ns, no enable/disable in between--> DISABLED
 //   ENABLED --hold--> PAUSED (the controller's own hold, as the timeout)
 //   PAUSED --enable--> ENABLED at once (no power-up; goal = current pose)
 //   any --disable--> DISABLED (busy while braking; cancels a power-up)
@@ -189,6 +190,8 @@ private:
     bool powering_ = false;
     hal::Timestamp powered_at_{};
     hal::Timestamp alive_since_{}; ///< later of the last heartbeat and reaching ENABLED
+    bool host_lost_ = false;       ///< PAUSED by a missing heartbeat, no enable/disable since
+    hal::Timestamp host_lost_at_{};
     bool fault_pending_ = false;
     bool frozen_motion_ = false;
     bool frozen_reports_ = false;
