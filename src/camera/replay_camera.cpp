@@ -70,7 +70,7 @@ hal::FrameMeta ReplayStereoCamera::grab(ImageView left, ImageView right, hal::Ti
         std::memcpy(left.row(y), buffers_.left.data() + static_cast<std::size_t>(y) * buffers_.left.stride(), n);
         std::memcpy(right.row(y), buffers_.right.data() + static_cast<std::size_t>(y) * buffers_.right.stride(), n);
     }
-    meta.status = meta.frames_dropped > 0 ? hal::FrameStatus::dropped : hal::FrameStatus::ok;
+    meta.status = hal::FrameStatus::ok; // a gap in the recorded indices is information (frames_dropped)
     return meta;
 }
 

@@ -96,6 +96,7 @@ Status V4l2FrameSource::start() {
     }
     v4l2_buf_type type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
     if (xioctl(fd_, VIDIOC_STREAMON, &type) != 0) return failed("VIDIOC_STREAMON", "the device does not stream");
+    skipped_ = 0;
     streaming_ = true;
     return {};
 }
@@ -136,6 +137,18 @@ SourceStatus V4l2FrameSource::next(hal::Timestamp deadline, RawFrame& out) noexc
             return SourceStatus::device_fault;
         }
         if (buf.index >= static_cast<__u32>(mapped_)) return SourceStatus::device_fault;
+        // Drain to the newest frame: every older one goes back to the
+        // device at once. Bounded: at most the buffers there are.
+        for (int drained = 0; drained < mapped_; ++drained) {
+            v4l2_buffer newer{};
+            newer.type = V4L2_BUF_TYPE_VIDEO_CAPTURE;
+            newer.memory = V4L2_MEMORY_MMAP;
+            if (xioctl(fd_, VIDIOC_DQBUF, &newer) != 0) break; // EAGAIN: none newer (an error shows at the next call)
+            if (newer.index >= static_cast<__u32>(mapped_)) return SourceStatus::device_fault;
+            xioctl(fd_, VIDIOC_QBUF, &buf);
+            ++skipped_;
+            buf = newer;
+        }
         dequeued_ = static_cast<int>(buf.index);
         out.data = static_cast<const std::uint8_t*>(buffers_[buf.index].start);
         out.bytes = (buf.flags & V4L2_BUF_FLAG_ERROR) ? 0 : buf.bytesused; // a frame the device flags is corrupt

@@ -66,7 +66,11 @@ hal::FrameMeta ZedStereoCamera::grab(ImageView left, ImageView right, hal::Times
         meta.status = hal::FrameStatus::corrupt;
         return meta;
     }
-    meta.status = meta.frames_dropped > 0 ? hal::FrameStatus::dropped : hal::FrameStatus::ok;
+    // A gap in the device's counter is information (frames_dropped): the
+    // frames before this one were lost or skipped for the newest, and this
+    // one is good. Marked unusable, every grab of a consumer slower than the
+    // camera was thrown away, and six in a row latched the camera fault.
+    meta.status = hal::FrameStatus::ok;
     return meta;
 }
 

@@ -365,6 +365,35 @@ TEST_CASE("kernel V4L2: vivid streams YUYV 1280x720 through mmap buffers, frame 
     source.stop();
 }
 
+TEST_CASE("kernel V4L2: a consumer slower than the camera gets the newest frame, the older ones skipped and shown as a sequence gap") {
+    // Before, next() took the oldest queued buffer: a slower consumer then
+    // saw frames ever older, each behind a gap, until the queue was full.
+    sb::camera::V4l2FrameSource source(kVideo, 1280, 720, 30, 4);
+    const auto started = source.start();
+    INFO(source.last_error());
+    REQUIRE(started);
+    // The device's own period, as this (emulated) machine runs it.
+    sb::camera::RawFrame raw;
+    REQUIRE(source.next(now() + 2'000'000'000, raw) == sb::camera::SourceStatus::frame);
+    const std::int64_t t0 = raw.capture_time.ns;
+    source.release();
+    REQUIRE(source.next(now() + 2'000'000'000, raw) == sb::camera::SourceStatus::frame);
+    const std::int64_t period = std::max<std::int64_t>(raw.capture_time.ns - t0, 1'000'000);
+    const std::uint32_t last = raw.sequence;
+    source.release();
+    // Six periods away: every buffer fills with a newer frame.
+    std::this_thread::sleep_for(std::chrono::nanoseconds(std::min<std::int64_t>(6 * period, 3'000'000'000)));
+    const Timestamp asked = now();
+    REQUIRE(source.next(now() + 2'000'000'000, raw) == sb::camera::SourceStatus::frame);
+    INFO("period " << period << " ns, sequence " << last << " -> " << raw.sequence);
+    CHECK(raw.sequence >= last + 3);
+    CHECK(source.frames_skipped() >= 2);
+    // The newest queued frame, not the oldest (about 5 periods old).
+    CHECK(asked.ns - raw.capture_time.ns < 3 * period);
+    source.release();
+    source.stop();
+}
+
 TEST_CASE("kernel V4L2: a format the device does not offer and a missing device are refused by name") {
     sb::camera::V4l2FrameSource zed_size(kVideo, 2560, 720, 60); // vivid's webcam has no 2560x720
     CHECK_FALSE(zed_size.start());

@@ -2,8 +2,11 @@
 // The rig's camera device: a V4L2 capture device (the ZED Mini is a UVC
 // camera) streaming YUYV frames through mmap buffers. start() negotiates
 // the format and the frame rate and says what the device refused; next()
-// waits with select() until the deadline (never longer), dequeues one
-// buffer and hands it out until release() queues it back.
+// waits with select() until the deadline (never longer), dequeues a buffer,
+// drains to the newest one queued (older ones go straight back to the
+// device: a consumer slower than the camera gets the latest frame, not the
+// oldest; the sequence gap says how many were skipped) and hands it out
+// until release() queues it back.
 #include <array>
 #include <string>
 
@@ -26,6 +29,8 @@ public:
     SourceStatus next(hal::Timestamp deadline, RawFrame& out) noexcept override;
     void release() noexcept override;
     const std::string& last_error() const noexcept { return error_; }
+    /// Frames skipped by next() for a newer one, since start().
+    std::uint64_t frames_skipped() const noexcept { return skipped_; }
 
 private:
     Status failed(const char* call, const char* reason);
@@ -40,6 +45,7 @@ private:
     int mapped_ = 0;
     int dequeued_ = -1; ///< index of the buffer handed out, -1 for none
     bool streaming_ = false;
+    std::uint64_t skipped_ = 0;
     std::string error_;
 };
 

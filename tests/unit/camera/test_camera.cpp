@@ -3,6 +3,8 @@
 // rectification as the V4L2 device's buffers (this machine has no camera).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -95,7 +97,7 @@ TEST_CASE("YUYV side by side: split into two RGB views with BT.601 limited range
     CHECK(split_yuyv_side_by_side(bytes.data(), bytes.size(), 16, 4, wrong.view(), r.view()).error().code == sb::Errc::invalid_argument);
 }
 
-TEST_CASE("the ZED camera driver: converts and rectifies, and reports timeouts, drops and corrupt frames") {
+TEST_CASE("the ZED camera driver: converts and rectifies, and reports timeouts, sequence gaps and corrupt frames") {
     constexpr int W = 64, H = 48;
     RecordedSource source;
     source.frames = {frame_bytes(2 * W, H, 235, 128, 128, 16, 128, 128), {}, frame_bytes(2 * W, H, 235, 128, 128, 16, 128, 128),
@@ -115,9 +117,15 @@ TEST_CASE("the ZED camera driver: converts and rectifies, and reports timeouts, 
     CHECK(px(l, W / 2, H / 2)[1] == 255); // an ideal rig rectifies to itself: the left view is white
     CHECK(px(r, W / 2, H / 2)[1] == 0);   // the right one black
     CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::timeout);
+    std::fill(l.data(), l.data() + l.stride() * H, std::uint8_t{0});
     m = (*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0});
-    CHECK(m.status == sb::hal::FrameStatus::dropped);
+    // A gap is information, the frame after it is good: before, it was
+    // marked dropped and thrown away, and a consumer slower than the
+    // camera lost every frame (issue 25).
+    CHECK(m.status == sb::hal::FrameStatus::ok);
     CHECK(m.frames_dropped == 3); // 11 was a timeout here, 11-13 never came from the device
+    CHECK(m.frame_number == 14);
+    CHECK(px(l, W / 2, H / 2)[1] == 255);
     CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::corrupt); // 100 bytes
     CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::device_fault);
     CHECK(scope.thread_allocations() == 0);
@@ -228,6 +236,35 @@ TEST_CASE("the replay camera: a recording in lockstep, in real time, and with a 
         CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::ok);
         CHECK((*cam)->corrupt_frames() == 1);
         CHECK((*cam)->describe_corrupt_frame().find("frame0000_right.pgm") != std::string::npos);
+    }
+    SECTION("a gap in the recorded indices is information: the frame after it is delivered") {
+        sb::test::TempDir dir;
+        for (const auto& e : std::filesystem::directory_iterator(fixture))
+            std::filesystem::copy_file(e.path(), dir.path / e.path().filename());
+        std::string text;
+        {
+            std::ifstream in(dir.path / "sequence.yml");
+            std::ostringstream all;
+            all << in.rdbuf();
+            text = all.str();
+        }
+        const auto at = text.find("index: 1");
+        REQUIRE(at != std::string::npos);
+        text.replace(at, 8, "index: 4");
+        {
+            std::ofstream out(dir.path / "sequence.yml");
+            out << text;
+        }
+        auto cam = ReplayStereoCamera::open(dir.path.string(), clock, false, why);
+        INFO(why);
+        REQUIRE(cam.has_value());
+        REQUIRE((*cam)->start());
+        sb::ImageBuffer l(64, 48, (*cam)->info().format), r(64, 48, (*cam)->info().format);
+        CHECK((*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0}).status == sb::hal::FrameStatus::ok);
+        const auto m = (*cam)->grab(l.view(), r.view(), sb::hal::Timestamp{0});
+        CHECK(m.status == sb::hal::FrameStatus::ok); // was `dropped`, and the frame unused
+        CHECK(m.frames_dropped == 3);
+        CHECK(m.frame_number == 4);
     }
     CHECK_FALSE(ReplayStereoCamera::open("/no/such/sequence", clock, false, why).has_value());
 }

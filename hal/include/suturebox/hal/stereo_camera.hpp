@@ -28,7 +28,7 @@ struct CameraInfo {
 enum class FrameStatus : std::uint8_t {
     ok,
     timeout,       ///< no frame within the allowed wait
-    dropped,       ///< the device reports frames were lost before this one
+    dropped,       ///< frames were lost and none is delivered now (the buffers are not filled)
     corrupt,       ///< a frame arrived but failed its checks (size, CRC, decode)
     end_of_stream, ///< a recording or simulation has no more frames
     device_fault,  ///< the device is gone or in error; reopen needed
@@ -50,7 +50,10 @@ constexpr const char* to_string(FrameStatus s) noexcept {
 struct FrameMeta {
     Timestamp capture_time{};         ///< when the exposure happened, on the HAL clock's time line
     std::uint64_t frame_number = 0;   ///< device counter; gaps reveal drops
-    std::uint32_t frames_dropped = 0; ///< frames lost since the previous grab
+    /// Frames lost since the previous grab. Information: a pair delivered
+    /// after a gap (a device's drop, or older frames skipped for the
+    /// newest) is `ok` and its pixels are good.
+    std::uint32_t frames_dropped = 0;
     FrameStatus status = FrameStatus::ok;
 };
 
