@@ -198,6 +198,11 @@ void print_realtime(const TrialOutcome& o) {
     if (!o.realtime) return;
     const RealtimeFigures& f = *o.realtime;
     std::printf("  real time: the loop's threads ran %.1f s of wall time\n", f.wall_s);
+    std::printf("  start-up calibration: the fast group woke up to %s late (p99 %s, %lld wake-ups, SCHED_FIFO %s); checkpoint "
+                "window %s (half the arm's watchdog of %s, less a tick)\n",
+                ms(f.calibration.max_ns).c_str(), ms(f.calibration.p99_ns).c_str(),
+                static_cast<long long>(f.calibration.samples), f.calibration.fifo_granted ? "granted" : "refused",
+                ms(f.checkpoint_window_ns).c_str(), ms(f.arm_watchdog_ns).c_str());
     std::printf("  perception: %llu activations, %llu slips; duration median <= %s, p99 <= %s, max %s; %llu models, "
                 "%.2f models/s sustained while tracking\n",
                 static_cast<unsigned long long>(f.perception_activations),

@@ -44,6 +44,7 @@
 #include "suturebox/perception/perception_task.hpp"
 #include "suturebox/runtime/fast_group.hpp"
 #include "suturebox/runtime/fixed_rate_loop.hpp"
+#include "suturebox/runtime/realtime.hpp"
 #include "suturebox/runtime/safety_supervisor.hpp"
 #include "suturebox/tailshorten/tail_shortening_task.hpp"
 #include "suturebox/tracing/thread_tracer.hpp"
@@ -56,19 +57,11 @@ class OperatorConsole;
 namespace sb::app {
 
 inline constexpr std::int64_t kTickNs = 1'000'000;
-/// The checkpoint window for real time on a stock (not PREEMPT_RT) kernel,
-/// such as a simulated-rig run on a workstation. After a late wake-up the
-/// loop skips the stale ticks and runs the current one, so the window judges
-/// where in its tick the cycle woke plus how long it took. On the 2-core
-/// development VM the fast group at SCHED_FIFO 80 wakes 1-14 ms late now and
-/// then (`suturebox jitter`, docs/runtime.md), landing anywhere in a tick,
-/// so any window shorter than the 1 ms tick trips at random: the first
-/// real-time trial with the default 800 us stopped itself 0.85 s in. 5 ms is
-/// more than a tick, so only a cycle that stalls part-way through (preempted,
-/// or held on a lock for more than about 4 ms) is late. It is a quarter of the
-/// arm's 20 ms heartbeat timeout, which still limits how long the arm can go
-/// without the loop.
-inline constexpr std::int64_t kStockKernelCheckpointWindowNs = 5'000'000;
+/// How long real time measures the fast group's wake-up latency before the
+/// loop starts (rt::measure_wakeup_latency; the arm is enabled only if it
+/// fits the checkpoint window, which real time sizes from the arm's own
+/// watchdog: rt::realtime_checkpoint_window_ns, docs/runtime.md).
+inline constexpr std::int64_t kWakeupCalibrationNs = 1'000'000'000;
 /// The perception timeout for real time on the 2-core development VM: a
 /// full-frame pass with its 3D tracing (the first activation, and any
 /// re-initialisation) takes 360-560 ms of wall time there (every real-time
@@ -107,7 +100,7 @@ struct ControlBoxSettings {
     /// The supervisor's window for the fast cycle's checkpoints after the
     /// cycle's deadline (SafetyLimits::checkpoint_window_ns): the rig's
     /// PREEMPT_RT computer keeps the default; a computer whose measured
-    /// worst wake-up latency is longer needs a longer one (kStockKernelCheckpointWindowNs).
+    /// worst wake-up latency is longer needs a longer one (real time: rt::realtime_checkpoint_window_ns).
     std::int64_t checkpoint_window_ns = rt::SafetyLimits{}.checkpoint_window_ns;
     /// The supervisor's perception timeout (SafetyLimits::perception_timeout_ns):
     /// longer than the longest activation that delivers a model on this
@@ -338,6 +331,9 @@ struct RealtimeFigures {
     };
     std::vector<TaskFigures> tasks;
     std::vector<std::string> warnings;       ///< the loop's (SCHED_FIFO, affinity)
+    rt::WakeupCalibration calibration;       ///< the start-up measurement
+    std::int64_t checkpoint_window_ns = 0;   ///< the window it ran with
+    std::int64_t arm_watchdog_ns = 0;        ///< the arm side's heartbeat timeout it was sized from
 };
 
 /// The same control box in real time: starts the loop's threads, then

@@ -256,8 +256,15 @@ TrialOutcome run_trial(const TrialSetup& setup) {
     cs.full_batches = setup.full_batches;
     // Real time here runs on whatever kernel this computer has; in lockstep
     // every task takes no time and the window never matters.
+    rt::WakeupCalibration calibration;
     if (setup.realtime) {
-        cs.checkpoint_window_ns = kStockKernelCheckpointWindowNs;
+        // The window from the arm's own watchdog (the simulated arm's
+        // heartbeat timeout); the computer's measured wake-up latency must
+        // fit it, or the arm is never enabled (docs/runtime.md).
+        cs.checkpoint_window_ns = rt::realtime_checkpoint_window_ns(rig->arm().config().heartbeat_timeout_ns, kTickNs);
+        calibration = rt::measure_wakeup_latency(kFastGroupPriority, kTickNs, kWakeupCalibrationNs);
+        if (const std::string unfit = rt::realtime_unfit(calibration, cs.checkpoint_window_ns, kTickNs); !unfit.empty())
+            return failed("real time refused before the arm is enabled: " + unfit);
         cs.perception_timeout_ns = kSlowComputerPerceptionTimeoutNs;
     }
     cs.rig = setup.rig;
@@ -289,6 +296,9 @@ TrialOutcome run_trial(const TrialSetup& setup) {
         wall_clock.rebase(rig->now());
         if (auto s = world->start(); !s) return failed(std::string("the simulated world: ") + s.error().reason);
         RealtimeFigures figures;
+        figures.calibration = calibration;
+        figures.checkpoint_window_ns = cs.checkpoint_window_ns;
+        figures.arm_watchdog_ns = rig->arm().config().heartbeat_timeout_ns;
         end = run_realtime_session(*box, hooks, ss, RealtimeSetup{}, figures);
         world->stop();
         const sim::WallTimeRigStats world_stats = world->stats();

@@ -466,13 +466,11 @@ add_test(NAME cli:run_two_trials_report
 set_tests_properties(cli:run_two_trials_report PROPERTIES FIXTURES_REQUIRED two_trials)
 # run --realtime: the same control box on threads against the wall-time
 # rig, 4 s of wall time (the arm powers up, the task is still under way):
-# behaviour, not timing: the arm commanded without a refusal, no heap in
-# the cycles of any thread, the real-time figures printed, and the run ends
-# at its time limit or, where this shared 2-core machine wakes the fast
-# group late (a 15 ms wake-up was seen in CI), in the late checkpoint's
-# safe stop: a missed deadline handled, not a pass or a fail of timing
-# (the real-time soak with 0 false stops is issue 25's, measured apart).
-# The lockstep-only options are refused.
+# behaviour, not timing: the arm commanded without a refusal, no safe stop
+# (the checkpoint window is sized from the simulated arm's 100 ms watchdog,
+# 49 ms, so a 15-27 ms wake-up of this shared 2-core machine is not one),
+# no heap in the cycles of any thread, the start-up calibration and the
+# real-time figures printed. The lockstep-only options are refused.
 if(SUTUREBOX_SANITIZE)
   # The sanitized build runs several times slower than the budgets assume
   # (a fast task 0.3-0.7 ms, a perception pass 1.6 s in the debug CI): the
@@ -488,8 +486,9 @@ if(SUTUREBOX_SANITIZE)
 else()
   sb_cli_expect(run_realtime_smoke RC 1
                 MATCH "^trial seed 4: FAILURE\\. final state [a-z_]+;"
-                      "cause: (not finished within the time limit|aborted: the safety supervisor latched a safe stop \\(checkpoint late\\))"
-                      "safety: (none|checkpoint late); commands sent [1-9][0-9]*, refused 0"
+                      "cause: not finished within the time limit"
+                      "safety: none. commands sent [1-9][0-9]*, refused 0"
+                      "start-up calibration: the fast group woke up to [0-9.]+ ms late .*checkpoint window 49\\.000 ms \\(half the arm's watchdog of 100\\.000 ms, less a tick\\)"
                       "${SB_CYCLE_HEAP}"
                       "real time: the loop's threads ran [4-9]\\.[0-9] s of wall time"
                       "perception: [1-9][0-9]* activations"
