@@ -5,6 +5,7 @@
 
 #include <algorithm>
 
+#include "suturebox/detection/network_detector.hpp"
 #include "suturebox/diagnostics/alloc_counter.hpp"
 #include "suturebox/operator/operator_console.hpp"
 
@@ -98,7 +99,16 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     b->command_task_ = std::make_unique<rt::CommandTask>(b->fast_);
     b->supervise_task_ = std::make_unique<rt::SuperviseTask>(b->fast_);
     perception::PerceptionTaskConfig pc;
-    pc.full_batches_per_activation = settings.full_batches;
+    // By default one image of a full pass per activation: the whole pass
+    // (both images and the fresh 3D tracing) took up to 360 ms in one
+    // activation of a 100 ms period, and a run of re-initialisations
+    // reached the overrun limit (a real-time soak's one false stop).
+    int full_batches = settings.full_batches;
+    if (full_batches < 0) {
+        const auto* network = dynamic_cast<const detect::NetworkDetector*>(b->detector_.detector.get());
+        full_batches = network ? network->full_batches() : 0;
+    }
+    pc.full_batches_per_activation = full_batches;
     auto perception = perception::PerceptionTask::create(*board.clock, *board.camera, *b->detector_.detector, *b->tracker_,
                                                          *b->supervisor_, pc);
     if (!perception) {

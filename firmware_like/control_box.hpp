@@ -106,7 +106,10 @@ struct ControlBoxSettings {
     /// longer than the longest activation that delivers a model on this
     /// computer (kSlowComputerPerceptionTimeoutNs).
     std::int64_t perception_timeout_ns = rt::SafetyLimits{}.perception_timeout_ns;
-    int full_batches = 0;      ///< forwards of a full pass per activation (0: whole)
+    /// Forwards of a full pass per activation; -1 (default): one image's,
+    /// so the pass spreads over the two images' activations; 0: the whole
+    /// pass in one activation, longer than the period.
+    int full_batches = -1;
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;
     const track::TrackingParams* tracking = nullptr;

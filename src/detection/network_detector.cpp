@@ -474,8 +474,21 @@ bool NetworkDetector::uses_pool() const noexcept { return use_pool_ && sb::diag:
 
 Status NetworkDetector::forward(cv::dnn::Net& net, const cv::Mat& blob, std::vector<cv::Mat>& outputs) noexcept {
     if (uses_pool()) {
-        const sb::diag::PoolAllocationScope pool; // OpenCV's per-forward allocations come from the pool
-        return forward_unpooled(net, blob, outputs);
+        const std::uint64_t overflows = sb::diag::pool_overflow_count();
+        Status s;
+        {
+            const sb::diag::PoolAllocationScope pool; // OpenCV's per-forward allocations come from the pool
+            s = forward_unpooled(net, blob, outputs);
+        }
+        // What the pool could not serve went to the heap, inside the cycle:
+        // a fault of the start-up's sizing, never a silent fallback.
+        if (s && sb::diag::pool_overflow_count() != overflows) {
+            ++pool_overflowed_forwards_;
+            return fail(Errc::capacity_exceeded,
+                        "NetworkDetector: the allocation pool overflowed during a forward (OpenCV dnn took memory from the "
+                        "heap inside the cycle): reserve a larger pool at start-up");
+        }
+        return s;
     }
     return forward_unpooled(net, blob, outputs);
 }

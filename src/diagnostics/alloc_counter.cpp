@@ -42,6 +42,10 @@ namespace {
 // because we are *inside* malloc when we touch it.
 __attribute__((tls_model("initial-exec"))) thread_local std::uint64_t t_count = 0;
 __attribute__((tls_model("initial-exec"))) thread_local std::uint64_t t_bytes = 0;
+// Pool allocations of this thread: the pool's scope is process-wide, so a
+// thread other than the scope's opener is served too; counted per thread,
+// its allocations stay visible to a test of that thread's cycle.
+__attribute__((tls_model("initial-exec"))) thread_local std::uint64_t t_pool_count = 0;
 constinit std::atomic<std::uint64_t> g_count{0};
 constinit std::atomic<bool> g_active{false};
 constinit std::atomic<std::uint64_t> g_pool_allocs{0};
@@ -180,6 +184,7 @@ void* pool_take(unsigned cls) noexcept {
     if (p.bytes_in_use > p.peak_bytes_in_use) p.peak_bytes_in_use = p.bytes_in_use;
     ++p.blocks_in_use;
     g_pool_allocs.fetch_add(1, std::memory_order_relaxed);
+    ++t_pool_count;
     return out;
 }
 
@@ -376,6 +381,7 @@ bool alloc_hook_active() noexcept {
 std::uint64_t thread_allocation_count() noexcept { return t_count; }
 std::uint64_t process_allocation_count() noexcept { return g_count.load(std::memory_order_relaxed); }
 std::uint64_t thread_allocated_bytes() noexcept { return t_bytes; }
+std::uint64_t thread_pool_allocation_count() noexcept { return t_pool_count; }
 
 std::uint64_t pool_allocation_count() noexcept { return g_pool_allocs.load(std::memory_order_relaxed); }
 std::uint64_t pool_overflow_count() noexcept { return g_pool_overflows.load(std::memory_order_relaxed); }

@@ -600,12 +600,15 @@ sb_cli_test(run_record_with_trials 2 "--record records one trial" ${SB_BIN} run 
 add_test(NAME cli:run_replay_logs_removed
          COMMAND ${CMAKE_COMMAND} -E rm -f ${SB_OUT}/replay-log.csv ${SB_OUT}/replay-commands.csv)
 set_tests_properties(cli:run_replay_logs_removed PROPERTIES FIXTURES_SETUP replay_logs_removed FIXTURES_REQUIRED run_out_dir)
+# 19 models of 20 frames: the first frame's full pass spreads over two
+# activations (one image each, the control box's default), and the frame
+# grabbed meanwhile is not used.
 sb_cli_expect(run_replay_recorded RC 0
               MATCH "^replay .*recorded-trial: 20 frames at 100 ms behind the camera; the arm a DRY RUN from \\(0\\.0, 40\\.0, 100\\.0\\) mm"
                     "^replay: the recording ended after 20 of 20 frames at 100 ms"
                     "arm \\(dry run\\): [1-9][0-9]* servo commands computed \\([1-9][0-9]* goals, 0 holds; the supervisor refused 0\\), [0-9]+ heartbeats; sent to an arm: 0$"
                     "commands logged: [1-9][0-9]* -> .*replay-commands\\.csv$"
-                    "perception: 20 models"
+                    "perception: 19 models"
                     "${SB_CYCLE_HEAP}"
                     "idle -> wait_arm: the operator's start"
               COMMAND ${SB_BIN} run --replay ${SB_OUT}/recorded-trial --start --log ${SB_OUT}/replay-log.csv

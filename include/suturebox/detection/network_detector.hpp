@@ -144,6 +144,9 @@ public:
     int tracking_batches() const noexcept { return batches_for(tracking_tiles()); }
     /// Forwards run since create() (the warm-up excluded).
     std::uint64_t forwards() const noexcept { return forwards_; }
+    /// Forwards refused because the allocation pool overflowed during them
+    /// (their allocations went to the heap): each is an error of the call.
+    std::uint64_t pool_overflowed_forwards() const noexcept { return pool_overflowed_forwards_; }
     /// Coverage of the last detect_along's polyline (budget exhaustion).
     const AlongPlanReport& last_along() const noexcept { return planner_.along_report(); }
 
@@ -192,6 +195,7 @@ private:
     cv::Mat strip_blob_;                ///< [1,3,rows,width] float32, preallocated
     std::vector<cv::Mat> strip_outputs_;
     std::uint64_t forwards_ = 0;
+    std::uint64_t pool_overflowed_forwards_ = 0;
     bool use_pool_ = true;
     std::size_t pool_bytes_per_forward_ = 0;
     // Incremental full pass.

@@ -81,6 +81,12 @@ bool alloc_hook_active() noexcept;
 std::uint64_t thread_allocation_count() noexcept;
 std::uint64_t process_allocation_count() noexcept;
 std::uint64_t thread_allocated_bytes() noexcept;
+/// Allocations the pool served to the calling thread. The pool's scope is
+/// process-wide (OpenCV's worker threads must be covered), so an allocation
+/// of *another* thread while a scope is alive, a fast-group bug during a
+/// forward say, is served from the pool and is no heap allocation; a test of
+/// a cycle that must not allocate at all checks this count too.
+std::uint64_t thread_pool_allocation_count() noexcept;
 
 // --- the allocation pool ---------------------------------------------------
 
@@ -147,7 +153,8 @@ public:
           process_start_(process_allocation_count()),
           bytes_start_(thread_allocated_bytes()),
           pool_start_(pool_allocation_count()),
-          overflow_start_(pool_overflow_count()) {}
+          overflow_start_(pool_overflow_count()),
+          thread_pool_start_(thread_pool_allocation_count()) {}
 
     /// Heap allocations by this thread since the scope began.
     std::uint64_t thread_allocations() const noexcept { return thread_allocation_count() - thread_start_; }
@@ -159,6 +166,11 @@ public:
     std::uint64_t pool_allocations() const noexcept { return pool_allocation_count() - pool_start_; }
     /// Pool overflows (any thread) since the scope began.
     std::uint64_t pool_overflows() const noexcept { return pool_overflow_count() - overflow_start_; }
+    /// Allocations the pool served to this thread since the scope began.
+    std::uint64_t thread_pool_allocations() const noexcept { return thread_pool_allocation_count() - thread_pool_start_; }
+    /// Every allocation of this thread since the scope began, the heap's
+    /// and the pool's: what a cycle that must allocate nothing is held to.
+    std::uint64_t thread_any_allocations() const noexcept { return thread_allocations() + thread_pool_allocations(); }
 
 private:
     std::uint64_t thread_start_;
@@ -166,6 +178,7 @@ private:
     std::uint64_t bytes_start_;
     std::uint64_t pool_start_;
     std::uint64_t overflow_start_;
+    std::uint64_t thread_pool_start_;
 };
 
 } // namespace sb::diag

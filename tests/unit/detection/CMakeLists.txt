@@ -7,3 +7,6 @@ sb_add_test(test_network_detector SOURCES test_network_detector.cpp LIBS sb::det
 target_compile_definitions(test_network_detector PRIVATE SB_DETECTOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/data/detector")
 # LUV label extraction from UV-light images (suturebox label).
 sb_add_test(test_uv_labeler SOURCES test_uv_labeler.cpp LIBS sb::detection)
+# A forward that overflows the allocation pool is an error (its own process: a one-page pool).
+sb_add_test(test_pool_overflow SOURCES test_pool_overflow.cpp LIBS sb::detection opencv::dnn)
+target_compile_definitions(test_pool_overflow PRIVATE SB_DETECTOR_TEST_DIR="${PROJECT_SOURCE_DIR}/tests/data/detector")

@@ -291,6 +291,33 @@ TEST_CASE("alloc pool serves a std::thread allocating inside the scope") {
     CHECK(pooled >= 3);
 }
 
+TEST_CASE("alloc pool: another thread's allocation while a scope is alive is no heap allocation, but it shows in that thread's pool count") {
+    // The blind spot of issue 25: the scope is process-wide, so a thread that
+    // allocates while the perception group's forward holds a scope (a
+    // fast-group bug, say) is served from the pool and counted as no heap
+    // allocation. Its own thread's pool count shows it.
+    if (!with_pool()) return;
+    std::uint64_t heap = 1, any = 0, pooled_here = 1;
+    bool in_pool = false;
+    {
+        diag::PoolAllocationScope pool; // held on this thread, as the detector's forward does
+        std::thread fast([&] {
+            const diag::AllocCounterScope count;
+            auto q = std::make_unique<int[]>(64); // the "bug"
+            in_pool = diag::pool_contains(q.get());
+            heap = count.thread_allocations();
+            any = count.thread_any_allocations();
+        });
+        const diag::AllocCounterScope here;
+        fast.join();
+        pooled_here = here.thread_pool_allocations();
+    }
+    CHECK(in_pool);
+    CHECK(heap == 0);  // what the heap count alone says: nothing
+    CHECK(any == 1);   // what the thread's own count says
+    CHECK(pooled_here == 0); // and the scope's thread made none of it
+}
+
 TEST_CASE("alloc pool 100k alloc and free cycles keep the high-water mark constant") {
     if (!with_pool()) return;
     const auto sizes = {8, 24, 100, 1000, 5000, 70000, 300000};

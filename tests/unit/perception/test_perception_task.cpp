@@ -90,7 +90,7 @@ Shared& shared() {
     dc.model_path = std::string(SB_MODEL_DIR) + "/thread-unet.yml";
     dc.width = kW;
     dc.height = kH;
-    dc.threads = 1;
+    dc.threads = 2; // OpenCV's worker threads as the product's detector.yml has them: their allocations count too
     dc.tracking_tiles = 32;
     auto det = sb::detect::NetworkDetector::create(dc);
     INFO((det ? "" : det.error().message()));
@@ -330,6 +330,33 @@ TEST_CASE("runtime perception: 10,000 lockstep ticks of the fast group and the U
     const auto& stats = b->loop->task_stats(4);
     CHECK(stats.runs == 106);
     CHECK(stats.errors == 0);
+
+    // Re-initialisations inside the counted scope: the thread jumps where no
+    // model predicts it (the flipped pair), the tiles lose it, the full pass
+    // and a fresh 3D tracing run, and the model comes back on the normal
+    // frames after it (another loss and re-initialisation). Nothing of that
+    // may touch the heap either.
+    const auto before_reinit = k;
+    b->scene.flipped_at = k.activations + 3;
+    std::uint64_t reinit_thread = 1, reinit_process = 1, reinit_overflows = 1;
+    bool reinit_ran = false;
+    {
+        sb::diag::AllocCounterScope scope;
+        reinit_ran = b->loop->run_lockstep(b->clock, 30 * kPerceptionDivider).has_value();
+        reinit_thread = scope.thread_allocations();
+        reinit_process = scope.process_allocations();
+        reinit_overflows = scope.pool_overflows();
+    }
+    REQUIRE(reinit_ran);
+    INFO("reinit " << k.reinit - before_reinit.reinit << ", full passes " << k.full_passes - before_reinit.full_passes);
+    CHECK(k.reinit - before_reinit.reinit >= 1);
+    CHECK(k.full_passes - before_reinit.full_passes >= 1);
+    if (sb::diag::pool_supported()) {
+        CHECK(reinit_thread == 0);
+        CHECK(reinit_process == 0);
+        CHECK(reinit_overflows == 0);
+    }
+    CHECK_FALSE(b->supervisor.stopped());
 }
 
 TEST_CASE("runtime perception: dropped, corrupt, wrong-sized and late frames are counted and tracking goes on") {
