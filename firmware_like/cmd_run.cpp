@@ -448,9 +448,7 @@ int run_run(const Args& args_in) {
     const auto jobs = number(jobs_opt, 2, 1, 64, "--jobs");
     const auto seconds = number(seconds_opt, 90, 1, 3600, "--seconds");
     const auto period_ms = number(period_opt, 100, 10, 1000, "--period-ms");
-    // Absent: one image's forwards per activation (-1, resolved by the control box).
-    const auto full_batches =
-        batches_opt ? number(batches_opt, 0, 0, 10000, "--full-batches") : std::optional<long long>(-1);
+    const auto full_batches = number(batches_opt, 0, -1, 10000, "--full-batches");
     if (!seed || !trials || !jobs || !seconds || !period_ms || !full_batches) return kExitBadInput;
     static const char* const kFaults[] = {"none", "heartbeat", "camera-drop", "occlusion", "needle-slip", "perception-stall"};
     if (std::none_of(std::begin(kFaults), std::end(kFaults), [&](const char* f) { return fault == f; })) {

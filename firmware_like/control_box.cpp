@@ -99,10 +99,11 @@ std::unique_ptr<ControlBox> ControlBox::create(const Board& board, const Control
     b->command_task_ = std::make_unique<rt::CommandTask>(b->fast_);
     b->supervise_task_ = std::make_unique<rt::SuperviseTask>(b->fast_);
     perception::PerceptionTaskConfig pc;
-    // By default one image of a full pass per activation: the whole pass
-    // (both images and the fresh 3D tracing) took up to 360 ms in one
-    // activation of a 100 ms period, and a run of re-initialisations
-    // reached the overrun limit (a real-time soak's one false stop).
+    // -1: one image of a full pass per activation. Not the default: on the
+    // 2-core machine an image's forwards still take ~210 ms in real time
+    // (perception starved by the simulated world), so the spread made
+    // overruns consecutive and the soak reached the overrun limit more
+    // often (docs/runtime.md).
     int full_batches = settings.full_batches;
     if (full_batches < 0) {
         const auto* network = dynamic_cast<const detect::NetworkDetector*>(b->detector_.detector.get());
@@ -375,7 +376,10 @@ private:
         const std::optional<bool> board_view = hooks_.arm_enabled();
         const bool enabled =
             board_view ? *board_view : box_.fast().last_state.operating_state == hal::OperatingState::enabled;
-        if (!enabled) (void)box_.board().link->enable();
+        // Through the fast group, which owns the link and asks the
+        // supervisor (it was called here, on the session's thread, beside
+        // the fast group's own calls on the link in real time).
+        if (!enabled) box_.supervisor().request_enable();
         if (start_given_ns_ < 0) start_given_ns_ = at_ns;
         end_.started = true;
     }

@@ -106,10 +106,10 @@ struct ControlBoxSettings {
     /// longer than the longest activation that delivers a model on this
     /// computer (kSlowComputerPerceptionTimeoutNs).
     std::int64_t perception_timeout_ns = rt::SafetyLimits{}.perception_timeout_ns;
-    /// Forwards of a full pass per activation; -1 (default): one image's,
-    /// so the pass spreads over the two images' activations; 0: the whole
-    /// pass in one activation, longer than the period.
-    int full_batches = -1;
+    /// Forwards of a full pass per activation; 0 (default): the whole pass
+    /// in the activation that grabbed the frame (longer than the period
+    /// here); -1: one image's, so it spreads over two activations.
+    int full_batches = 0;
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;
     const track::TrackingParams* tracking = nullptr;

@@ -39,7 +39,7 @@ Eigen::Vector3d default_dry_run_start();
 struct ReplaySetup {
     std::string sequence;
     int period_ms = 0;         ///< perception period; 0: the recording's frame period
-    int full_batches = -1; ///< as ControlBoxSettings::full_batches
+    int full_batches = 0; ///< as ControlBoxSettings::full_batches
     double max_seconds = 3600.0; ///< simulated time from the operator's start
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;

@@ -28,7 +28,7 @@ namespace sb::app {
 struct TrialSetup {
     std::uint64_t seed = 1;
     int period_ms = 100;         ///< perception period
-    int full_batches = -1;       ///< forwards of a full pass per activation (-1: one image's; 0: whole)
+    int full_batches = 0;        ///< forwards of a full pass per activation (0: whole; -1: one image's)
     double max_seconds = 90.0;   ///< simulated time from the operator's start
     const RigConfig* rig = nullptr;
     const trace::TracerParams* tracer = nullptr;

@@ -69,10 +69,18 @@ Status CommandTask::run(const CycleContext& cycle) noexcept {
         }
     };
     const StopReaction reaction = s.stop_reaction(c_.clock->now());
+    // The operator's start: taken every cycle, so that one made while a stop
+    // is latched is dropped (and counted), never kept for after a reset.
+    const bool enable_now = s.take_enable_request();
     if (reaction != StopReaction::none) {
         react(reaction, c_.clock->now());
     } else {
         c_.requested = StopReaction::none;
+        // The operator's start: the arm powered from this thread, the
+        // link's own, with the supervisor's consent.
+        if (enable_now) {
+            if (c_.link->enable()) ++c_.enables;
+        }
         hal::Pose goal;
         if (c_.commands && c_.commands->goal(instant, goal)) {
             if (s.check_command(goal, instant)) {

@@ -148,6 +148,15 @@ void SafetySupervisor::serve_reset_request(hal::Timestamp now) noexcept {
     resets_served_.fetch_add(1, std::memory_order_acq_rel);
 }
 
+bool SafetySupervisor::take_enable_request() noexcept {
+    if (!enable_requested_.exchange(false, std::memory_order_acq_rel)) return false;
+    if (stopped()) {
+        enables_refused_.fetch_add(1, std::memory_order_acq_rel);
+        return false;
+    }
+    return true;
+}
+
 void SafetySupervisor::observe_estop(hal::EStopState state, hal::Timestamp now) noexcept {
     estop_wired_ = true;
     estop_ = state;

@@ -54,6 +54,7 @@ struct FastGroupContext {
     std::uint64_t held = 0;     ///< hold poses the link accepted
     std::uint64_t refused = 0;  ///< goals the supervisor refused (never sent)
     std::uint64_t kicks = 0;
+    std::uint64_t enables = 0;            ///< RobotLink::enable sent for the operator's start
     std::uint64_t hold_requests = 0;      ///< RobotLink::hold the link accepted
     std::uint64_t disable_requests = 0;   ///< RobotLink::disable the link accepted
     std::uint64_t heartbeats_withheld = 0; ///< cycles without a host heartbeat (the stop disabling the arm)

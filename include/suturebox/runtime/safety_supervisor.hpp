@@ -182,6 +182,14 @@ public:
         std::uint32_t served = 0;    ///< requests served so far
         const char* refused = nullptr; ///< the last one's refusal; nullptr: taken
     };
+    /// The operator's start asks for the arm's power (any thread): the fast
+    /// group sends RobotLink::enable at its next cycle, on the link's own
+    /// thread and only while no stop is latched (take_enable_request). A
+    /// request made while stopped is dropped and counted.
+    void request_enable() noexcept { enable_requested_.store(true, std::memory_order_release); }
+    /// Fast group: true once per request when the arm may be enabled now.
+    bool take_enable_request() noexcept;
+    std::uint32_t enable_requests_refused() const noexcept { return enables_refused_.load(std::memory_order_acquire); }
     ResetOutcome reset_outcome() const noexcept {
         return {resets_served_.load(std::memory_order_acquire), reset_refused_.load(std::memory_order_acquire)};
     }
@@ -210,6 +218,8 @@ private:
     bool estop_wired_ = false;
     hal::EStopState estop_ = hal::EStopState::released;
     std::atomic<bool> reset_requested_{false};
+    std::atomic<bool> enable_requested_{false};
+    std::atomic<std::uint32_t> enables_refused_{0};
     std::atomic<const char*> reset_refused_{nullptr};
     std::atomic<std::uint32_t> resets_served_{0};
     // The reaction (fast group only):

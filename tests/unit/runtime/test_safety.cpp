@@ -676,3 +676,26 @@ TEST_CASE("safety: the operator's reset is refused while the arm is silent or it
     // Nothing latched, nothing to reset.
     CHECK(rig.supervisor->operator_reset(rig.clock.now()));
 }
+
+TEST_CASE("safety: the operator's start powers the arm through the fast group, and never while a stop is latched") {
+    Rig rig;
+    rig.context.commands = nullptr; // the task idle
+    REQUIRE(rig.link.disable());
+    rig.run(10);
+    rig.supervisor->request_enable(); // the session's thread, in real time
+    CHECK(rig.link.poll(rig.clock.now()).operating_state == sb::hal::OperatingState::disabled); // not from here
+    rig.run(1);
+    CHECK(rig.context.enables == 1);
+    CHECK(rig.link.poll(rig.clock.now()).operating_state == sb::hal::OperatingState::enabled);
+    rig.run(5);
+    CHECK(rig.context.enables == 1); // once per request
+    // A stop: the arm is disabled by its reaction, and a start is refused.
+    rig.supervisor->latch(Fault::estop_pressed, "injected", rig.clock.now());
+    rig.run(1);
+    REQUIRE(rig.link.poll(rig.clock.now()).operating_state == sb::hal::OperatingState::disabled);
+    rig.supervisor->request_enable();
+    rig.run(5);
+    CHECK(rig.context.enables == 1);
+    CHECK(rig.supervisor->enable_requests_refused() == 1);
+    CHECK(rig.link.poll(rig.clock.now()).operating_state == sb::hal::OperatingState::disabled);
+}
