@@ -258,11 +258,13 @@ TEST_CASE("runtime perception: 10,000 lockstep ticks of the fast group and the U
     // the pool), measured as tests/unit/detection does.
     sb::detect::NetworkDetector& det = *shared().detector;
     REQUIRE(det.forward_allocation_probe());
+    // Process-wide: with OpenCV's two worker threads a forward's allocations
+    // are split between the calling thread and the workers.
     std::uint64_t per_forward = 0;
     {
         sb::diag::AllocCounterScope probe;
         const bool probed = det.forward_allocation_probe().has_value();
-        per_forward = probe.thread_allocations();
+        per_forward = probe.process_allocations();
         REQUIRE(probed);
     }
     const std::uint64_t forwards_before = det.forwards();
@@ -295,11 +297,11 @@ TEST_CASE("runtime perception: 10,000 lockstep ticks of the fast group and the U
         // is still checked: every heap allocation is one of the forwards'
         // own (a fixed count per forward), nothing else in the cycle allocates.
         WARN("no allocation pool in this build (sanitizer): the zero-allocation check is skipped; "
-             << thread_allocs << " heap allocations = " << forwards << " forwards x " << per_forward
-             << " (OpenCV dnn's own)");
+             << process_allocs << " heap allocations = " << forwards << " forwards x " << per_forward
+             << " (OpenCV dnn's own, on its calling and worker threads)");
         CHECK(per_forward > 0);
-        CHECK(thread_allocs == forwards * per_forward);
-        CHECK(process_allocs == thread_allocs);
+        CHECK(process_allocs == forwards * per_forward);
+        CHECK(thread_allocs <= process_allocs);
     }
     CHECK(forwards == 100 * 2 * static_cast<std::uint64_t>(det.tracking_batches()));
     // The loop: every fast tick ran and kicked the watchdog, nothing slipped.
